@@ -46,8 +46,8 @@ def ros_env(ros_domain) -> dict:
 def py_env() -> dict:
     """Environment for ``python -m`` children that import this checkout's sources."""
     env = dict(os.environ)
-    src = [str(REPO / 'src' / p) for p in ('gear_msgs_py', 'gear_sim', 'gear_encoder_bridge',
-                                           'gear_te_monitor')]
+    src = [str(REPO / 'src' / p) for p in ('gear_msgs_py', 'gear_runtime', 'gear_rig', 'gear_io',
+                                           'gear_sim', 'gear_encoder_bridge', 'gear_te_monitor')]
     env['PYTHONPATH'] = os.pathsep.join(src + [env.get('PYTHONPATH', '')])
     return env
 
@@ -143,7 +143,7 @@ def ros_node(ros_domain):
 @pytest.fixture(scope='session')
 def curves_cache_dir(tmp_path_factory):
     """A cache directory holding the default rig's depth curves (built once per session)."""
-    from gear_sim.rig import load_rig
+    from gear_rig.rig import load_rig
     from gear_te_monitor.curves import load_or_build_curves
     from gear_te_monitor.pipeline import MonitorSettings
 

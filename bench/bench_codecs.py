@@ -7,8 +7,8 @@ the ndarray to the float64[] field (ros-env.md: ~100x slower). Run with `make be
 """
 import time
 
-import numpy as np
 from gear_msgs.msg import EncoderIntervals
+import numpy as np
 from rclpy.serialization import deserialize_message, serialize_message
 
 from gear_msgs_py.batch import EncoderBatch

@@ -7,7 +7,7 @@ paper's MATLAB procedure, five minutes.
 """
 import time
 
-from gear_sim.rig import load_rig
+from gear_rig.rig import load_rig
 from gear_te_monitor.curves import DEFAULT_SEEDS, build_curves
 from gear_te_monitor.pipeline import MonitorSettings
 

@@ -65,7 +65,7 @@ def row(name: str, times: list, target: bool = True) -> None:
 
 
 def main() -> None:
-    from gear_encoder_bridge.sources import open_recording
+    from gear_io.sources import open_recording
     from gear_sim.make_bag import main as make_bag
     from gear_te_monitor.cli import curves_for, load_rig_or_fail
     from gear_te_monitor.diagnose import replay

@@ -19,9 +19,9 @@ Run with ``make bench`` or ``.venv/bin/python bench/bench_gear_sim.py``.
 """
 
 import math
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
 try:
     from gear_sim import dynamics as dyn
@@ -30,8 +30,9 @@ except ImportError:  # plain checkout without the colcon install
     from gear_sim import dynamics as dyn
 
 import numpy as np
+
+from gear_rig.rig import load_rig
 from gear_sim.encoder import CounterSettings, EncoderStream, SpeedDrift
-from gear_sim.rig import load_rig
 from gear_sim.stiffness import CrackSpec, mesh_stiffness
 
 TARGET_STEADY_S = 0.05

@@ -22,8 +22,8 @@ TARGET_P95_MS = 5.0
 
 
 def pipeline_throughput():
+    from gear_rig.rig import load_rig
     from gear_sim.encoder import EncoderStream
-    from gear_sim.rig import load_rig
     from gear_sim.stiffness import CrackSpec
     from gear_te_monitor.curves import load_or_build_curves
     from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
@@ -51,8 +51,8 @@ def pipeline_throughput():
 
 
 def node_latency(seconds=20.0):
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
+    import rclpy
 
     from gear_msgs_py.diagnosis import parse_status
     from gear_msgs_py.topics import DIAGNOSIS_QOS, DIAGNOSIS_TOPIC

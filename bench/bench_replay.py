@@ -15,7 +15,7 @@ EventsExecutor (ros-env.md). Each decodes every message to an EncoderBatch and s
 intervals, the least a real consumer does. The last two rows use a consumer that needs
 1 ms per batch, slower than the transport: without feedback it loses batches in its own
 keep-last queue at rate 0 (DDS acknowledges on receipt, not on take); reporting its progress
-(gear_msgs_py.feedback.ConsumerFeedback) it loses none, at its own speed.
+(gear_runtime.feedback.ConsumerFeedback) it loses none, at its own speed.
 
 Run: ``make bench`` or ``source scripts/env.sh && python bench/bench_replay.py
 [--seconds 60]``. Everything stays on this machine (localhost discovery, own domain).
@@ -30,7 +30,7 @@ import tempfile
 import time
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / 'src' / 'gear_encoder_bridge' / 'test'))
+sys.path.insert(0, str(ROOT / 'src' / 'gear_io' / 'test'))
 
 RIG_PULSES_PER_S = 104_760
 TARGET_X = 20.0
@@ -48,10 +48,10 @@ def env(domain: int) -> dict:
 def subscriber(expected: int, executor: str, idle_s: float, work_s: float = 0.0,
                feedback: bool = False) -> None:
     """Receive both encoder topics; print a JSON line of what arrived."""
+    from gear_msgs.msg import EncoderIntervals
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from gear_msgs.msg import EncoderIntervals
     from gear_msgs_py.codecs import encoder_batch_from_msg
     from gear_msgs_py.topics import ENCODER_QOS, ENCODER_TOPICS
 
@@ -59,7 +59,7 @@ def subscriber(expected: int, executor: str, idle_s: float, work_s: float = 0.0,
     node = rclpy.create_node('bench_subscriber')
     report = None
     if feedback:
-        from gear_msgs_py.feedback import ConsumerFeedback
+        from gear_runtime.feedback import ConsumerFeedback
         report = ConsumerFeedback(node)
     seen = {e: [] for e in ENCODER_TOPICS}
     first = [None]
@@ -114,13 +114,12 @@ def subscriber(expected: int, executor: str, idle_s: float, work_s: float = 0.0,
 # ------------------------------------------------------------------------- baseline
 def naive_publisher(bag: str) -> None:
     """Publish every batch of the recording with no flow control (the baseline)."""
+    from gear_msgs.msg import EncoderIntervals
     import rclpy
 
-    from gear_msgs.msg import EncoderIntervals
+    from gear_io.sources import open_recording
     from gear_msgs_py.codecs import encoder_intervals_msg
     from gear_msgs_py.topics import ENCODER_QOS, ENCODER_TOPICS
-
-    from gear_encoder_bridge.sources import open_recording
 
     batches = list(open_recording(bag))
     rclpy.init()
@@ -198,7 +197,7 @@ def main() -> int:
         bag = write_rosbag2(Path(tmp) / 'bag', batches, 'mcap')
         print(f'bag written in {time.perf_counter() - t0:.1f} s '
               f'({sum(f.stat().st_size for f in bag.iterdir()) / 1e6:.0f} MB)')
-        from gear_encoder_bridge.sources import open_recording, scan
+        from gear_io.sources import open_recording, scan
 
         t0 = time.perf_counter()
         scan(open_recording(bag))

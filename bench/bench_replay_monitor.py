@@ -19,8 +19,8 @@ TARGET = 20.0
 
 
 def main():
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
+    import rclpy
 
     from gear_msgs_py.diagnosis import parse_status
     from gear_msgs_py.topics import DIAGNOSIS_QOS, DIAGNOSIS_TOPIC

@@ -14,11 +14,11 @@ TARGET = 20 * RIG_RATE
 
 
 def measure(rate: float, batch_size: int, seconds: float = 8.0):
+    from gear_msgs.msg import EncoderIntervals
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
 
-    from gear_msgs.msg import EncoderIntervals
     from gear_msgs_py.topics import ENCODER_QOS, ENCODER_TOPICS
 
     domain = 80 + int(rate) % 10

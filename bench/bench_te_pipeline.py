@@ -21,9 +21,9 @@ Run with ``make bench`` or ``source scripts/env.sh && python bench/bench_te_pipe
 """
 
 import math
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 

@@ -9,8 +9,8 @@ import math
 import sys
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+import rclpy
 from rclpy.executors import ExternalShutdownException
 
 from gear_msgs_py.diagnosis import LEVEL_NAMES, parse_status

@@ -8,10 +8,10 @@ figure; the seed-to-seed spread of the band-limited CF/IF/CLF estimates is about
 """
 import pytest
 
-from gear_encoder_bridge.sources import open_recording
+from gear_io.sources import open_recording
 from gear_msgs_py.estimate import CRACK, HEALTHY
+from gear_rig.rig import load_rig
 from gear_sim.make_bag import main as make_bag
-from gear_sim.rig import load_rig
 from gear_te_monitor.curves import load_or_build_curves
 from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
 

@@ -77,7 +77,7 @@ def test_live_udp_from_the_emulator_to_monitor(processes, ros_node, diagnosis_lo
                    '-p', 'bind:=127.0.0.1', '-p', f'port:={port}')
     assert ros_node.spin_until(lambda: diag, timeout=30)
     env = dict(py_env, ROS_DOMAIN_ID=processes.env['ROS_DOMAIN_ID'])
-    processes.python('-m', 'gear_encoder_bridge.emulator', '--port', port, '--synthetic',
+    processes.python('-m', 'gear_sim.emulator', '--port', port, '--synthetic',
                      '--crack-tooth', 15, '--crack-depth', 0.8, '--revolutions', 60,
                      '--rate', 2, env=env)
     pred = cracked_with_depth(diag)

@@ -8,7 +8,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 INSTALL = REPO / 'install'
-PACKAGES = ('gear_msgs', 'gear_msgs_py', 'gear_sim', 'gear_encoder_bridge', 'gear_te_monitor')
+PACKAGES = ('gear_msgs', 'gear_msgs_py', 'gear_runtime', 'gear_rig', 'gear_io', 'gear_sim',
+            'gear_encoder_bridge', 'gear_te_monitor')
 CONTRACT_EXECUTABLES = {
     'gear_sim': ('sim', 'make_bag'),
     'gear_encoder_bridge': ('replay', 'live'),

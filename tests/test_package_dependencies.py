@@ -7,7 +7,8 @@ import sys
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-PY_PACKAGES = ('gear_msgs_py', 'gear_sim', 'gear_encoder_bridge', 'gear_te_monitor')
+PY_PACKAGES = ('gear_msgs_py', 'gear_runtime', 'gear_rig', 'gear_io', 'gear_sim',
+               'gear_encoder_bridge', 'gear_te_monitor')
 ROSDEP_KEYS = {  # import name -> the package.xml key it needs
     'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
     'matplotlib': 'python3-matplotlib', 'serial': 'python3-serial', 'tqdm': 'python3-tqdm',

@@ -3,9 +3,9 @@ from pathlib import Path
 
 import pytest
 
-from gear_encoder_bridge.sources import open_recording
+from gear_io.sources import open_recording
 from gear_msgs_py.estimate import CRACK, HEALTHY
-from gear_sim.rig import load_rig
+from gear_rig.rig import load_rig
 from gear_te_monitor.curves import load_or_build_curves
 from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
 

@@ -9,17 +9,14 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
-  <exec_depend>gear_msgs</exec_depend>
-  <exec_depend>gear_msgs_py</exec_depend>
-  <exec_depend>gear_sim</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-serial</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
-  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
-  <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>gear_msgs</exec_depend>
+  <exec_depend>gear_msgs_py</exec_depend>
+  <exec_depend>gear_runtime</exec_depend>
+  <exec_depend>gear_io</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-serial</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -12,6 +12,9 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>gear_msgs</exec_depend>
   <exec_depend>gear_msgs_py</exec_depend>
+  <exec_depend>gear_runtime</exec_depend>
+  <exec_depend>gear_rig</exec_depend>
+  <exec_depend>gear_io</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -1,6 +1,4 @@
 """Build description of the gear_sim ament_python package."""
-from glob import glob
-
 from setuptools import find_packages, setup
 
 PACKAGE = 'gear_sim'
@@ -9,11 +7,10 @@ setup(
     name=PACKAGE,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
-    package_data={PACKAGE: ['rigs/*.yaml']},
+    package_data={PACKAGE: ['py.typed']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
-        ('share/' + PACKAGE + '/rigs', glob('gear_sim/rigs/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

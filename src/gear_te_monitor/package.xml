@@ -11,8 +11,12 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>gear_msgs</exec_depend>
   <exec_depend>gear_msgs_py</exec_depend>
+  <exec_depend>gear_runtime</exec_depend>
+  <exec_depend>gear_rig</exec_depend>
+  <exec_depend>gear_io</exec_depend>
   <exec_depend>gear_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
@@ -21,8 +25,6 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
-  <exec_depend>gear_encoder_bridge</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

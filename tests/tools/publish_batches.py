@@ -7,10 +7,10 @@ check every value. Used by the cross-process tests.
 import sys
 import time
 
+from gear_msgs.msg import EncoderIntervals
 import numpy as np
 import rclpy
 
-from gear_msgs.msg import EncoderIntervals
 from gear_msgs_py.batch import EncoderBatch
 from gear_msgs_py.codecs import encoder_intervals_msg
 from gear_msgs_py.topics import ENCODER_QOS, ENCODER_TOPICS

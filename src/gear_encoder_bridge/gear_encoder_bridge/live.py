@@ -1,7 +1,7 @@
 """From counter-device frames to encoder batches, with loss and rejection counters (ROS-free).
 
 :class:`FrameTracker` takes UDP datagrams (one frame each) or serial bytes, validates every
-frame (:mod:`gear_encoder_bridge.frame`), follows each encoder's sequence number and pulse
+frame (:mod:`gear_io.frame`), follows each encoder's sequence number and pulse
 index, and returns the batches to publish. Nothing is silently dropped or altered:
 
 * A frame that fails validation is rejected and counted by reason (:data:`frame.REASONS`).
@@ -23,10 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gear_io.frame import MAX_COUNTS, MAX_FRAME_BYTES, Frame, FrameError, FrameStream, unpack_frame
 from gear_msgs_py.batch import EncoderBatch
-
-from gear_encoder_bridge.frame import (MAX_COUNTS, MAX_FRAME_BYTES, Frame, FrameError,
-                                       FrameStream, unpack_frame)
 
 SEQ_MOD = 2**32
 MAX_EVENTS = 1000

@@ -6,7 +6,7 @@ Usage::
     ros2 run gear_encoder_bridge live --ros-args -p transport:=serial \
         -p device:=/dev/ttyUSB0 -p baud:=921600
 
-The frame format is in the package README (:mod:`gear_encoder_bridge.frame`); validation,
+The frame format is in the package README (:mod:`gear_io.frame`); validation,
 loss detection and counting are :class:`gear_encoder_bridge.live.FrameTracker`. A reader
 thread receives (UDP: a non-blocking socket polled with ``select``; serial: pyserial with a
 short timeout, reopened with exponential backoff when the port disappears) and publishes;
@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import copy
 from functools import partial
-
 import ipaddress
 import math
 import select
@@ -25,17 +24,16 @@ import sys
 import threading
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from gear_msgs.msg import EncoderIntervals
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
-from gear_msgs.msg import EncoderIntervals
+from gear_encoder_bridge.live import FrameTracker, link_health
+from gear_io.frame import MAX_COUNTS, MAX_FRAME_BYTES
 from gear_msgs_py.codecs import encoder_intervals_msg
 from gear_msgs_py.diagnosis import number_string
 from gear_msgs_py.topics import DIAGNOSIS_QOS, DIAGNOSTICS_TOPIC, ENCODER_QOS, ENCODER_TOPICS
-
-from gear_encoder_bridge.frame import MAX_COUNTS, MAX_FRAME_BYTES
-from gear_encoder_bridge.live import FrameTracker, link_health
-from gear_msgs_py.node_main import descriptor, run_node
+from gear_runtime.node_main import descriptor, run_node
 
 DEFAULT_PORT = 47800
 POLL_S = 0.1

@@ -43,9 +43,8 @@ import time
 
 import numpy as np
 
+from gear_io.sources import Recording, RecordingError, ScanResult, scan
 from gear_msgs_py.batch import EncoderBatch
-
-from gear_encoder_bridge.sources import Recording, RecordingError, ScanResult, scan
 
 
 @dataclass(frozen=True)
@@ -132,7 +131,7 @@ def plan_loop(recording: Recording, start_offset_s: float = 0.0, end_offset_s: f
         if eid not in others:
             continue
         limit = others[eid].first_stamp_s + period
-        times = b.stamp_s + np.concatenate(([0.0], np.cumsum(b.intervals)))
+        times = b.edge_times()
         if times[-1] < limit and b.end_pulse_index < others[eid].end_pulse_index:
             continue
         inside = int(np.searchsorted(times[:-1], limit, side='left'))  # start edges t < T

@@ -6,7 +6,7 @@ Usage (``ros2 run`` on a Jazzy install, ``scripts/ros2run`` here)::
         [-p loop:=true] [-p start_offset_s:=1.0] [-p end_offset_s:=5.0] \
         [-r /gear/encoder/pinion:=/rig2/encoder/pinion]
 
-Sources are read through :func:`gear_encoder_bridge.sources.open_recording`; the timeline
+Sources are read through :func:`gear_io.sources.open_recording`; the timeline
 (offsets, loop seams, pacing) is :mod:`gear_encoder_bridge.playback`. This file only declares
 parameters, publishes and logs.
 
@@ -28,7 +28,7 @@ DDS acknowledges a sample once it is in the subscriber's history, not once the a
 has taken it, so acknowledgements alone cannot stop a subscriber whose callbacks are slower
 than the transport from overflowing its own keep-last history (depth >= 50 by contract).
 That needs the consumer's word: a consumer that reports the pulses it has taken on
-``/gear/encoder/consumed`` (:class:`gear_msgs_py.feedback.ConsumerFeedback`, two
+``/gear/encoder/consumed`` (:class:`gear_runtime.feedback.ConsumerFeedback`, two
 lines in a node) is never more than ``consumer_window`` (default 40) batches per topic behind
 what the replay has published, so nothing can be lost at any processing speed. A consumer
 that does not report is protected by the acknowledgement window only; give it a ``rate`` it
@@ -45,22 +45,26 @@ import sys
 import threading
 import time
 
-from rcl_interfaces.msg import (SetParametersResult)
+from diagnostic_msgs.msg import DiagnosticStatus
+from gear_msgs.msg import EncoderIntervals
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from diagnostic_msgs.msg import DiagnosticStatus
-from gear_msgs.msg import EncoderIntervals
-from gear_msgs_py.codecs import encoder_intervals_msg
-from gear_msgs_py.topics import (ENCODER_CONSUMED_QOS, ENCODER_CONSUMED_TOPIC, ENCODER_QOS,
-                                 ENCODER_TOPICS)
-
-from gear_msgs_py.node_main import descriptor as _descriptor, run_node
-from gear_msgs_py.feedback import parse_feedback
 from gear_encoder_bridge.playback import ConsumerWindow, Pacer, plan_loop, playback
-from gear_encoder_bridge.sources import RecordingError, open_recording, scan
+from gear_io.sources import RecordingError, open_recording, scan
+from gear_msgs_py.codecs import encoder_intervals_msg
+from gear_msgs_py.topics import (
+    ENCODER_CONSUMED_QOS,
+    ENCODER_CONSUMED_TOPIC,
+    ENCODER_QOS,
+    ENCODER_TOPICS,
+)
+from gear_runtime.feedback import parse_feedback
+from gear_runtime.node_main import descriptor as _descriptor
+from gear_runtime.node_main import run_node
 
 MAX_RATE = 1000.0
 ACK_SLICE_S = 0.5

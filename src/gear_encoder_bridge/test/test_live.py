@@ -6,14 +6,18 @@ import sys
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parents[2] / 'gear_io' / 'test'))
 from recordings import synthetic_streams  # noqa: E402
 
-from gear_encoder_bridge.emulator import (EmulatorError, check_loopback,  # noqa: E402
-                                          frames_from_streams, garbage_datagrams,
-                                          ticks_from_intervals)
-from gear_encoder_bridge.frame import MAX_FRAME_BYTES, Frame, pack_frame  # noqa: E402
 from gear_encoder_bridge.live import FrameTracker  # noqa: E402
+from gear_io.emulator import (  # noqa: E402
+    EmulatorError,
+    check_loopback,
+    frames_from_streams,
+    garbage_datagrams,
+    ticks_from_intervals,
+)
+from gear_io.frame import MAX_FRAME_BYTES, Frame, pack_frame  # noqa: E402
 
 CLOCK = 80_000_000
 
@@ -138,10 +142,10 @@ def test_emulator_refuses_non_loopback():
 def test_emulator_cli_bad_input_is_one_line(tmp_path):
     for args in (['--port', '9', '--from-npz', str(tmp_path / 'none.npz')],
                  ['--port', '9', '--host', '8.8.8.8', '--from-npz', 'x.npz']):
-        r = subprocess.run([sys.executable, '-m', 'gear_encoder_bridge.emulator', *args],
+        r = subprocess.run([sys.executable, '-m', 'gear_io.emulator', *args],
                            capture_output=True, text=True, timeout=60,
                            env={**__import__('os').environ,
-                                'PYTHONPATH': str(Path(__file__).parents[1]) + ':'
+                                'PYTHONPATH': str(Path(__file__).parents[2] / 'gear_io') + ':'
                                 + __import__('os').environ.get('PYTHONPATH', '')})
         assert r.returncode == 2
         lines = r.stderr.strip().splitlines()

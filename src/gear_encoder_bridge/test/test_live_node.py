@@ -10,12 +10,12 @@ import pytest
 
 pytest.importorskip('gear_msgs.msg', reason='gear_msgs is not built (run make build)')
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parents[2] / 'gear_io' / 'test'))
 from recordings import synthetic_streams  # noqa: E402
 
 from conftest import installed_executable  # noqa: E402
-from gear_encoder_bridge.emulator import frames_from_streams, stream_udp  # noqa: E402
-from gear_encoder_bridge.frame import pack_frame  # noqa: E402
+from gear_io.emulator import frames_from_streams, stream_udp  # noqa: E402
+from gear_io.frame import pack_frame  # noqa: E402
 
 pytestmark = pytest.mark.skipif(
     not installed_executable('gear_encoder_bridge', 'live').exists(),
@@ -199,7 +199,7 @@ def test_emulator_cli_from_npz_into_live(processes, ros_node, tmp_path):
     rx = Receiver(ros_node)
     proc = processes.node('gear_encoder_bridge', 'live', '--ros-args', '-p', f'port:={port}')
     rx.wait_for_publisher(proc)
-    emu = processes.python('-m', 'gear_encoder_bridge.emulator', '--port', port,
+    emu = processes.python('-m', 'gear_io.emulator', '--port', port,
                            '--from-npz', npz, '--rate', '20', '--frame-counts', '1800')
     emu.wait(timeout=60)
     rc, out, err = processes.stop(emu)

@@ -6,11 +6,11 @@ import sys
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).parents[2] / 'gear_io' / 'test'))
 from recordings import GEAR_S, PINION_S, synthetic_streams  # noqa: E402
 
 from gear_encoder_bridge.playback import Pacer, plan_loop, playback  # noqa: E402
-from gear_encoder_bridge.sources import RecordingError, open_recording  # noqa: E402
+from gear_io.sources import RecordingError, open_recording  # noqa: E402
 
 
 @pytest.fixture

@@ -8,9 +8,8 @@ import pytest
 
 pytest.importorskip('gear_msgs.msg', reason='gear_msgs is not built (run make build)')
 
-sys.path.insert(0, str(Path(__file__).parent))
-from recordings import (batches_of, log_time_ns, synthetic_streams,  # noqa: E402
-                        write_mcap_ros2, write_rosbag2)
+sys.path.insert(0, str(Path(__file__).parents[2] / 'gear_io' / 'test'))
+from recordings import batches_of, log_time_ns, synthetic_streams, write_mcap_ros2, write_rosbag2  # noqa: E402
 
 from conftest import installed_executable  # noqa: E402
 
@@ -218,7 +217,7 @@ def test_csv_counts_with_clock_parameter(processes, ros_node, tmp_path):
 
 
 def test_slow_consumer_with_feedback_loses_nothing(processes, ros_node, bag, expected):
-    from gear_msgs_py.feedback import ConsumerFeedback
+    from gear_runtime.feedback import ConsumerFeedback
 
     feedback = ConsumerFeedback(ros_node)
     rx = Receiver(ros_node)

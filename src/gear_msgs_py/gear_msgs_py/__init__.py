@@ -7,4 +7,7 @@ Modules:
     estimate: :class:`CrackEstimate`, the plain dataclass of ``gear_msgs/CrackEstimate``.
     diagnosis: building and parsing the ``DiagnosticArray`` on ``/gear/diagnosis``.
     typestore: a rosbags typestore with the ``gear_msgs`` types, for bags without a build.
+
+The ROS runtime helpers the nodes share (``node_main``, consumer feedback) are in
+:mod:`gear_runtime`.
 """

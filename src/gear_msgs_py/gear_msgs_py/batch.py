@@ -1,7 +1,30 @@
-"""The ROS-free form of one ``gear_msgs/EncoderIntervals`` message."""
+"""The ROS-free form of one ``gear_msgs/EncoderIntervals`` message, and its edge times."""
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+
+def edge_times(intervals: ArrayLike, t0: float = 0.0) -> NDArray[np.float64]:
+    """Edge times of consecutive intervals: ``t[0] = t0``, ``t[i+1] = t[i] + intervals[i]`` [s].
+
+    The one place where intervals become edge times (paper eq. 19: an encoder reports the
+    time between pulses, so the edges are their running sum). The sum runs in order from
+    ``t0`` with one rounding per edge, so two callers that start from the same ``t0`` get
+    bit-identical times.
+
+    Args:
+        intervals: Pulse intervals [s], in edge order.
+        t0: Time of the first edge [s].
+
+    Returns:
+        float64 array of ``len(intervals) + 1`` edge times [s].
+    """
+    dt = np.asarray(intervals, dtype=np.float64).ravel()
+    t = np.empty(dt.size + 1)
+    t[0] = t0
+    t[1:] = dt
+    return np.cumsum(t, out=t)
 
 
 @dataclass(frozen=True)
@@ -24,6 +47,10 @@ class EncoderBatch:
     stamp_s: float
     intervals: np.ndarray
     frame_id: str = ''
+
+    def edge_times(self) -> NDArray[np.float64]:
+        """Rig times of the batch's ``len(intervals) + 1`` edges, from ``stamp_s`` [s]."""
+        return edge_times(self.intervals, self.stamp_s)
 
     @property
     def end_pulse_index(self) -> int:

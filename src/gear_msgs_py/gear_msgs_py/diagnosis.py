@@ -8,7 +8,7 @@ a person reads, and one ``KeyValue`` per number whose value is a plain number st
 """
 import math
 
-from gear_msgs_py.estimate import (COLLECTING, CRACK, FAULT, HEALTHY, INT_KEYS, CrackEstimate)
+from gear_msgs_py.estimate import COLLECTING, CRACK, FAULT, HEALTHY, INT_KEYS, CrackEstimate
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR', STALE: 'STALE'}

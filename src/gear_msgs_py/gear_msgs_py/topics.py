@@ -43,7 +43,7 @@ ENCODER_CONSUMED_TOPIC = '/gear/encoder/consumed'
 of the encoder topics publishes a ``diagnostic_msgs/DiagnosticStatus`` named after itself
 with one ``KeyValue`` per encoder, key the encoder id, value the end pulse index it has
 taken. ``replay`` at rate 0 then never runs more than its ``consumer_window`` batches ahead
-of it (gear_msgs_py.feedback)."""
+of it (gear_runtime.feedback)."""
 ENCODER_CONSUMED_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=10,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)

@@ -3,9 +3,16 @@ import numpy as np
 import pytest
 
 from gear_msgs_py.batch import EncoderBatch
-from gear_msgs_py.codecs import (angle_signal_angles_deg, angle_signal_msg, angle_signal_values,
-                                 check_float64, encoder_batch_from_msg, encoder_intervals_msg,
-                                 stamp_to_time, time_to_stamp)
+from gear_msgs_py.codecs import (
+    angle_signal_angles_deg,
+    angle_signal_msg,
+    angle_signal_values,
+    check_float64,
+    encoder_batch_from_msg,
+    encoder_intervals_msg,
+    stamp_to_time,
+    time_to_stamp,
+)
 
 pytest.importorskip('gear_msgs.msg', reason='gear_msgs is not built (run make build)')
 

@@ -3,9 +3,18 @@ import math
 
 import pytest
 
-from gear_msgs_py.diagnosis import (ERROR, OK, STALE, WARN, diagnosis_array, diagnosis_status,
-                                    estimate_from_status, number_string, parse_status,
-                                    summary_line)
+from gear_msgs_py.diagnosis import (
+    ERROR,
+    OK,
+    STALE,
+    WARN,
+    diagnosis_array,
+    diagnosis_status,
+    estimate_from_status,
+    number_string,
+    parse_status,
+    summary_line,
+)
 from gear_msgs_py.estimate import COLLECTING, CRACK, FAULT, HEALTHY, NUMBER_KEYS, CrackEstimate
 
 pytest.importorskip('diagnostic_msgs.msg')

@@ -4,9 +4,15 @@ import pytest
 
 from gear_msgs_py.batch import EncoderBatch
 from gear_msgs_py.estimate import CRACK, CrackEstimate
-from gear_msgs_py.typestore import (ANGLE_SIGNAL, CRACK_ESTIMATE, ENCODER_INTERVALS,
-                                    deserialize_encoder_intervals, gear_typestore,
-                                    msg_definitions, serialize_encoder_intervals)
+from gear_msgs_py.typestore import (
+    ANGLE_SIGNAL,
+    CRACK_ESTIMATE,
+    ENCODER_INTERVALS,
+    deserialize_encoder_intervals,
+    gear_typestore,
+    msg_definitions,
+    serialize_encoder_intervals,
+)
 
 SIZES = {'bool': 1, 'int8': 1, 'uint8': 1, 'byte': 1, 'char': 1, 'int16': 2, 'uint16': 2,
          'int32': 4, 'uint32': 4, 'float32': 4, 'int64': 8, 'uint64': 8, 'float64': 8}

@@ -72,16 +72,16 @@ SI units inside: m, kg, s, N, rad.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg
 
 if TYPE_CHECKING:
-    from gear_sim.rig import Rig
+    from gear_rig.rig import Rig
     from gear_sim.stiffness import CrackSpec
 
 __all__ = [
@@ -163,8 +163,8 @@ class ModelParameters:
 
     @classmethod
     def from_rig(cls, rig: Rig) -> ModelParameters:
-        """Collect the model parameters of a rig (base radii from gear_sim.geometry)."""
-        from gear_sim.geometry import Geometry
+        """Collect the model parameters of a rig (base radii from gear_rig.geometry)."""
+        from gear_rig.geometry import Geometry
 
         g = Geometry.from_rig(rig)
         mo = rig.model

@@ -53,9 +53,9 @@ SI units: s, rad, Hz.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -64,7 +64,7 @@ from gear_msgs_py.batch import EncoderBatch
 from gear_sim.dynamics import EncoderAngles, Response, steady_state
 
 if TYPE_CHECKING:
-    from gear_sim.rig import Rig
+    from gear_rig.rig import Rig
     from gear_sim.stiffness import CrackSpec
 
 __all__ = [

@@ -59,9 +59,9 @@ def main(argv=None) -> int:
 
 
 def _run(args) -> int:
+    from gear_io.bag_writer import RecordingExistsError, drop_pulses, write_bag
+    from gear_rig.rig import RigError, load_rig
     from gear_sim.encoder import CounterSettings, EncoderStream, SpeedDrift
-    from gear_sim.recording import RecordingExistsError, drop_pulses, write_bag
-    from gear_sim.rig import RigError, load_rig
     from gear_sim.scenario import Scenario, scenario_problem, scenario_rig
 
     def fail(msg: str) -> int:

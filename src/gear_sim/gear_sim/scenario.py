@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 
-from gear_sim.rig import Rig
+from gear_rig.rig import Rig
 from gear_sim.stiffness import CrackSpec
 
 MAX_SPEED_RPM = 20000.0

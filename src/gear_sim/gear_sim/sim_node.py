@@ -11,16 +11,16 @@ from __future__ import annotations
 
 import time
 
+from gear_msgs.msg import EncoderIntervals
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 
-from gear_msgs.msg import EncoderIntervals
 from gear_msgs_py.codecs import encoder_intervals_msg
-from gear_msgs_py.node_main import descriptor, run_node
 from gear_msgs_py.topics import ENCODER_QOS, ENCODER_TOPICS
+from gear_rig.rig import RigError, load_rig
+from gear_runtime.node_main import descriptor, run_node
 from gear_sim.encoder import CounterSettings, EncoderStream, SpeedDrift
-from gear_sim.rig import RigError, load_rig
 from gear_sim.scenario import MAX_SPEED_RPM, Scenario, scenario_problem, scenario_rig
 
 TICK_S = 0.01
@@ -165,5 +165,5 @@ class SimNode(Node):
 
 
 def main(args=None) -> int:
-    """Run the node until Ctrl-C (Jazzy idiom, :mod:`gear_msgs_py.node_main`)."""
+    """Run the node until Ctrl-C (Jazzy idiom, :mod:`gear_runtime.node_main`)."""
     return run_node(SimNode, 'sim', (RigError, ValueError, OSError), args)

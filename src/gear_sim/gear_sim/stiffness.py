@@ -48,16 +48,17 @@ Pure numpy; no rclpy import.
 
 from __future__ import annotations
 
-import math
-import threading
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
+import math
+import threading
+
 import numpy as np
 
-from gear_sim.geometry import Geometry, wrap_angle
-from gear_sim.rig import Rig
+from gear_rig.geometry import Geometry, wrap_angle
+from gear_rig.rig import Rig
 
 __all__ = [
     "GAUSS_NODES",

@@ -17,11 +17,11 @@ import math
 
 import numpy as np
 import pytest
-from gear_sim.geometry import Geometry
-from gear_sim.rig import load_rig
-from gear_sim.stiffness import CrackSpec, mesh_stiffness
 
+from gear_rig.geometry import Geometry
+from gear_rig.rig import load_rig
 from gear_sim import dynamics as dyn
+from gear_sim.stiffness import CrackSpec, mesh_stiffness
 
 KM_MEAN_REF = 1.2556e8
 

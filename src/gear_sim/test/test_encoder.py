@@ -10,9 +10,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
+from scipy.interpolate import PchipInterpolator
 
 from gear_msgs_py.batch import EncoderBatch
-import pytest
+from gear_rig.rig import load_rig
+from gear_sim import dynamics as dyn
 from gear_sim.encoder import (
     CounterSettings,
     EdgeTables,
@@ -20,11 +23,7 @@ from gear_sim.encoder import (
     SpeedDrift,
     solve_edge_times,
 )
-from gear_sim.rig import load_rig
 from gear_sim.stiffness import CrackSpec
-from scipy.interpolate import PchipInterpolator
-
-from gear_sim import dynamics as dyn
 
 LINES = 3600
 DTHETA = 2 * math.pi / LINES

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from gear_sim.geometry import Geometry, contact_zone
-from gear_sim.rig import load_rig
+from gear_rig.geometry import Geometry, contact_zone
+from gear_rig.rig import load_rig
 from gear_sim.stiffness import (
     CrackSpec,
     bending_shear_axial_compliances,

@@ -104,7 +104,7 @@ def add_cache_argument(parser: argparse.ArgumentParser, flag: str = '--curves-ca
 
 def load_rig_or_fail(path: str | None):
     """The rig of ``--rig`` (None: the default rig); a bad file is a :class:`CliError`."""
-    from gear_sim.rig import RigError, load_rig
+    from gear_rig.rig import RigError, load_rig
 
     try:
         return load_rig(path)
@@ -139,10 +139,20 @@ def curves_for(rig, max_order: int, n_avg: int, cache_dir: str | None,
     Raises:
         CliError: The cache directory cannot be created or written, or holds a damaged file.
     """
-    from gear_te_monitor.curves import (DEFAULT_SEEDS, build_curves, default_cache_dir,
-                                        default_curves_key, load_or_build_curves)
-    from gear_te_monitor.estimator import (DEFAULT_DEPTHS, IndicatorCurves, curves_cache_path,
-                                           load_cached_curves, save_cached_curves)
+    from gear_te_monitor.curves import (
+        DEFAULT_SEEDS,
+        build_curves,
+        default_cache_dir,
+        default_curves_key,
+        load_or_build_curves,
+    )
+    from gear_te_monitor.estimator import (
+        DEFAULT_DEPTHS,
+        IndicatorCurves,
+        curves_cache_path,
+        load_cached_curves,
+        save_cached_curves,
+    )
 
     cache = Path(cache_dir).expanduser() if cache_dir else default_cache_dir()
     if cache.exists() and not cache.is_dir():

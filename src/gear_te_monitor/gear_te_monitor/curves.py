@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gear_te_monitor.estimator import (DEFAULT_DEPTHS, IndicatorCurves, cached_curves)
+from gear_te_monitor.estimator import DEFAULT_DEPTHS, IndicatorCurves, cached_curves
 from gear_te_monitor.indicators import INDICATOR_KEYS, indicators
 from gear_te_monitor.te import te_speed_revolutions
 from gear_te_monitor.tsa import band_limit, tsa

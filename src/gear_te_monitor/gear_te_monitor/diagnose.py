@@ -5,7 +5,7 @@ Usage (contract)::
     diagnose BAG --json FILE [--figures DIR] [--rig FILE] [--revolutions N]
              [--curves-cache DIR] [--no-progress]
 
-BAG is anything :func:`gear_encoder_bridge.sources.open_recording` reads: a rosbag2
+BAG is anything :func:`gear_io.sources.open_recording` reads: a rosbag2
 directory (mcap or sqlite3 storage), a bare ``.mcap`` file, or a CSV/NPZ DAQ export. Every
 batch goes through :class:`gear_te_monitor.pipeline.MonitorPipeline`, the live node's own
 chain, as fast as it can; the diagnosis is that of the TSA over the last N complete
@@ -41,9 +41,18 @@ from pathlib import Path
 import sys
 import time
 
-from gear_te_monitor.cli import (CliError, Parser, add_cache_argument, add_rig_argument,
-                                 curves_for, load_rig_or_fail, positive_int, progress_bar,
-                                 run_main, write_json)
+from gear_te_monitor.cli import (
+    CliError,
+    Parser,
+    add_cache_argument,
+    add_rig_argument,
+    curves_for,
+    load_rig_or_fail,
+    positive_int,
+    progress_bar,
+    run_main,
+    write_json,
+)
 
 PROG = 'diagnose'
 DEFAULT_REVOLUTIONS = 10
@@ -199,7 +208,7 @@ def diagnosis_json(run: Replay, rig, settings, recording_info=None, curves_path=
 
 
 def _open(bag: Path):
-    from gear_encoder_bridge.sources import RecordingError, open_recording
+    from gear_io.sources import RecordingError, open_recording
 
     try:
         rec = open_recording(bag)
@@ -214,7 +223,7 @@ def _open(bag: Path):
 
 
 def _batches(rec):
-    from gear_encoder_bridge.sources import RecordingError
+    from gear_io.sources import RecordingError
 
     try:
         yield from rec.batches()

@@ -19,9 +19,17 @@ from __future__ import annotations
 import math
 import sys
 
-from gear_te_monitor.cli import (Parser, add_cache_argument, add_rig_argument, curves_for,
-                                 finite_float, load_rig_or_fail, positive_int, run_main,
-                                 write_json)
+from gear_te_monitor.cli import (
+    Parser,
+    add_cache_argument,
+    add_rig_argument,
+    curves_for,
+    finite_float,
+    load_rig_or_fail,
+    positive_int,
+    run_main,
+    write_json,
+)
 from gear_te_monitor.indicators import INDICATOR_KEYS
 
 PROG = 'estimate_depth'

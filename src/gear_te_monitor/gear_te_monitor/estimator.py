@@ -12,15 +12,15 @@ holds the curves' container, its on-disk cache and the inversion. It imports no 
 
 from __future__ import annotations
 
-import hashlib
-import json
-from functools import lru_cache
-import math
-import os
-import tempfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from functools import lru_cache
+import hashlib
+import json
+import math
+import os
 from pathlib import Path
+import tempfile
 from typing import Literal
 
 import numpy as np

@@ -254,7 +254,7 @@ def contact_zones_figure(path: Path, analysis, geom) -> Path:
     """Fig. 10: contact zones of all pinion teeth with the detected zone; and a close-up."""
     from matplotlib.patches import Patch
 
-    from gear_sim.geometry import contact_zones
+    from gear_rig.geometry import contact_zones
 
     zones = np.degrees(contact_zones(geom))
     n = geom.N1

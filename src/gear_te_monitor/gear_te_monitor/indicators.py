@@ -11,14 +11,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-#: Indicator names, in the order of the paper and of the CrackEstimate message.
-INDICATOR_KEYS: tuple[str, ...] = (
-    "crest_factor",
-    "impulse_factor",
-    "clearance_factor",
-    "s_r",
-    "s_alpha",
-)
+# Indicator names, in the order of the paper and of the CrackEstimate message: one home, the
+# message's dataclass; re-exported here for the science modules.
+from gear_msgs_py.estimate import INDICATOR_KEYS
+
+__all__ = ["INDICATOR_KEYS", "clearance_factor", "crest_factor", "impulse_factor", "indicators",
+           "s_alpha", "s_r"]
 
 
 def _signal(x: ArrayLike) -> NDArray[np.float64]:

@@ -11,8 +11,8 @@ meant for reports and messages. The module imports no ROS code.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray

@@ -17,23 +17,35 @@ import math
 import threading
 import time
 
-import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from gear_msgs.msg import AngleSignal, EncoderIntervals
+from gear_msgs.msg import CrackEstimate as CrackEstimateMsg
+import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from gear_msgs.msg import AngleSignal, CrackEstimate as CrackEstimateMsg, EncoderIntervals
 from gear_msgs_py.codecs import angle_signal_msg, encoder_batch_from_msg
 from gear_msgs_py.diagnosis import STALE, diagnosis_array, diagnosis_status
 from gear_msgs_py.estimate import COLLECTING, CrackEstimate, crack_estimate_msg
-from gear_msgs_py.feedback import ConsumerFeedback
-from gear_msgs_py.node_main import descriptor, run_node
-from gear_msgs_py.topics import (CRACK_QOS, CRACK_TOPIC, DIAGNOSIS_QOS, DIAGNOSIS_TOPIC,
-                                 DIAGNOSTICS_TOPIC, ENCODER_QOS, ENCODER_TOPICS,
-                                 MOVING_AVERAGE_QOS, MOVING_AVERAGE_TOPIC, TE_SPEED_QOS,
-                                 TE_SPEED_TOPIC, TSA_QOS, TSA_TOPIC)
-from gear_sim.rig import RigError, load_rig
+from gear_msgs_py.topics import (
+    CRACK_QOS,
+    CRACK_TOPIC,
+    DIAGNOSIS_QOS,
+    DIAGNOSIS_TOPIC,
+    DIAGNOSTICS_TOPIC,
+    ENCODER_QOS,
+    ENCODER_TOPICS,
+    MOVING_AVERAGE_QOS,
+    MOVING_AVERAGE_TOPIC,
+    TE_SPEED_QOS,
+    TE_SPEED_TOPIC,
+    TSA_QOS,
+    TSA_TOPIC,
+)
+from gear_rig.rig import RigError, load_rig
+from gear_runtime.feedback import ConsumerFeedback
+from gear_runtime.node_main import descriptor, run_node
 from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
 
 MM_PER_M = 1e3
@@ -277,5 +289,5 @@ class MonitorNode(Node):
 
 
 def main(args=None) -> int:
-    """Run the monitor until Ctrl-C (Jazzy idiom, :mod:`gear_msgs_py.node_main`)."""
+    """Run the monitor until Ctrl-C (Jazzy idiom, :mod:`gear_runtime.node_main`)."""
     return run_node(MonitorNode, 'monitor', (RigError, OSError), args, events=True)

@@ -18,11 +18,16 @@ import numpy as np
 
 from gear_msgs_py.batch import EncoderBatch
 from gear_msgs_py.estimate import COLLECTING, CRACK, FAULT, HEALTHY, CrackEstimate
-from gear_te_monitor.estimator import (RATIO_KEYS, DepthEstimate, IndicatorCurves,
-                                       estimate_depth)
+from gear_te_monitor.estimator import RATIO_KEYS, DepthEstimate, IndicatorCurves, estimate_depth
 from gear_te_monitor.indicators import INDICATOR_KEYS, indicators
-from gear_te_monitor.localiser import (DETECT_REL, DETECT_SIGMA, THRESH_REL, THRESH_SIGMA,
-                                       LocaliserResult, localise)
+from gear_te_monitor.localiser import (
+    DETECT_REL,
+    DETECT_SIGMA,
+    THRESH_REL,
+    THRESH_SIGMA,
+    LocaliserResult,
+    localise,
+)
 from gear_te_monitor.te import TeRevolution, TeSpeedStream, sample_angles
 from gear_te_monitor.tsa import TsaAccumulator, band_limit, condition_metrics
 
@@ -92,7 +97,7 @@ def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
     Args:
         tsa_x: TSA of the TE speed over ``revolutions`` revolutions [m/s].
         n_teeth: Pinion teeth N1.
-        contact_zones: (N1, 2) tooth contact zones [rad] (gear_sim.geometry.contact_zones).
+        contact_zones: (N1, 2) tooth contact zones [rad] (gear_rig.geometry.contact_zones).
         settings: Chain settings.
         curves: Indicator curves for the depth; None = no depth estimate.
         revolutions: Revolutions behind the TSA (reported).
@@ -173,14 +178,14 @@ class MonitorPipeline:
     """Streaming chain from EncoderIntervals batches to diagnoses (node and CLI share it).
 
     Args:
-        rig: Rig description (gear_sim.rig.Rig): teeth, base radii, encoder lines, zones.
+        rig: Rig description (gear_rig.rig.Rig): teeth, base radii, encoder lines, zones.
         settings: Chain settings.
         curves: Indicator curves for the depth estimate (may be set later).
     """
 
     def __init__(self, rig, settings: MonitorSettings = MonitorSettings(),
                  curves: IndicatorCurves | None = None):
-        from gear_sim.geometry import contact_zones
+        from gear_rig.geometry import contact_zones
 
         geom = rig.geometry
         self.rig = rig

@@ -43,15 +43,17 @@ SI units throughout (s, rad, m, m/s); the module imports no ROS code.
 
 from __future__ import annotations
 
-import copy
-import math
 from collections import deque
 from collections.abc import Iterable, Sequence
+import copy
 from dataclasses import dataclass, field
+import math
 from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from gear_msgs_py.batch import edge_times
 
 PINION = "pinion"
 GEAR = "gear"
@@ -397,10 +399,7 @@ class _Track:
             bad = np.flatnonzero(~ok)
             dt = dt.copy()
             dt[bad] = np.interp(bad, idx, dt[idx])
-        t_edges = np.empty(dt.size + 1)
-        t_edges[0] = t_start
-        t_edges[1:] = dt
-        t_edges = t_edges.cumsum()  # sequential: t(k0 + i) = t_start + dt_0 + ... (step 1)
+        t_edges = edge_times(dt, t_start)  # sequential: t(k0 + i) = t_start + dt_0 + ... (step 1)
         if use_stamp:
             self._set_anchor(stamp, t_start)
         self.t_last = float(t_edges[-1])

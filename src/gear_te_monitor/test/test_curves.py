@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
+from gear_rig.rig import load_rig
 from gear_sim.encoder import CounterSettings
-from gear_sim.rig import load_rig
 from gear_te_monitor.curves import build_curves, curves_key, simulated_tsa
 from gear_te_monitor.estimator import estimate_depth
 from gear_te_monitor.indicators import INDICATOR_KEYS, indicators

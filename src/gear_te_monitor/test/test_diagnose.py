@@ -82,8 +82,8 @@ def test_figures_are_written(cracked):
 
 
 def test_same_answer_as_the_pipeline_itself(bags, curves_cache, cracked):
-    from gear_encoder_bridge.sources import open_recording
-    from gear_sim.rig import load_rig
+    from gear_io.sources import open_recording
+    from gear_rig.rig import load_rig
     from gear_te_monitor.curves import load_or_build_curves
     from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
 
@@ -159,7 +159,7 @@ def string_only_bag(path, _bags):
 
 
 def pinion_only_bag(path, bags):
-    from gear_encoder_bridge.sources import open_recording
+    from gear_io.sources import open_recording
     from gear_msgs_py.typestore import ENCODER_INTERVALS, serialize_encoder_intervals
 
     raws = [serialize_encoder_intervals(b) for e, b in open_recording(bags('cracked'))

@@ -355,9 +355,9 @@ def test_localise_checks_contact_zone_count() -> None:
 
 def test_paper_zone_with_gear_sim_contact_zones() -> None:
     """Checks 3-4 through gear_sim's contact zones of the default (Table 1) rig."""
-    from gear_sim.geometry import Geometry
-    from gear_sim.geometry import contact_zones as sim_contact_zones
-    from gear_sim.rig import load_rig
+    from gear_rig.geometry import Geometry
+    from gear_rig.geometry import contact_zones as sim_contact_zones
+    from gear_rig.rig import load_rig
 
     zones = sim_contact_zones(Geometry.from_rig(load_rig()))
     assert zones.shape == (N1, 2)

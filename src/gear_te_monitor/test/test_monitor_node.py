@@ -11,10 +11,6 @@ pytest.importorskip('gear_msgs.msg', reason='gear_msgs is not built (run make bu
 from gear_msgs_py.diagnosis import ERROR, STALE, WARN  # noqa: E402
 
 
-
-
-
-
 def test_diagnosis_numbers_agree_with_crack_topic(processes, ros_node, diagnosis_log,
                                                   start_monitor):
     from gear_msgs.msg import AngleSignal, CrackEstimate
@@ -123,8 +119,8 @@ def test_lost_pulses_give_nan_samples_and_the_node_keeps_running(processes, ros_
     from gear_msgs_py.batch import EncoderBatch
     from gear_msgs_py.codecs import encoder_intervals_msg
     from gear_msgs_py.topics import ENCODER_QOS, ENCODER_TOPICS, TE_SPEED_QOS, TE_SPEED_TOPIC
+    from gear_rig.rig import load_rig
     from gear_sim.encoder import EncoderStream
-    from gear_sim.rig import load_rig
 
     te = []
     ros_node.create_subscription(AngleSignal, TE_SPEED_TOPIC,

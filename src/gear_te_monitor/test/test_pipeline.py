@@ -6,7 +6,7 @@ import pytest
 
 from gear_msgs_py.batch import EncoderBatch
 from gear_msgs_py.estimate import COLLECTING, FAULT, HEALTHY
-from gear_sim.rig import load_rig
+from gear_rig.rig import load_rig
 from gear_te_monitor.estimator import DepthEstimate
 from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings, combined_depth
 
@@ -65,7 +65,7 @@ def test_rigid_pair_is_healthy_with_the_right_speed(rig):
 
 
 def test_perfectly_rigid_pair_is_healthy_and_an_all_zero_tsa_does_not_crash(rig):
-    from gear_sim.geometry import contact_zones
+    from gear_rig.geometry import contact_zones
     from gear_te_monitor.pipeline import analyse
 
     _, a = run(rig, rigid_batches(12))

@@ -8,16 +8,15 @@ linear interpolation: h^2/8, times max|d^3 phi/dt^3|) or from float64 rounding.
 
 from __future__ import annotations
 
-import heapq
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+import heapq
+import math
 
 import numpy as np
 import pytest
 
 from gear_msgs_py.batch import EncoderBatch
-
 from gear_te_monitor import te as TE
 from gear_te_monitor import tsa as TSA
 
@@ -650,7 +649,7 @@ def lossy_batches(
 ) -> list[EncoderBatch]:
     """Batches of ``size`` intervals without the intervals where ``lost`` is True.
 
-    Like gear_sim.recording.drop_pulses: a batch with lost intervals becomes pieces that
+    Like gear_io.bag_writer.drop_pulses: a batch with lost intervals becomes pieces that
     keep their true first_pulse_index and stamp (a gap in the index = lost pulses).
     """
     dt = np.diff(t)

@@ -2,13 +2,11 @@
 
 Usage::
 
-    python -m gear_encoder_bridge.emulator --port 47800 --from-npz rec.npz [--rate 1]
-    python -m gear_encoder_bridge.emulator --port 47800 --synthetic --crack-tooth 15 \
-        --crack-depth 0.8 --revolutions 40
+    python -m gear_io.emulator --port 47800 --from-npz rec.npz [--rate 1]
 
-``--from-npz`` takes the interval arrays ``pinion`` and ``gear`` [s] of an NPZ DAQ file;
-``--synthetic`` takes them from gear_sim's encoder model (:class:`gear_sim.encoder.
-EncoderStream`, the paper's rig unless ``--rig``), whose counter already counts in ticks.
+``--from-npz`` takes the interval arrays ``pinion`` and ``gear`` [s] of an NPZ DAQ file. The
+frames of the gear model (``--synthetic``) come from :mod:`gear_sim.emulator`, which uses the
+same options and :func:`serve`, so this module needs no simulator.
 Intervals are turned into timer ticks by a free-running counter of ``--clock-hz`` shared by
 both encoders (edge times are floored to ticks, so the counts never drift from the edge
 times), cut into frames of ``--frame-counts`` and sent when their last edge has happened
@@ -24,7 +22,7 @@ the machine.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 import heapq
 import ipaddress
@@ -36,7 +34,8 @@ import zlib
 
 import numpy as np
 
-from gear_encoder_bridge.frame import MAX_COUNTS, Frame, pack_frame
+from gear_io.frame import MAX_COUNTS, Frame, pack_frame
+from gear_msgs_py.batch import edge_times
 
 DEFAULT_CLOCK_HZ = 80_000_000
 
@@ -59,7 +58,7 @@ def ticks_from_intervals(intervals: np.ndarray, clock_hz: int, t0_s: float = 0.0
     Raises:
         EmulatorError: If two edges fall on the same tick (interval below one tick).
     """
-    times = t0_s + np.concatenate(([0.0], np.cumsum(np.asarray(intervals, np.float64))))
+    times = edge_times(intervals, t0_s)
     ticks = np.floor(times * clock_hz).astype(np.uint64)
     diffs = np.diff(ticks)
     if diffs.size and (diffs.min() < 1 or diffs.max() >= 2**32):
@@ -94,38 +93,6 @@ def frames_from_streams(streams: dict[str, np.ndarray], clock_hz: int = DEFAULT_
             ticks = ticks_from_intervals(streams[eid], clock_hz)
             per.append(frames_from_ticks(eid, ticks, clock_hz, frame_counts))
     return list(heapq.merge(*per, key=lambda f: f.due_s))
-
-
-def synthetic_frames(revolutions: int | None, crack_tooth: int = 15, crack_depth: float = 0.0,
-                     speed_rpm: float | None = None, seed: int = 0, rig_path: str | None = None,
-                     frame_counts: int = 3600) -> Iterator[TimedFrame]:
-    """Frames from gear_sim's encoder model (endless if ``revolutions`` is None).
-
-    The model's counter counts in ticks of ``rig.encoder.clock_hz``; its intervals are those
-    counts divided by the clock, so the counts are recovered exactly.
-    """
-    try:
-        from gear_sim.encoder import EncoderStream
-        from gear_sim.rig import load_rig
-        from gear_sim.stiffness import CrackSpec
-    except ImportError as exc:
-        raise EmulatorError(f'--synthetic needs gear_sim ({exc}); use --from-npz') from None
-    rig = load_rig(rig_path)
-    clock = rig.encoder.clock_hz
-    if not clock or clock != int(clock):
-        raise EmulatorError(f'the rig\'s encoder clock_hz {clock!r} is not an integer Hz')
-    clock = int(clock)
-    crack = CrackSpec(int(crack_tooth), float(crack_depth)) if crack_depth > 0 else None
-    stream = EncoderStream(rig, crack, batch_size=frame_counts, revolutions=revolutions,
-                           seed=seed, speed_rpm=speed_rpm)
-    seq = {'pinion': 0, 'gear': 0}
-    for b in stream:
-        counts = np.rint(b.intervals * clock).astype(np.uint32)
-        ticks0 = int(round(b.stamp_s * clock))
-        frame = Frame(b.encoder_id, seq[b.encoder_id], clock, b.first_pulse_index, ticks0,
-                      counts)
-        seq[b.encoder_id] += 1
-        yield TimedFrame((ticks0 + int(counts.sum(dtype=np.uint64))) / clock, frame)
 
 
 def garbage_datagrams(seed: int = 0) -> Iterator[bytes]:
@@ -240,55 +207,34 @@ def _looped(frames: list[TimedFrame]) -> Iterator[TimedFrame]:
         n += 1
 
 
-def main(argv=None) -> int:
-    """The emulator CLI; exit 0, or 2 with one line on stderr for bad input."""
-    ap = argparse.ArgumentParser(prog='python -m gear_encoder_bridge.emulator',
-                                 description='Counter-device emulator (UDP to loopback).')
+def emulator_parser(prog: str, description: str) -> argparse.ArgumentParser:
+    """The options every emulator front end shares: destination, framing, pacing, faults."""
+    ap = argparse.ArgumentParser(prog=prog, description=description)
     ap.add_argument('--port', type=int, required=True, help='destination UDP port')
     ap.add_argument('--host', default='127.0.0.1', help='loopback address (default 127.0.0.1)')
-    src = ap.add_mutually_exclusive_group(required=True)
-    src.add_argument('--from-npz', metavar='FILE', help='NPZ with pinion and gear intervals [s]')
-    src.add_argument('--synthetic', action='store_true', help='gear_sim encoder model')
-    ap.add_argument('--rig', help='rig YAML for --synthetic (default: Table 1)')
-    ap.add_argument('--crack-tooth', type=int, default=15)
-    ap.add_argument('--crack-depth', type=float, default=0.0, help='0 = healthy')
-    ap.add_argument('--speed-rpm', type=float, default=None)
-    ap.add_argument('--revolutions', type=int, default=None,
-                    help='pinion revolutions to send (--synthetic; default endless)')
-    ap.add_argument('--seed', type=int, default=0)
-    ap.add_argument('--clock-hz', type=int, default=DEFAULT_CLOCK_HZ,
-                    help='timer clock for --from-npz [Hz]')
     ap.add_argument('--frame-counts', type=int, default=3600, help='counts per frame')
     ap.add_argument('--rate', type=float, default=1.0, help='1 = real time, 0 = no pause')
-    ap.add_argument('--loop', action='store_true', help='repeat --from-npz endlessly')
     ap.add_argument('--drop-every', type=int, default=0, help='skip every N-th frame')
     ap.add_argument('--garbage-every', type=int, default=0,
                     help='send a bad datagram after every N frames')
     ap.add_argument('--max-frames', type=int, default=None)
-    args = ap.parse_args(argv)
+    return ap
+
+
+def serve(args: argparse.Namespace,
+          frames_of: Callable[[argparse.Namespace], Iterable[TimedFrame]]) -> int:
+    """Check the shared options, stream ``frames_of(args)`` and print one summary line.
+
+    Returns:
+        0 on success (or Ctrl-C), 2 with one line on stderr for bad input.
+    """
     try:
         check_loopback(args.host)
         if not 0 < args.port < 65536:
             raise EmulatorError(f'--port {args.port} is not a UDP port')
         if args.rate < 0 or args.drop_every < 0 or args.garbage_every < 0:
             raise EmulatorError('--rate, --drop-every and --garbage-every must be >= 0')
-        if args.from_npz:
-            from gear_encoder_bridge.sources import RecordingError, open_recording
-
-            try:
-                rec = open_recording(args.from_npz)
-            except RecordingError as err:
-                raise EmulatorError(str(err)) from None
-            if rec.info.kind != 'npz':
-                raise EmulatorError(f'{args.from_npz}: --from-npz needs an .npz file')
-            streams = {e: np.concatenate([b.intervals for eid, b in rec if eid == e])
-                       for e in rec.info.encoder_topics}
-            frames = frames_from_streams(streams, args.clock_hz, args.frame_counts)
-            source = _looped(frames) if args.loop else frames
-        else:
-            source = synthetic_frames(args.revolutions, args.crack_tooth, args.crack_depth,
-                                      args.speed_rpm, args.seed, args.rig, args.frame_counts)
-        stats = stream_udp(source, args.port, args.host, args.rate, args.drop_every,
+        stats = stream_udp(frames_of(args), args.port, args.host, args.rate, args.drop_every,
                            args.garbage_every, args.max_frames)
     except (EmulatorError, ValueError, OSError) as err:
         print(f'emulator: {" ".join(str(err).split())}', file=sys.stderr)
@@ -298,6 +244,35 @@ def main(argv=None) -> int:
     print(f'emulator: sent {stats["sent"]} frames ({stats["pulses"]} pulses), dropped '
           f'{stats["dropped"]}, garbage {stats["garbage"]} to {args.host}:{args.port}')
     return 0
+
+
+def _npz_frames(args: argparse.Namespace) -> Iterable[TimedFrame]:
+    """Frames of the interval arrays of an NPZ DAQ file (``--from-npz``)."""
+    from gear_io.sources import RecordingError, open_recording
+
+    try:
+        rec = open_recording(args.from_npz)
+    except RecordingError as err:
+        raise EmulatorError(str(err)) from None
+    if rec.info.kind != 'npz':
+        raise EmulatorError(f'{args.from_npz}: --from-npz needs an .npz file')
+    streams = {e: np.concatenate([b.intervals for eid, b in rec if eid == e])
+               for e in rec.info.encoder_topics}
+    frames = frames_from_streams(streams, args.clock_hz, args.frame_counts)
+    return _looped(frames) if args.loop else frames
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The emulator CLI over a recorded NPZ; exit 0, or 2 with one line on stderr."""
+    ap = emulator_parser('python -m gear_io.emulator',
+                         'Counter-device emulator (UDP to loopback) replaying an NPZ DAQ file. '
+                         'Frames from the gear model: python -m gear_sim.emulator.')
+    ap.add_argument('--from-npz', metavar='FILE', required=True,
+                    help='NPZ with pinion and gear intervals [s]')
+    ap.add_argument('--clock-hz', type=int, default=DEFAULT_CLOCK_HZ,
+                    help='timer clock of the emulated counter [Hz]')
+    ap.add_argument('--loop', action='store_true', help='repeat the recording endlessly')
+    return serve(ap.parse_args(argv), _npz_frames)
 
 
 if __name__ == '__main__':

@@ -1,11 +1,11 @@
-"""Tests of gear_sim.geometry against model.md section 1 and section 8 checks 1-4 and 7."""
+"""Tests of gear_rig.geometry against model.md section 1 and section 8 checks 1-4 and 7."""
 
 import math
 
 import numpy as np
 import pytest
 
-from gear_sim.geometry import (
+from gear_rig.geometry import (
     Geometry,
     contact_zone,
     contact_zones,
@@ -13,7 +13,7 @@ from gear_sim.geometry import (
     line_of_action_position,
     wrap_angle,
 )
-from gear_sim.rig import load_rig
+from gear_rig.rig import load_rig
 
 MM = 1e-3
 DEG = math.pi / 180.0

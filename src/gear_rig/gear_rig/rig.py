@@ -7,7 +7,7 @@ radians and the ``_deg`` suffix is dropped (``helix_angle_deg: 15`` becomes
 
 The paper's Table 1 rig (model.md section 1) ships as package data and is the default::
 
-    from gear_sim.rig import load_rig
+    from gear_rig.rig import load_rig
     rig = load_rig()                  # rigs/table1.yaml
     faster = rig.with_values({"operation.pinion_speed_rpm": 1500.0})
 
@@ -22,22 +22,21 @@ No rclpy import: this module is usable from plain pytest.
 
 from __future__ import annotations
 
-import hashlib
-import json
-import math
-import re
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
+import hashlib
 from importlib import resources
+import json
+import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+import re
+from typing import Any
+import warnings
 
 import yaml
 
-if TYPE_CHECKING:
-    from gear_sim.geometry import Geometry
+from gear_rig.geometry import Geometry
 
 __all__ = [
     "PRESETS",
@@ -343,11 +342,13 @@ class Rig:
         """Alias of :meth:`with_values` with ``__`` for the dot in keyword names."""
         return self.with_values(None, **dotted)
 
-    @property
+    @cached_property
     def geometry(self) -> Geometry:
-        """The derived :class:`gear_sim.geometry.Geometry` (computed on each access)."""
-        from gear_sim.geometry import Geometry
+        """The derived :class:`gear_rig.geometry.Geometry`, computed once per rig.
 
+        ``geometry.py`` imports this module for type annotations only, so the two form no
+        import cycle; a rig is immutable, so its geometry never goes out of date.
+        """
         return Geometry.from_rig(self)
 
 
@@ -396,8 +397,8 @@ _RigLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_RE,
 
 
 def default_rig_path() -> Path:
-    """Path of the packaged default rig, the paper's Table 1 (``gear_sim/rigs/table1.yaml``)."""
-    return Path(str(resources.files("gear_sim").joinpath("rigs").joinpath(DEFAULT_RIG_FILE)))
+    """Path of the packaged default rig, the paper's Table 1 (``gear_rig/rigs/table1.yaml``)."""
+    return Path(str(resources.files("gear_rig").joinpath("rigs").joinpath(DEFAULT_RIG_FILE)))
 
 
 def load_rig(path: str | Path | None = None) -> Rig:
@@ -615,14 +616,12 @@ def rig_from_dict(d: Mapping[str, Any], source: str = "<dict>") -> Rig:
 
 def _check_consistency(rig: Rig) -> None:
     """Cross-field checks that need the derived geometry (model.md sections 1-2)."""
-    from gear_sim.geometry import Geometry
-
     src = rig.source
     max_teeth = max(rig.pinion.teeth, rig.gear.teeth)
     if rig.encoder.lines <= max_teeth:
         raise RigError(f"{src}: encoder.lines = {rig.encoder.lines} must be > the tooth count "
                        f"of both gears ({max_teeth})")
-    g = Geometry.from_rig(rig)
+    g = rig.geometry
     for name, rf, rb in (("pinion", g.rf1, g.rb1), ("gear", g.rf2, g.rb2)):
         if not rf > rb:
             raise RigError(

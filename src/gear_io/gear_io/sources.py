@@ -2,7 +2,7 @@
 
 One call opens any recording the suite reads::
 
-    from gear_encoder_bridge.sources import open_recording
+    from gear_io.sources import open_recording
 
     rec = open_recording('bags/tooth15_d08')          # rosbag2 dir, .mcap, .csv or .npz
     print(rec.info.summary())
@@ -36,7 +36,6 @@ pass only to name the bad rows.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 import io
@@ -47,9 +46,13 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from gear_msgs_py.batch import EncoderBatch
-from gear_msgs_py.typestore import (ENCODER_INTERVALS, deserialize_encoder_intervals,
-                                    gear_typestore, msg_definitions)
+from gear_msgs_py.batch import EncoderBatch, edge_times
+from gear_msgs_py.typestore import (
+    ENCODER_INTERVALS,
+    deserialize_encoder_intervals,
+    gear_typestore,
+    msg_definitions,
+)
 
 ENCODER_IDS = ('pinion', 'gear')
 """The encoder ids of the contract (``gear_msgs_py.topics.ENCODER_IDS``, which needs rclpy)."""
@@ -514,8 +517,7 @@ class _DaqRecording(_Base):
         self._streams = {e: np.ascontiguousarray(streams[e], dtype=np.float64)
                          for e in ENCODER_IDS if e in streams}
         # Edge times from the cumulative sum: t[k] is the time of edge k (t[0] = 0).
-        self._times = {e: np.concatenate(([0.0], np.cumsum(iv)))
-                       for e, iv in self._streams.items()}
+        self._times = {e: edge_times(iv) for e, iv in self._streams.items()}
         self.info = RecordingInfo(
             path=path, kind=self.kind, storage='',
             topics={f'daq:{e}': f'{self.kind} intervals' for e in self._streams},

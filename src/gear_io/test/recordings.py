@@ -9,8 +9,12 @@ from pathlib import Path
 import numpy as np
 
 from gear_msgs_py.batch import EncoderBatch
-from gear_msgs_py.typestore import (ENCODER_INTERVALS, gear_typestore, msg_definitions,
-                                    serialize_encoder_intervals)
+from gear_msgs_py.typestore import (
+    ENCODER_INTERVALS,
+    gear_typestore,
+    msg_definitions,
+    serialize_encoder_intervals,
+)
 
 PINION_S = 60.0 / 1000.0 / 3600.0        # one pinion interval at 1000 rpm, 3600 lines
 GEAR_S = PINION_S * 59.0 / 44.0          # the gear turns 44/59 as fast

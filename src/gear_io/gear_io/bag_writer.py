@@ -12,10 +12,9 @@ import shutil
 
 import numpy as np
 
-from gear_msgs_py.batch import EncoderBatch
+from gear_msgs_py.batch import EncoderBatch, edge_times
 from gear_msgs_py.topics import ENCODER_TOPICS
-from gear_msgs_py.typestore import (ENCODER_INTERVALS, encoder_intervals_record,
-                                    gear_typestore)
+from gear_msgs_py.typestore import ENCODER_INTERVALS, encoder_intervals_record, gear_typestore
 
 STORAGES = ('mcap', 'sqlite3')
 
@@ -38,7 +37,7 @@ def drop_pulses(batch: EncoderBatch, fraction: float, rng: np.random.Generator
     if not lost.any():
         return [batch]
     pieces = []
-    edges = np.concatenate([[0.0], np.cumsum(batch.intervals)])
+    edges = edge_times(batch.intervals)
     keep = np.flatnonzero(~lost)
     if keep.size == 0:
         return []

@@ -5,8 +5,16 @@ import zlib
 import numpy as np
 import pytest
 
-from gear_encoder_bridge.frame import (HEADER_BYTES, MAX_COUNTS, MAX_FRAME_BYTES, Frame,
-                                       FrameError, FrameStream, pack_frame, unpack_frame)
+from gear_io.frame import (
+    HEADER_BYTES,
+    MAX_COUNTS,
+    MAX_FRAME_BYTES,
+    Frame,
+    FrameError,
+    FrameStream,
+    pack_frame,
+    unpack_frame,
+)
 
 
 def make(count=100, encoder='pinion', seq=7, first=3600, ticks=123_456_789_012, clock=80_000_000):

@@ -3,7 +3,7 @@
 A subscriber of the encoder topics that wants a fast replay (``rate`` 0) to never overrun it
 reports what it has taken::
 
-    from gear_msgs_py.feedback import ConsumerFeedback
+    from gear_runtime.feedback import ConsumerFeedback
 
     self.feedback = ConsumerFeedback(self)            # in the node's __init__
     ...

@@ -6,12 +6,25 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from recordings import (assert_same_batches, batches_of, log_time_ns,  # noqa: E402
-                        synthetic_streams, write_mcap_ros2, write_rosbag2)
+from recordings import (  # noqa: E402
+    assert_same_batches,
+    batches_of,
+    log_time_ns,
+    synthetic_streams,
+    write_mcap_ros2,
+    write_rosbag2,
+)
 
-from gear_encoder_bridge.sources import (CsvRecording, McapRecording, NpzRecording,  # noqa: E402
-                                         Recording, RecordingError, Rosbag2Recording,
-                                         open_recording, scan)
+from gear_io.sources import (  # noqa: E402
+    CsvRecording,
+    McapRecording,
+    NpzRecording,
+    Recording,
+    RecordingError,
+    Rosbag2Recording,
+    open_recording,
+    scan,
+)
 
 
 @pytest.fixture(scope='module')

@@ -1,13 +1,13 @@
-"""Tests of gear_sim.rig: loading, validation, round trip and fingerprint of rig files."""
+"""Tests of gear_rig.rig: loading, validation, round trip and fingerprint of rig files."""
 
 import math
-import warnings
 from pathlib import Path
+import warnings
 
 import pytest
 import yaml
 
-from gear_sim.rig import (
+from gear_rig.rig import (
     PRESETS,
     Rig,
     RigError,

@@ -1,6 +1,6 @@
 """Derived geometry and operating data of a helical gear pair (model.md section 1).
 
-Everything here follows from a :class:`gear_sim.rig.Rig` by closed-form gear geometry
+Everything here follows from a :class:`gear_rig.rig.Rig` by closed-form gear geometry
 (standard full-depth involute teeth, no profile shift, standard centre distance). SI units
 throughout: m, rad, s, N, N*m. Degrees appear only in names ending in ``_deg``.
 
@@ -18,14 +18,14 @@ The module is pure numpy; it never imports rclpy.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 if TYPE_CHECKING:
-    from gear_sim.rig import Rig
+    from gear_rig.rig import Rig
 
 __all__ = [
     "Geometry",
@@ -189,7 +189,7 @@ class Geometry:
     def from_rig(cls, rig: Rig) -> Geometry:
         """Derive the geometry of model.md section 1 from a rig description.
 
-        The function does not validate; :func:`gear_sim.rig.rig_from_dict` calls it and
+        The function does not validate; :func:`gear_rig.rig.rig_from_dict` calls it and
         checks the results (contact ratio, root/base circles, interference).
 
         Args:

@@ -1,0 +1,23 @@
+"""Build description of the gear_runtime ament_python package."""
+from setuptools import find_packages, setup
+
+PACKAGE = 'gear_runtime'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    package_data={PACKAGE: ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='Gear rig monitor team',
+    maintainer_email='rig-monitor@example.com',
+    description=(
+        "ROS 2 runtime helpers shared by the suite's nodes: the node main, parameter descriptors, consumer-progress feedback."
+    ),
+    license='Apache-2.0',
+)
