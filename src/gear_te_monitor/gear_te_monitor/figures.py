@@ -17,8 +17,20 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from gear_rig.geometry import Geometry
+    from gear_rig.rig import Rig
+    from gear_te_monitor.diagnose import Replay
+    from gear_te_monitor.estimator import DepthEstimate, IndicatorCurves
+    from gear_te_monitor.localiser import CrackZone, LocaliserResult
+    from gear_te_monitor.pipeline import Analysis, MonitorSettings
 
 MM_PER_M = 1e3
 DPI = 120
@@ -28,7 +40,8 @@ NAMES = {'crest_factor': 'crest factor CF (eq. 24)', 'impulse_factor': 'impulse 
 ZONE_COLOUR = 'tab:red'
 
 
-def _figure(width: float, height: float, rows: int = 1, cols: int = 1, **kw):
+def _figure(width: float, height: float, rows: int = 1, cols: int = 1,
+            **kw: Any) -> tuple[Figure, Any]:
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(width, height), dpi=DPI, layout='constrained')
@@ -36,12 +49,12 @@ def _figure(width: float, height: float, rows: int = 1, cols: int = 1, **kw):
     return fig, axes
 
 
-def _save(fig, path: Path) -> Path:
+def _save(fig: Figure, path: Path) -> Path:
     fig.savefig(path, dpi=DPI)
     return path
 
 
-def _span(ax, a_deg: float, b_deg: float, **kw) -> None:
+def _span(ax: Axes, a_deg: float, b_deg: float, **kw: Any) -> None:
     """Shade [a, b] degrees on a 0-360 axis, wrapping what lies past 360."""
     ax.axvspan(a_deg, min(b_deg, 360.0), **kw)
     kw.pop('label', None)
@@ -53,14 +66,14 @@ def _angles_deg(m: int) -> np.ndarray:
     return (np.arange(m) + 0.5) * (360.0 / m)
 
 
-def _zone_deg(analysis) -> tuple[float, float] | None:
+def _zone_deg(analysis: Analysis) -> tuple[float, float] | None:
     loc = analysis.localiser
     if loc is None or not loc.detected:
         return None
     return math.degrees(float(loc.zone[0])), math.degrees(float(loc.zone[1]))
 
 
-def _subtitle(analysis) -> str:
+def _subtitle(analysis: Analysis) -> str:
     est = analysis.estimate
     return f'{analysis.message} ({est.pinion_speed_rpm:.0f} rpm)'
 
@@ -112,7 +125,7 @@ def te_speed_figure(path: Path, revolutions: list, max_order: int,
     return _save(fig, path)
 
 
-def tsa_figure(path: Path, analysis, n_avg: int) -> Path:
+def tsa_figure(path: Path, analysis: Analysis, n_avg: int) -> Path:
     """Fig. 6: TSA [mm/s], raw and band-limited, with the corrected zone."""
     fig, ax = _figure(11, 4)
     ax = ax[0, 0]
@@ -136,7 +149,7 @@ def tsa_figure(path: Path, analysis, n_avg: int) -> Path:
     return _save(fig, path)
 
 
-def residual_figure(path: Path, analysis, n_teeth: int) -> Path:
+def residual_figure(path: Path, analysis: Analysis, n_teeth: int) -> Path:
     """Fig. 7: residual of the TSA (mesh harmonics removed), raw and band-limited."""
     from gear_te_monitor.tsa import residual
 
@@ -161,7 +174,8 @@ def residual_figure(path: Path, analysis, n_teeth: int) -> Path:
     return _save(fig, path)
 
 
-def _moving_average_panel(ax, analysis, cz, n_teeth: int, legend: bool) -> None:
+def _moving_average_panel(ax: Axes, analysis: Analysis, cz: CrackZone,
+                          n_teeth: int, legend: bool) -> None:
     """One panel of Fig. 9, drawn periodically over [-360, 720] deg (the caller zooms)."""
     loc = analysis.localiser
     m = loc.moving_average * MM_PER_M
@@ -196,7 +210,8 @@ def _moving_average_panel(ax, analysis, cz, n_teeth: int, legend: bool) -> None:
         ax.legend(loc='lower right', fontsize=8)
 
 
-def moving_average_figure(path: Path, analysis, n_teeth: int, settings) -> Path:
+def moving_average_figure(path: Path, analysis: Analysis, n_teeth: int,
+                          settings: MonitorSettings) -> Path:
     """Fig. 9: moving average of |TSA| [mm/s], baseline, threshold, alpha1/alpha2, zone.
 
     The whole revolution on top; when a zone was found, a close-up of it below.
@@ -232,7 +247,7 @@ def moving_average_figure(path: Path, analysis, n_teeth: int, settings) -> Path:
     return _save(fig, path)
 
 
-def _colour(k: int, loc) -> str:
+def _colour(k: int, loc: LocaliserResult | None) -> str:
     if loc is not None and loc.detected and k == loc.tooth_id:
         return 'tab:red'
     if loc is not None and loc.detected and k == loc.runner_up:
@@ -240,7 +255,7 @@ def _colour(k: int, loc) -> str:
     return 'tab:gray'
 
 
-def _tooth_bars(ax, zones_deg: np.ndarray, analysis) -> None:
+def _tooth_bars(ax: Axes, zones_deg: np.ndarray, analysis: Analysis) -> None:
     """Every tooth's contact zone on a 0-360 deg axis (zones past 360 wrap to 0)."""
     for k in range(1, zones_deg.shape[0] + 1):
         s, e = zones_deg[k - 1]
@@ -250,7 +265,7 @@ def _tooth_bars(ax, zones_deg: np.ndarray, analysis) -> None:
                                color=_colour(k, analysis.localiser), alpha=0.8)
 
 
-def contact_zones_figure(path: Path, analysis, geom) -> Path:
+def contact_zones_figure(path: Path, analysis: Analysis, geom: Geometry) -> Path:
     """Fig. 10: contact zones of all pinion teeth with the detected zone; and a close-up."""
     from matplotlib.patches import Patch
 
@@ -319,7 +334,8 @@ def contact_zones_figure(path: Path, analysis, geom) -> Path:
     return _save(fig, path)
 
 
-def indicator_curves_figure(path: Path, curves, measured: dict, depth) -> Path:
+def indicator_curves_figure(path: Path, curves: IndicatorCurves, measured: dict,
+                            depth: DepthEstimate) -> Path:
     """Fig. 11: indicator-vs-depth curves with the measured values and depth estimates.
 
     Args:
@@ -371,7 +387,8 @@ def indicator_curves_figure(path: Path, curves, measured: dict, depth) -> Path:
     return _save(fig, path)
 
 
-def write_figures(directory: Path, run, rig, settings, curves) -> list[Path]:
+def write_figures(directory: Path, run: Replay, rig: Rig, settings: MonitorSettings,
+                  curves: IndicatorCurves | None) -> list[Path]:
     """Write every figure the diagnosis supports into ``directory`` (created if missing).
 
     Fig. 5 needs revolutions; Figs 6, 7, 9, 10 and 11 need an analysis (state healthy or

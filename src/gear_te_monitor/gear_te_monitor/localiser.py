@@ -277,7 +277,8 @@ def find_crack_zone(
     )
 
 
-def _overlap(a0: float, a1: float, b0, b1):
+def _overlap(a0: float, a1: float, b0: float | np.ndarray,
+             b1: float | np.ndarray) -> float | np.ndarray:
     """Length of the intersection of circular intervals [a0, a1] and [b0, b1] in rad.
 
     Each interval is given by a start and an end >= start; its length must not exceed 2*pi.
