@@ -1,5 +1,5 @@
 # Helical gear pair of Rezaei, Poursina & Rezaei (2021), Proc IMechE L, Table 1.
-# The default rig of the gear crack monitor (see design/model.md section 1).
+# The default rig of the gear crack monitor (see docs/model.md section 1).
 #
 # Units: SI throughout (m, kg, kg*m^2, N/m, W, Pa, Hz, s); angles in degrees, and only
 # in keys ending in `_deg`. Speeds in rpm only in keys ending in `_rpm`.
