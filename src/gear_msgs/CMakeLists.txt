@@ -9,6 +9,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/EncoderIntervals.msg"
   "msg/AngleSignal.msg"
   "msg/CrackEstimate.msg"
+  "msg/ConsumerProgress.msg"
   DEPENDENCIES std_msgs
 )
 

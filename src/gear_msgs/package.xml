@@ -3,7 +3,7 @@
 <package format="3">
   <name>gear_msgs</name>
   <version>0.1.0</version>
-  <description>Interfaces of the gear test-rig monitor: encoder interval batches, pinion-angle signals and the crack estimate.</description>
+  <description>Interfaces of the gear test-rig monitor: encoder interval batches, pinion-angle signals, the crack estimate and the consumer-progress report of the replay's flow control.</description>
   <maintainer email="rig-monitor@example.com">Gear rig monitor team</maintainer>
   <license>Apache-2.0</license>
 

@@ -1,4 +1,9 @@
-"""The replay timeline over a recording: offsets, seamless loops and pacing (ROS-free).
+"""The replay over a recording: offsets, seamless loops, pacing and flow control (ROS-free).
+
+:func:`playback` yields what to publish; :class:`Player` decides when each item goes out
+(pacing at ``rate`` by :class:`Pacer`, the consumer window of :class:`ConsumerWindow`, the
+acknowledgement window) and hands it to a publish callback. The ``replay`` node supplies
+the callbacks (publisher, graph queries, logger) and runs the player in a thread.
 
 Offsets select batches by header stamp (see :meth:`sources.Recording.batches`). Batches are
 played whole; their original ``first_pulse_index`` is kept, so edge ``k`` stays at shaft
@@ -36,9 +41,10 @@ monitor). Loop for demos and soak tests; diagnose a recording without it.
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 import math
+import threading
 import time
 
 import numpy as np
@@ -209,7 +215,7 @@ class Pacer:
     schedule never jumps.
     """
 
-    def __init__(self, rate: float, clock: Callable[[], float] = time.monotonic):
+    def __init__(self, rate: float, clock: Callable[[], float] = time.monotonic) -> None:
         self._clock = clock
         self._rate = float(rate)
         self._anchor: tuple[float, float] | None = None   # (wall, play)
@@ -262,7 +268,7 @@ class ConsumerWindow:
     """
 
     def __init__(self, window: int, timeout_s: float = 5.0,
-                 clock: Callable[[], float] = time.monotonic):
+                 clock: Callable[[], float] = time.monotonic) -> None:
         if window < 1:
             raise ValueError(f'window {window} must be >= 1')
         self.window = int(window)
@@ -320,3 +326,246 @@ class ConsumerWindow:
         if gone:
             self.expected = min(self.expected, len(self.consumers))
         return gone
+
+
+ACK_SLICE_S = 0.5
+"""Longest single wait for acknowledgements; the stop request is checked between [s]."""
+ACK_WARN_S = 5.0
+"""Acknowledgements missing this long are logged once (playback keeps holding) [s]."""
+FINAL_ACK_TIMEOUT_S = 30.0
+"""How long the end of playback waits for the last acknowledgements [s]."""
+PACE_SLICE_S = 0.1
+"""Longest single wait for an item's due time (a rate change is seen within it) [s]."""
+CONSUMER_POLL_S = 0.05
+"""Longest single wait for consumer progress (a report wakes the wait at once) [s]."""
+READY_POLL_S = 0.02
+"""Period of the subscriber check before the first item [s]."""
+READY_LOG_S = 5.0
+"""Period of the "waiting for subscribers" log line [s]."""
+
+
+@dataclass
+class PlayerStats:
+    """What a :class:`Player` has published so far.
+
+    Attributes:
+        published: Encoder -> batches published.
+        pulses: Intervals published over all encoders.
+        play_time_s: Rig time played: end of the latest published batch on the playback's
+            time base [s].
+        started_at: Clock reading when playback began, after the subscriber wait [s]; NaN
+            before.
+    """
+
+    published: dict[str, int]
+    pulses: int = 0
+    play_time_s: float = 0.0
+    started_at: float = math.nan
+
+    @property
+    def batches(self) -> int:
+        """Batches published over all encoders."""
+        return sum(self.published.values())
+
+
+class Player:
+    """Decides what to publish next and when (ROS-free; the ``replay`` node's policy).
+
+    For each :class:`PlayItem` of a playback, in order, :meth:`run`
+
+    1. waits (before the first item only) until ``ready()`` reports nothing missing
+       (e.g. every topic has its subscribers);
+    2. waits until the item is due: ``play_time_s / rate`` after the first item at
+       ``rate`` > 0 (:class:`Pacer`; a rate change applies at once), at once at rate 0;
+    3. waits while one more batch of that encoder would put a reporting consumer more than
+       ``consumer_window`` batches behind (:class:`ConsumerWindow`; ``consumers()`` is how
+       many consumers are announced). A consumer silent for ``consumer_timeout_s`` while it
+       holds playback is dropped, and announced consumers that never reported are no
+       longer waited for, with a warning;
+    4. publishes it (``publish(item)``) and, every ``max_outstanding`` items of an encoder,
+       waits until ``acked(encoder_id, timeout_s)`` says every subscriber acknowledged
+       them (so a keep-last writer never overwrites an undelivered message);
+
+    and at the end waits up to :data:`FINAL_ACK_TIMEOUT_S` for the last acknowledgements.
+    Every wait ends promptly on :meth:`stop`. Consumer reports (:meth:`report`), rate
+    changes (:meth:`set_rate`) and :meth:`stop` may come from other threads.
+
+    Args:
+        topics: Encoder id -> the name its messages go out on (for log lines); the encoders
+            the playback may hold.
+        publish: Sends one item; called without the player's lock held.
+        rate: Initial playback rate (1 = recorded speed, 0 = unpaced).
+        consumer_window: Batches per encoder a reporting consumer may lag behind.
+        consumer_timeout_s: Silence after which a consumer holding playback is dropped [s].
+        consumers: Number of consumers announced (the publishers of the feedback topic).
+        acked: ``acked(encoder_id, timeout_s)``: block up to ``timeout_s`` until every
+            subscriber of the encoder's topic has acknowledged everything published; True
+            if so. None: no acknowledgement window.
+        max_outstanding: Unacknowledged items per encoder before waiting for ``acked``.
+        ready: What is still missing before the first item, ``''`` when nothing.
+        log: ``log(level, text)`` with level ``info`` or ``warning``.
+        on_progress: Called with the item just published every ``progress_period_s``.
+        progress_period_s: Seconds between ``on_progress`` calls.
+        clock: Monotonic clock [s].
+        sleep: ``sleep(timeout_s)``, called with the player's lock held: wait up to that
+            long. Default: wait on the player's condition, which :meth:`report`,
+            :meth:`set_rate` and :meth:`stop` notify. A fake for tests may call
+            :meth:`report` or :meth:`stop` (the lock is re-entrant).
+    """
+
+    def __init__(self, topics: Mapping[str, str], publish: Callable[[PlayItem], None], *,
+                 rate: float = 1.0, consumer_window: int = 40, consumer_timeout_s: float = 5.0,
+                 consumers: Callable[[], int] = lambda: 0,
+                 acked: Callable[[str, float], bool] | None = None, max_outstanding: int = 25,
+                 ready: Callable[[], str] = lambda: '',
+                 log: Callable[[str, str], None] = lambda level, text: None,
+                 on_progress: Callable[[PlayItem], None] | None = None,
+                 progress_period_s: float = 2.0, clock: Callable[[], float] = time.monotonic,
+                 sleep: Callable[[float], object] | None = None) -> None:
+        if max_outstanding < 1:
+            raise ValueError(f'max_outstanding {max_outstanding} must be >= 1')
+        self.topics = dict(topics)
+        self._publish = publish
+        self._cond = threading.Condition(threading.RLock())
+        self._clock = clock
+        self._sleep = sleep or self._cond.wait
+        self.pacer = Pacer(rate, clock)
+        self.flow = ConsumerWindow(consumer_window, consumer_timeout_s, clock)
+        self._consumers = consumers
+        self._ignored_silent = 0
+        self._acked = acked
+        self.max_outstanding = int(max_outstanding)
+        self._ready = ready
+        self._log = log
+        self._on_progress = on_progress
+        self.progress_period_s = float(progress_period_s)
+        self._stopped = False
+        self.started = False
+        self.stats = PlayerStats(published=dict.fromkeys(self.topics, 0))
+
+    # ------------------------------------------------------------------ other threads
+    def report(self, name: str, taken: Mapping[str, int]) -> None:
+        """A consumer has taken every pulse below ``taken[encoder_id]`` (wakes a wait)."""
+        with self._cond:
+            self.flow.report(name, dict(taken))
+            self._cond.notify_all()
+
+    def set_rate(self, rate: float) -> None:
+        """Change the rate from the current position on (wakes a wait)."""
+        with self._cond:
+            self.pacer.set_rate(rate)
+            self._cond.notify_all()
+
+    def stop(self) -> None:
+        """Ask :meth:`run` to end: it returns without publishing anything more."""
+        with self._cond:
+            self._stopped = True
+            self._cond.notify_all()
+
+    @property
+    def stopped(self) -> bool:
+        """True once :meth:`stop` was called."""
+        return self._stopped
+
+    def elapsed_s(self) -> float:
+        """Clock time since playback began (NaN before) [s]."""
+        return self._clock() - self.stats.started_at
+
+    # ------------------------------------------------------------------ playing
+    def run(self, items: Iterable[PlayItem]) -> bool:
+        """Publish ``items`` (class docstring); True at their end, False if stopped."""
+        if not self._await_ready():
+            return False
+        self.stats.started_at = last_log = self._clock()
+        outstanding = dict.fromkeys(self.topics, 0)
+        stats = self.stats
+        for item in items:
+            eid = item.encoder_id
+            if not (self._await_due(item.play_time_s) and self._await_consumers(eid)):
+                break
+            self._publish(item)
+            with self._cond:
+                self.flow.published(eid, item.batch.end_pulse_index)
+            outstanding[eid] += 1
+            stats.published[eid] += 1
+            stats.pulses += len(item.batch.intervals)
+            stats.play_time_s = item.play_time_s + float(item.batch.intervals.sum())
+            if self._acked is not None and outstanding[eid] >= self.max_outstanding:
+                if not self._await_acked(eid):
+                    break
+                outstanding[eid] = 0
+            now = self._clock()
+            if self._on_progress is not None and now - last_log >= self.progress_period_s:
+                last_log = now
+                self._on_progress(item)
+        if self._stopped:
+            return False
+        for eid, n in outstanding.items():
+            if n and self._acked is not None \
+                    and not self._await_acked(eid, FINAL_ACK_TIMEOUT_S):
+                self._log('warning', f'{self.topics[eid]}: last messages not acknowledged '
+                                     f'within {FINAL_ACK_TIMEOUT_S:.0f} s')
+        return True
+
+    def _await_ready(self) -> bool:
+        """Wait until ``ready()`` reports nothing missing; False if stopped."""
+        last_log = -math.inf
+        with self._cond:
+            while not self._stopped:
+                missing = self._ready()
+                if not missing:
+                    self.started = True
+                    return True
+                if self._clock() - last_log > READY_LOG_S:
+                    last_log = self._clock()
+                    self._log('info', f'waiting for {missing}')
+                self._sleep(READY_POLL_S)
+        return False
+
+    def _await_due(self, play_time_s: float) -> bool:
+        """Wait until the item at ``play_time_s`` is due at the current rate; False if stopped."""
+        with self._cond:
+            delay = self.pacer.delay_s(play_time_s)
+            while delay > 0 and not self._stopped:
+                self._sleep(min(delay, PACE_SLICE_S))
+                delay = self.pacer.delay_s(play_time_s)
+            return not self._stopped
+
+    def _await_consumers(self, encoder_id: str) -> bool:
+        """Wait while publishing would overrun a reporting consumer; False if stopped."""
+        flow = self.flow
+        with self._cond:
+            t0 = self._clock()
+            while not self._stopped:
+                flow.expected = max(0, self._consumers() - self._ignored_silent)
+                if flow.may_publish(encoder_id):
+                    return True
+                self._sleep(CONSUMER_POLL_S)
+                if self._clock() - t0 > flow.timeout_s:
+                    gone = flow.drop_stale()
+                    silent = flow.forget_silent()
+                    self._ignored_silent += silent
+                    self._log('warning',
+                              f'consumers holding playback for {flow.timeout_s:g} s without a '
+                              f'report: dropped {", ".join(gone) or "none"}'
+                              + (f', {silent} that never reported' if silent else '')
+                              + '; continuing')
+                    t0 = self._clock()
+        return False
+
+    def _await_acked(self, encoder_id: str, timeout_s: float = math.inf) -> bool:
+        """Wait for every acknowledgement of an encoder's topic; False if stopped or late."""
+        t0 = self._clock()
+        warned = False
+        while not self._stopped:
+            if self._acked(encoder_id, ACK_SLICE_S):
+                return True
+            waited = self._clock() - t0
+            if waited >= timeout_s:
+                return False
+            if waited > ACK_WARN_S and not warned:
+                warned = True
+                self._log('warning',
+                          f'{self.topics[encoder_id]}: subscribers have not acknowledged for '
+                          f'{waited:.0f} s; holding playback (nothing is dropped)')
+        return False

@@ -6,9 +6,11 @@ Usage (``ros2 run`` on a Jazzy install, ``scripts/ros2run`` here)::
         [-p loop:=true] [-p start_offset_s:=1.0] [-p end_offset_s:=5.0] \
         [-r /gear/encoder/pinion:=/rig2/encoder/pinion]
 
-Sources are read through :func:`gear_io.sources.open_recording`; the timeline
-(offsets, loop seams, pacing) is :mod:`gear_encoder_bridge.playback`. This file only declares
-parameters, publishes and logs.
+Sources are read through :func:`gear_io.sources.open_recording`; the timeline (offsets, loop
+seams) and the policy of when to publish what (pacing, the consumer and acknowledgement
+windows below: :class:`gear_encoder_bridge.playback.Player`) are
+:mod:`gear_encoder_bridge.playback`. This file only declares parameters, publishes, runs the
+player in a thread and logs.
 
 No loss, at every rate
 ----------------------
@@ -43,17 +45,16 @@ from __future__ import annotations
 import math
 import sys
 import threading
-import time
+from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticStatus
-from gear_msgs.msg import EncoderIntervals
+from gear_msgs.msg import ConsumerProgress, EncoderIntervals
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from gear_encoder_bridge.playback import ConsumerWindow, Pacer, plan_loop, playback
+from gear_encoder_bridge.playback import Player, PlayItem, plan_loop, playback
 from gear_io.sources import RecordingError, open_recording, scan
 from gear_msgs_py.codecs import encoder_intervals_msg
 from gear_msgs_py.topics import (
@@ -67,15 +68,10 @@ from gear_runtime.node_main import descriptor as _descriptor
 from gear_runtime.node_main import run_node
 
 MAX_RATE = 1000.0
-ACK_SLICE_S = 0.5
-ACK_WARN_S = 5.0
-FINAL_ACK_TIMEOUT_S = 30.0
 
 
 class ReplayError(ValueError):
     """Bad parameters for a replay (one line)."""
-
-
 
 
 PARAMETERS = {
@@ -128,7 +124,7 @@ PARAMETERS = {
 class ReplayNode(Node):
     """Publishes ``/gear/encoder/{pinion,gear}`` from a recording (module docstring)."""
 
-    def __init__(self, **kwargs):
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__('replay', **kwargs)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._coerce_integer_overrides()
@@ -150,22 +146,20 @@ class ReplayNode(Node):
         self.loop = p['loop']
         self.plan = plan_loop(self.recording, self.start_offset_s, self.end_offset_s,
                               self.stats) if self.loop else None
-        self.pacer = Pacer(p['rate'])
         self.publishers_ = {e: self.create_publisher(EncoderIntervals, ENCODER_TOPICS[e],
                                                      ENCODER_QOS)
                             for e in self.stats.encoders}
-        self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self.flow = ConsumerWindow(p['consumer_window'], p['consumer_timeout_s'])
-        self._cond = threading.Condition()
-        self._ignored_silent = 0
+        self.player = Player(
+            {e: pub.topic_name for e, pub in self.publishers_.items()}, self._publish,
+            rate=p['rate'], consumer_window=p['consumer_window'],
+            consumer_timeout_s=p['consumer_timeout_s'], consumers=self._consumers,
+            acked=self._acked, max_outstanding=p['max_outstanding'],
+            ready=self._subscribers_missing, log=self._log, on_progress=self._log_progress,
+            progress_period_s=p['progress_period_s'])
         self._feedback = self.create_subscription(
-            DiagnosticStatus, ENCODER_CONSUMED_TOPIC, self._on_feedback, ENCODER_CONSUMED_QOS)
+            ConsumerProgress, ENCODER_CONSUMED_TOPIC, self._on_feedback, ENCODER_CONSUMED_QOS)
         self.exit_code: int | None = None
-        self.published = dict.fromkeys(self.stats.encoders, 0)
-        self._pulses = 0
-        self._play_t = 0.0
-        self._t0 = time.monotonic()
         info = self.recording.info
         self.get_logger().info(
             f'{info.summary()}; playing {self.stats.batches} batches, {self.stats.pulses} '
@@ -190,7 +184,7 @@ class ReplayNode(Node):
                     and given.type_ == Parameter.Type.INTEGER:
                 overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(given.value))
 
-    def _on_set_parameters(self, params) -> SetParametersResult:
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         values = {p.name: p.value for p in params}
         for name in ('rate', 'start_offset_s', 'end_offset_s', 'clock_hz', 'progress_period_s'):
             v = values.get(name)
@@ -202,52 +196,28 @@ class ReplayNode(Node):
             return SetParametersResult(
                 successful=False,
                 reason=f'end_offset_s ({end}) must exceed start_offset_s ({start}), or be 0')
-        if 'rate' in values and hasattr(self, 'pacer'):
-            self.pacer.set_rate(values['rate'])
+        if 'rate' in values and hasattr(self, 'player'):
+            self.player.set_rate(values['rate'])
             self.get_logger().info(f'rate set to {values["rate"]:g}')
         return SetParametersResult(successful=True)
 
-    def _value(self, name: str):
+    def _value(self, name: str) -> Any:
         try:
             return self.get_parameter(name).value
         except ParameterUninitializedException:
             return None
 
-    def _current(self, name: str, default):
+    def _current(self, name: str, default: Any) -> Any:
         return self.get_parameter(name).value if self.has_parameter(name) else default
 
     # ------------------------------------------------------------------ consumers
-    def _on_feedback(self, status) -> None:
+    def _on_feedback(self, msg: ConsumerProgress) -> None:
         try:
-            name, taken = parse_feedback(status)
+            name, taken = parse_feedback(msg)
         except ValueError as err:
             self.get_logger().warning(str(err), throttle_duration_sec=5.0)
             return
-        with self._cond:
-            self.flow.report(name, taken)
-            self._cond.notify_all()
-
-    def _await_consumers(self, encoder_id: str) -> bool:
-        """Block while publishing would overrun a reporting consumer; False if stopped."""
-        t0 = time.monotonic()
-        while not self._stop.is_set():
-            with self._cond:
-                count = self.count_publishers(self._feedback.topic_name)
-                self.flow.expected = max(0, count - self._ignored_silent)
-                if self.flow.may_publish(encoder_id):
-                    return True
-                self._cond.wait(0.05)
-            if time.monotonic() - t0 > self.flow.timeout_s:
-                with self._cond:
-                    gone = self.flow.drop_stale()
-                    silent = self.flow.forget_silent()
-                    self._ignored_silent += silent
-                self.get_logger().warning(
-                    f'consumers holding playback for {self.flow.timeout_s:g} s without a '
-                    f'report: dropped {", ".join(gone) or "none"}'
-                    + (f', {silent} that never reported' if silent else '') + '; continuing')
-                t0 = time.monotonic()
-        return False
+        self.player.report(name, taken)
 
     # ------------------------------------------------------------------ playing
     def start(self) -> None:
@@ -257,7 +227,7 @@ class ReplayNode(Node):
 
     def stop(self) -> None:
         """Ask the worker to stop and wait for it."""
-        self._stop.set()
+        self.player.stop()
         if self._thread is not None:
             self._thread.join(timeout=10.0)
 
@@ -276,99 +246,55 @@ class ReplayNode(Node):
             self.get_logger().error(f'replay failed: {type(exc).__name__}: {exc}')
             self.exit_code = 1
 
-    def _wait_for_subscribers(self) -> bool:
-        need = self.get_parameter('wait_for_subscribers').value
-        last_log = 0.0
-        while not self._stop.is_set():
-            short = {e: p for e, p in self.publishers_.items()
-                     if p.get_subscription_count() < need}
-            if not short:
-                return True
-            if time.monotonic() - last_log > 5.0:
-                last_log = time.monotonic()
-                self.get_logger().info(
-                    f'waiting for {need} subscriber(s) on '
-                    + ', '.join(p.topic_name for p in short.values()))
-            self._stop.wait(0.02)
-        return False
-
-    def _wait_acked(self, pub, timeout_s: float = math.inf) -> bool:
-        t0 = time.monotonic()
-        warned = False
-        while not self._stop.is_set():
-            if pub.wait_for_all_acked(Duration(seconds=ACK_SLICE_S)):
-                return True
-            waited = time.monotonic() - t0
-            if waited >= timeout_s:
-                return False
-            if waited > ACK_WARN_S and not warned:
-                warned = True
-                self.get_logger().warning(
-                    f'{pub.topic_name}: subscribers have not acknowledged for {waited:.0f} s; '
-                    'holding playback (nothing is dropped)')
-        return False
-
     def _play(self) -> int:
-        if not self._wait_for_subscribers():
-            return 0
-        period = self.get_parameter('progress_period_s').value
-        window = self.get_parameter('max_outstanding').value
-        outstanding = dict.fromkeys(self.publishers_, 0)
-        total = self.stats.batches
-        self._t0 = last_log = time.monotonic()
+        # Not read-only: the values set by the time playback starts apply.
+        self.player.max_outstanding = self.get_parameter('max_outstanding').value
+        self.player.progress_period_s = self.get_parameter('progress_period_s').value
         items = playback(self.recording, self.start_offset_s, self.end_offset_s, self.loop,
-                         self.plan, keep_looping=lambda: not self._stop.is_set())
-        for item in items:
-            delay = self.pacer.delay_s(item.play_time_s)
-            while delay > 0 and not self._stop.is_set():
-                self._stop.wait(min(delay, 0.1))
-                delay = self.pacer.delay_s(item.play_time_s)
-            if self._stop.is_set():
-                break
-            if not self._await_consumers(item.encoder_id):
-                break
-            pub = self.publishers_[item.encoder_id]
-            pub.publish(encoder_intervals_msg(item.batch))
-            with self._cond:
-                self.flow.published(item.encoder_id, item.batch.end_pulse_index)
-            outstanding[item.encoder_id] += 1
-            self.published[item.encoder_id] += 1
-            self._pulses += len(item.batch.intervals)
-            self._play_t = item.play_time_s + float(item.batch.intervals.sum())
-            sent = sum(self.published.values())
-            if outstanding[item.encoder_id] >= window:
-                if not self._wait_acked(pub):
-                    break
-                outstanding[item.encoder_id] = 0
-            now = time.monotonic()
-            if now - last_log >= period:
-                last_log = now
-                done = f'{sent}/{total} batches ({100.0 * sent / total:.0f} %)' \
-                    if not self.loop else f'loop {item.loop}, {sent} batches'
-                self.get_logger().info(
-                    f'{done}, rig time {self._play_t:.2f} s, '
-                    f'{self._play_t / max(now - self._t0, 1e-9):.1f}x real time')
-        stopped = self._stop.is_set()
-        for e, pub in self.publishers_.items():
-            if not stopped and outstanding[e] \
-                    and not self._wait_acked(pub, FINAL_ACK_TIMEOUT_S):
-                self.get_logger().warning(
-                    f'{pub.topic_name}: last messages not acknowledged within '
-                    f'{FINAL_ACK_TIMEOUT_S:.0f} s')
-        self._log_summary(stopped)
+                         self.plan, keep_looping=lambda: not self.player.stopped)
+        finished = self.player.run(items)
+        if self.player.started:
+            self._log_summary(stopped=not finished)
         return 0
 
-    def _log_summary(self, stopped: bool) -> None:
-        wall = time.monotonic() - self._t0
+    def _publish(self, item: PlayItem) -> None:
+        self.publishers_[item.encoder_id].publish(encoder_intervals_msg(item.batch))
+
+    def _acked(self, encoder_id: str, timeout_s: float) -> bool:
+        return self.publishers_[encoder_id].wait_for_all_acked(Duration(seconds=timeout_s))
+
+    def _subscribers_missing(self) -> str:
+        need = self.get_parameter('wait_for_subscribers').value
+        short = [p.topic_name for p in self.publishers_.values()
+                 if p.get_subscription_count() < need]
+        return f'{need} subscriber(s) on {", ".join(short)}' if short else ''
+
+    def _consumers(self) -> int:
+        return self.count_publishers(self._feedback.topic_name)
+
+    def _log(self, level: str, text: str) -> None:
+        getattr(self.get_logger(), level)(text)
+
+    def _log_progress(self, item: PlayItem) -> None:
+        st = self.player.stats
+        sent, total = st.batches, self.stats.batches
+        done = f'{sent}/{total} batches ({100.0 * sent / total:.0f} %)' \
+            if not self.loop else f'loop {item.loop}, {sent} batches'
         self.get_logger().info(
-            f'{"stopped" if stopped else "done"}: {sum(self.published.values())} batches, '
-            f'{self._pulses} pulses ('
-            + ', '.join(f'{e} {n}' for e, n in self.published.items())
-            + f' batches), {self._play_t:.3f} s of rig time in {wall:.2f} s '
-            f'({self._play_t / max(wall, 1e-9):.1f}x real time)')
+            f'{done}, rig time {st.play_time_s:.2f} s, '
+            f'{st.play_time_s / max(self.player.elapsed_s(), 1e-9):.1f}x real time')
+
+    def _log_summary(self, stopped: bool) -> None:
+        st = self.player.stats
+        wall = self.player.elapsed_s()
+        self.get_logger().info(
+            f'{"stopped" if stopped else "done"}: {st.batches} batches, {st.pulses} pulses ('
+            + ', '.join(f'{e} {n}' for e, n in st.published.items())
+            + f' batches), {st.play_time_s:.3f} s of rig time in {wall:.2f} s '
+            f'({st.play_time_s / max(wall, 1e-9):.1f}x real time)')
 
 
-def main(args=None) -> int:
+def main(args: list[str] | None = None) -> int:
     """Run the replay node (Jazzy idiom, see :mod:`node_main`); returns the exit code."""
     return run_node(ReplayNode, 'replay', (RecordingError, ReplayError), args, fast_acks=True)
 

@@ -147,3 +147,172 @@ def test_consumer_window_bounds_batches_in_flight():
     assert not w.may_publish('pinion')               # /other still has 3 in flight
     w.report('/other', {'pinion': 600})
     assert w.in_flight('pinion') == 1 and w.may_publish('pinion')
+
+
+# ------------------------------------------------------------------------------ Player
+from gear_encoder_bridge.playback import (  # noqa: E402
+    CONSUMER_POLL_S,
+    PACE_SLICE_S,
+    PlayItem,
+    Player,
+)
+from gear_msgs_py.batch import EncoderBatch  # noqa: E402
+
+
+class FakeTime:
+    """A clock that only moves when the player sleeps; actions fire at set times."""
+
+    def __init__(self):
+        self.now = 0.0
+        self.sleeps = []
+        self.at = []              # (time, action), fired once the clock reaches the time
+
+    def clock(self):
+        return self.now
+
+    def sleep(self, dt):
+        assert dt > 0
+        self.sleeps.append(dt)
+        self.now += dt
+        due = [a for a in self.at if a[0] <= self.now + 1e-12]
+        self.at = [a for a in self.at if a[0] > self.now + 1e-12]
+        for _, action in due:
+            action()
+
+
+def items_of(n, encoder='pinion', pulses=100, interval=1e-3):
+    """``n`` consecutive batches of one encoder, each ``pulses * interval`` s long."""
+    out = []
+    for k in range(n):
+        t = k * pulses * interval
+        b = EncoderBatch(encoder, 3600, k * pulses, t, np.full(pulses, interval),
+                         f'{encoder}_encoder')
+        out.append(PlayItem(encoder, b, t, 0))
+    return out
+
+
+def make_player(fake, sent, **kw):
+    kw.setdefault('topics', {'pinion': '/gear/encoder/pinion'})
+    return Player(publish=lambda item: sent.append((fake.now, item)), clock=fake.clock,
+                  sleep=fake.sleep, **kw)
+
+
+@pytest.mark.parametrize('rate', [1.0, 2.0])
+def test_player_paces_at_rate(rate):
+    fake, sent = FakeTime(), []
+    items = items_of(12)                       # one batch every 0.1 s of rig time
+    player = make_player(fake, sent, rate=rate)
+    assert player.run(items) is True
+    assert [i for _, i in sent] == items
+    np.testing.assert_allclose([t for t, _ in sent],
+                               [i.play_time_s / rate for i in items], atol=1e-9)
+    assert max(fake.sleeps) <= PACE_SLICE_S + 1e-12   # waits in slices: stop and rate seen
+    st = player.stats
+    assert st.published == {'pinion': 12} and st.pulses == 1200
+    assert st.play_time_s == pytest.approx(1.2) and player.elapsed_s() == pytest.approx(
+        1.1 / rate)
+
+
+def test_player_rate_change_applies_while_waiting():
+    fake, sent = FakeTime(), []
+    items = items_of(3, pulses=1000)           # 1 s apart
+    player = make_player(fake, sent, rate=1.0)
+    fake.at.append((0.5, lambda: player.set_rate(10.0)))
+    player.run(items)
+    # Item 1 (due at 1.0 s) is being waited for: the change re-anchors at it (Pacer), so it
+    # goes out at once, at 0.5 s, and the next one 1 s of rig time later at 10x.
+    np.testing.assert_allclose([t for t, _ in sent], [0.0, 0.5, 0.6], atol=1e-9)
+
+
+def test_player_rate_0_is_held_by_the_consumer_window_until_progress():
+    fake, sent = FakeTime(), []
+    items = items_of(10)
+    log = []
+    player = make_player(fake, sent, rate=0.0, consumer_window=3, consumers=lambda: 1,
+                         log=lambda level, text: log.append((level, text)))
+    fake.at.append((1.0, lambda: player.report('/mon', {'pinion': 200})))   # took 2 batches
+    fake.at.append((2.0, lambda: player.report('/mon', {'pinion': 1000})))  # took them all
+    assert player.run(items) is True
+    times = [t for t, _ in sent]
+    assert times[:3] == [0.0] * 3                              # the window: 3 in flight
+    np.testing.assert_allclose(times[3:5], [1.0, 1.0], atol=1e-9)   # 2 taken: 2 more
+    np.testing.assert_allclose(times[5:], [2.0] * 5, atol=1e-9)
+    assert max(fake.sleeps) <= CONSUMER_POLL_S + 1e-12
+    assert log == []                                           # no timeout: it reported
+
+
+def test_player_without_consumers_is_not_held():
+    fake, sent = FakeTime(), []
+    player = make_player(fake, sent, rate=0.0, consumer_window=3)
+    assert player.run(items_of(10)) is True
+    assert [t for t, _ in sent] == [0.0] * 10 and fake.sleeps == []
+
+
+def test_player_gives_up_on_a_consumer_that_never_reports():
+    fake, sent = FakeTime(), []
+    log = []
+    player = make_player(fake, sent, rate=0.0, consumer_window=2, consumer_timeout_s=5.0,
+                         consumers=lambda: 1, log=lambda level, text: log.append((level, text)))
+    assert player.run(items_of(4)) is True
+    times = [t for t, _ in sent]
+    assert times[:2] == [0.0, 0.0] and 5.0 < times[2] < 5.2 and times[3] == times[2]
+    assert log and log[0][0] == 'warning' and '1 that never reported' in log[0][1]
+
+
+def test_player_stop_ends_it_promptly():
+    fake, sent = FakeTime(), []
+    items = items_of(1000)                     # 100 s at rate 1
+    player = make_player(fake, sent, rate=1.0)
+    fake.at.append((3.05, player.stop))
+    assert player.run(items) is False
+    assert player.stopped and len(sent) == 31   # 0.0 .. 3.0 s
+    assert fake.now <= 3.05 + PACE_SLICE_S
+
+
+def test_player_stop_from_another_thread_wakes_a_held_player():
+    import threading
+    import time
+
+    sent = []
+    player = Player({'pinion': 'p'}, sent.append, rate=0.0, consumer_window=2,
+                    consumer_timeout_s=60.0, consumers=lambda: 1)
+    result = []
+    worker = threading.Thread(target=lambda: result.append(player.run(items_of(10))))
+    worker.start()
+    deadline = time.monotonic() + 5.0
+    while len(sent) < 2 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    time.sleep(0.1)
+    assert len(sent) == 2 and worker.is_alive()          # held by the window
+    t0 = time.monotonic()
+    player.stop()
+    worker.join(2.0)
+    assert not worker.is_alive() and time.monotonic() - t0 < 0.5
+    assert result == [False] and len(sent) == 2
+
+
+def test_player_waits_for_subscribers_then_for_acknowledgements():
+    fake, sent = FakeTime(), []
+    acks = []
+    ready = iter(['1 subscriber(s) on p'] * 3)
+    log = []
+
+    def acked(eid, timeout_s):
+        acks.append((len(sent), eid))
+        return True
+
+    player = make_player(fake, sent, rate=0.0, acked=acked, max_outstanding=4,
+                         ready=lambda: next(ready, ''),
+                         log=lambda level, text: log.append((level, text)))
+    assert player.run(items_of(10)) is True
+    assert player.started and sent[0][0] == pytest.approx(0.06)   # 3 polls of 20 ms
+    assert log == [('info', 'waiting for 1 subscriber(s) on p')]
+    assert acks == [(4, 'pinion'), (8, 'pinion'), (10, 'pinion')]   # and the last 2 at the end
+
+
+def test_player_stopped_before_subscribers_never_starts():
+    fake, sent = FakeTime(), []
+    player = make_player(fake, sent, ready=lambda: 'a subscriber')
+    fake.at.append((0.1, player.stop))
+    assert player.run(items_of(3)) is False
+    assert not player.started and sent == []

@@ -40,10 +40,9 @@ TSA_QOS = MOVING_AVERAGE_QOS = CRACK_QOS = LATCHED_QOS
 
 ENCODER_CONSUMED_TOPIC = '/gear/encoder/consumed'
 """Optional consumer feedback to the replay (not in the contract's topic table): a consumer
-of the encoder topics publishes a ``diagnostic_msgs/DiagnosticStatus`` named after itself
-with one ``KeyValue`` per encoder, key the encoder id, value the end pulse index it has
-taken. ``replay`` at rate 0 then never runs more than its ``consumer_window`` batches ahead
-of it (gear_runtime.feedback)."""
+of the encoder topics publishes a ``gear_msgs/ConsumerProgress`` with its node name and, per
+encoder id, the end pulse index it has taken. ``replay`` at rate 0 then never runs more than
+its ``consumer_window`` batches ahead of it (gear_runtime.feedback)."""
 ENCODER_CONSUMED_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=10,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)

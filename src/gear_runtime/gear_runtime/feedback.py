@@ -11,16 +11,18 @@ reports what it has taken::
         ...                                           # use the batch
         self.feedback.taken(msg.encoder_id, msg.first_pulse_index + len(msg.intervals))
 
-It publishes a ``diagnostic_msgs/DiagnosticStatus`` on ``/gear/encoder/consumed``
-(``gear_msgs_py.topics.ENCODER_CONSUMED_TOPIC``): name = the node's fully qualified name, one
-``KeyValue`` per encoder (key encoder id, value the end pulse index taken), every ``every``
-batches. The replay keeps at most ``consumer_window`` batches per encoder in flight towards
-the slowest reporting consumer, so its keep-last history (depth >= 50) cannot overflow
-whatever its processing speed. Costs the consumer one small message per ``every`` batches.
+It publishes a ``gear_msgs/ConsumerProgress`` on ``/gear/encoder/consumed``
+(``gear_msgs_py.topics.ENCODER_CONSUMED_TOPIC``): ``consumer`` = the node's fully qualified
+name, and per encoder (``encoder_ids[i]``) the end pulse index taken
+(``end_pulse_indices[i]``: every pulse below it has been taken), every ``every`` batches.
+The replay keeps at most ``consumer_window`` batches per encoder in flight towards the
+slowest reporting consumer, so its keep-last history (depth >= 50) cannot overflow whatever
+its processing speed. Costs the consumer one small message per ``every`` batches.
 """
 from __future__ import annotations
 
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from gear_msgs.msg import ConsumerProgress
+from rclpy.node import Node
 
 from gear_msgs_py.topics import ENCODER_CONSUMED_QOS, ENCODER_CONSUMED_TOPIC
 
@@ -33,11 +35,12 @@ class ConsumerFeedback:
         every: Batches between two reports; keep it well below the replay's window (50).
     """
 
-    def __init__(self, node, every: int = 5):
+    def __init__(self, node: Node, every: int = 5) -> None:
         if every < 1:
             raise ValueError(f'every {every} must be >= 1')
         self.every = int(every)
-        self._pub = node.create_publisher(DiagnosticStatus, ENCODER_CONSUMED_TOPIC,
+        self._node = node
+        self._pub = node.create_publisher(ConsumerProgress, ENCODER_CONSUMED_TOPIC,
                                           ENCODER_CONSUMED_QOS)
         self._name = node.get_fully_qualified_name()
         self._taken: dict[str, int] = {}
@@ -52,23 +55,20 @@ class ConsumerFeedback:
 
     def flush(self) -> None:
         """Publish the current progress now."""
-        status = DiagnosticStatus(name=self._name, message='taken')
-        status.level = bytes([0])
-        status.values = [KeyValue(key=e, value=str(i)) for e, i in self._taken.items()]
-        self._pub.publish(status)
+        msg = ConsumerProgress(consumer=self._name, encoder_ids=list(self._taken),
+                               end_pulse_indices=list(self._taken.values()))
+        msg.header.stamp = self._node.get_clock().now().to_msg()
+        self._pub.publish(msg)
 
 
-def parse_feedback(status) -> tuple[str, dict[str, int]]:
-    """``(consumer name, {encoder_id: end index})`` of a feedback status.
+def parse_feedback(msg: ConsumerProgress) -> tuple[str, dict[str, int]]:
+    """``(consumer name, {encoder_id: end pulse index})`` of a progress report.
 
     Raises:
-        ValueError: If a value is not an integer.
+        ValueError: If ``encoder_ids`` and ``end_pulse_indices`` differ in length.
     """
-    taken = {}
-    for kv in status.values:
-        try:
-            taken[kv.key] = int(kv.value)
-        except ValueError:
-            raise ValueError(f'feedback from {status.name!r}: {kv.key}={kv.value!r} is not '
-                             'an integer') from None
-    return status.name, taken
+    ids, ends = list(msg.encoder_ids), list(msg.end_pulse_indices)
+    if len(ids) != len(ends):
+        raise ValueError(f'feedback from {msg.consumer!r}: {len(ids)} encoder_ids but '
+                         f'{len(ends)} end_pulse_indices')
+    return msg.consumer, {e: int(i) for e, i in zip(ids, ends)}
