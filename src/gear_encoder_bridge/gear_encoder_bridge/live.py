@@ -21,8 +21,6 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from gear_io.frame import MAX_COUNTS, MAX_FRAME_BYTES, Frame, FrameError, FrameStream, unpack_frame
 from gear_msgs_py.batch import EncoderBatch
 
@@ -105,7 +103,7 @@ class FrameTracker:
         max_counts: Frames with more counts are rejected as ``oversize``.
     """
 
-    def __init__(self, pulses_per_rev: int = 3600, max_counts: int = MAX_COUNTS):
+    def __init__(self, pulses_per_rev: int = 3600, max_counts: int = MAX_COUNTS) -> None:
         if not 1 <= max_counts <= MAX_COUNTS:
             raise ValueError(f'max_counts {max_counts} must be in 1..{MAX_COUNTS}')
         self.pulses_per_rev = int(pulses_per_rev)
@@ -189,7 +187,7 @@ class FrameTracker:
         return EncoderBatch(
             encoder_id=eid, pulses_per_rev=self.pulses_per_rev,
             first_pulse_index=frame.first_pulse_index, stamp_s=frame.stamp_s,
-            intervals=frame.counts.astype(np.float64) / float(frame.clock_hz),
+            intervals=frame.intervals_s,
             frame_id=f'{eid}_encoder')
 
     # ------------------------------------------------------------------ reporting

@@ -14,6 +14,7 @@ a timer logs the counters every ``report_period_s`` when something changed.
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 import copy
 from functools import partial
 import ipaddress
@@ -22,14 +23,17 @@ import select
 import socket
 import sys
 import threading
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gear_msgs.msg import EncoderIntervals
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from gear_encoder_bridge.live import FrameTracker, link_health
 from gear_io.frame import MAX_COUNTS, MAX_FRAME_BYTES
+from gear_msgs_py.batch import EncoderBatch
 from gear_msgs_py.codecs import encoder_intervals_msg
 from gear_msgs_py.diagnosis import number_string
 from gear_msgs_py.topics import DIAGNOSIS_QOS, DIAGNOSTICS_TOPIC, ENCODER_QOS, ENCODER_TOPICS
@@ -74,7 +78,7 @@ PARAMETERS = {
 class LiveNode(Node):
     """Publishes ``/gear/encoder/{pinion,gear}`` from device frames (module docstring)."""
 
-    def __init__(self, **kwargs):
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__('live', **kwargs)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         for name, (default, desc) in PARAMETERS.items():
@@ -103,7 +107,7 @@ class LiveNode(Node):
             + ', '.join(f'{e} -> {pub.topic_name}' for e, pub in self.publishers_.items()))
 
     # ------------------------------------------------------------------ parameters
-    def _on_set_parameters(self, params) -> SetParametersResult:
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         for prm in params:
             if prm.name == 'transport' and prm.value not in ('udp', 'serial'):
                 return SetParametersResult(
@@ -163,8 +167,8 @@ class LiveNode(Node):
         """True if the reader thread ended by itself (it only does on failure)."""
         return self.exit_code is not None
 
-    def _guard(self, target):
-        def run():
+    def _guard(self, target: Callable[[], None]) -> Callable[[], None]:
+        def run() -> None:
             try:
                 target()
             except Exception as exc:  # noqa: BLE001 - report, then end the process
@@ -174,7 +178,7 @@ class LiveNode(Node):
         return run
 
     # ------------------------------------------------------------------ reading
-    def _publish(self, batches) -> None:
+    def _publish(self, batches: Iterable[EncoderBatch]) -> None:
         for b in batches:
             self.publishers_[b.encoder_id].publish(encoder_intervals_msg(b))
         events = self.tracker.pop_events()
@@ -270,7 +274,7 @@ def _short(err: BaseException) -> str:
     return ' '.join(str(err).split())[:200]
 
 
-def main(args=None) -> int:
+def main(args: list[str] | None = None) -> int:
     """Run the live node (Jazzy idiom, see :mod:`node_main`); returns the exit code."""
     return run_node(LiveNode, 'live', (LiveError,), args)
 

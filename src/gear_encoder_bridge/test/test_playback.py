@@ -1,4 +1,4 @@
-"""Replay timeline: offsets, seamless loops (whole revolutions, continuous indices), pacing."""
+"""Replay timeline (offsets, seamless loops, pacing) and the Player's policy on a fake clock."""
 from itertools import islice
 from pathlib import Path
 import sys
@@ -9,8 +9,17 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parents[2] / 'gear_io' / 'test'))
 from recordings import GEAR_S, PINION_S, synthetic_streams  # noqa: E402
 
-from gear_encoder_bridge.playback import Pacer, plan_loop, playback  # noqa: E402
+from gear_encoder_bridge.playback import (  # noqa: E402
+    CONSUMER_POLL_S,
+    PACE_SLICE_S,
+    Pacer,
+    Player,
+    PlayItem,
+    plan_loop,
+    playback,
+)
 from gear_io.sources import RecordingError, open_recording  # noqa: E402
+from gear_msgs_py.batch import EncoderBatch  # noqa: E402
 
 
 @pytest.fixture
@@ -150,13 +159,6 @@ def test_consumer_window_bounds_batches_in_flight():
 
 
 # ------------------------------------------------------------------------------ Player
-from gear_encoder_bridge.playback import (  # noqa: E402
-    CONSUMER_POLL_S,
-    PACE_SLICE_S,
-    PlayItem,
-    Player,
-)
-from gear_msgs_py.batch import EncoderBatch  # noqa: E402
 
 
 class FakeTime:

@@ -6,7 +6,7 @@ overwritten unless asked to, and a partial recording is removed if writing fails
 """
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 import shutil
 
@@ -51,7 +51,8 @@ def drop_pulses(batch: EncoderBatch, fraction: float, rng: np.random.Generator
 
 
 def write_bag(out: str | Path, batches: Iterable[EncoderBatch], storage: str = 'mcap',
-              force: bool = False, progress=None) -> dict:
+              force: bool = False,
+              progress: Callable[[int], object] | None = None) -> dict:
     """Write encoder batches to a rosbag2 directory ``out``.
 
     Args:

@@ -47,10 +47,23 @@ unknown version, count above the maximum, length not matching count, CRC mismatc
 encoder code, or a field out of range (reserved bits, zero clock or zero count)."""
 
 
+def counts_to_seconds(counts: np.ndarray, clock_hz: float) -> np.ndarray:
+    """Timer counts as intervals: ``counts / clock_hz`` [s] (float64).
+
+    The one conversion of the device's counts, for frames (:attr:`Frame.intervals_s`) and
+    for DAQ exports of the same counts (``encoder,counts`` CSV files).
+
+    Args:
+        counts: Timer ticks between consecutive edges.
+        clock_hz: The timer clock [Hz], > 0.
+    """
+    return np.asarray(counts, dtype=np.float64) / float(clock_hz)
+
+
 class FrameError(ValueError):
     """A frame that must be rejected; ``reason`` is one of :data:`REASONS`."""
 
-    def __init__(self, reason: str, detail: str):
+    def __init__(self, reason: str, detail: str) -> None:
         super().__init__(f'{reason}: {detail}')
         self.reason = reason
 
@@ -82,8 +95,8 @@ class Frame:
 
     @property
     def intervals_s(self) -> np.ndarray:
-        """The counts converted to seconds (float64)."""
-        return self.counts / float(self.clock_hz)
+        """The counts converted to seconds (float64, :func:`counts_to_seconds`)."""
+        return counts_to_seconds(self.counts, self.clock_hz)
 
     @property
     def end_pulse_index(self) -> int:
@@ -177,7 +190,7 @@ class FrameStream:
     corrupted frame never swallows the valid frame that follows it.
     """
 
-    def __init__(self, max_counts: int = MAX_COUNTS):
+    def __init__(self, max_counts: int = MAX_COUNTS) -> None:
         self.max_counts = max_counts
         self.garbage_bytes = 0
         self._buf = bytearray()

@@ -15,6 +15,8 @@ from pathlib import Path
 import signal
 import tempfile
 import threading
+from types import FrameType
+from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
@@ -23,8 +25,9 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
 
-def descriptor(description: str, *, read_only: bool = False, float_range=None,
-               int_range=None, **kw) -> ParameterDescriptor:
+def descriptor(description: str, *, read_only: bool = False,
+               float_range: tuple[float, float] | None = None,
+               int_range: tuple[int, int] | None = None, **kw: Any) -> ParameterDescriptor:
     """A ParameterDescriptor with a description and, optionally, a float or integer range."""
     d = ParameterDescriptor(description=description, read_only=read_only, **kw)
     if float_range is not None:
@@ -90,7 +93,7 @@ def one_line(err: BaseException) -> str:
 
 
 def run_node(factory: Callable[[], object], name: str,
-             user_errors: tuple[type[BaseException], ...], args=None,
+             user_errors: tuple[type[BaseException], ...], args: list[str] | None = None,
              fast_acks: bool = False, events: bool = False) -> int:
     """Create, start and spin a node until it is done or stopped.
 
@@ -111,7 +114,7 @@ def run_node(factory: Callable[[], object], name: str,
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
 
-    def on_signal(signum, frame):
+    def on_signal(signum: int, frame: FrameType | None) -> None:
         if stop.is_set():
             raise KeyboardInterrupt
         stop.set()
