@@ -19,6 +19,13 @@ import os
 from pathlib import Path
 import sys
 import tempfile
+from typing import TYPE_CHECKING, NoReturn
+
+if TYPE_CHECKING:
+    from tqdm import tqdm
+
+    from gear_rig.rig import Rig
+    from gear_te_monitor.estimator import IndicatorCurves
 
 DEBUG_ENV = 'GEAR_TE_MONITOR_DEBUG'
 
@@ -30,7 +37,7 @@ class CliError(Exception):
 class Parser(argparse.ArgumentParser):
     """ArgumentParser whose usage errors are one line on stderr with exit status 2."""
 
-    def error(self, message: str):  # noqa: D102 - argparse API
+    def error(self, message: str) -> NoReturn:  # noqa: D102 - argparse API
         self.exit(2, f'{self.prog}: error: {" ".join(message.split())} (see --help)\n')
 
 
@@ -102,7 +109,7 @@ def add_cache_argument(parser: argparse.ArgumentParser, flag: str = '--curves-ca
                              '(default: $XDG_CACHE_HOME/gear_te_monitor)')
 
 
-def load_rig_or_fail(path: str | None):
+def load_rig_or_fail(path: str | None) -> Rig:
     """The rig of ``--rig`` (None: the default rig); a bad file is a :class:`CliError`."""
     from gear_rig.rig import RigError, load_rig
 
@@ -112,7 +119,7 @@ def load_rig_or_fail(path: str | None):
         raise CliError(one_line(exc)) from None
 
 
-def progress_bar(total: int, desc: str, unit: str, enabled: bool | None):
+def progress_bar(total: int | None, desc: str, unit: str, enabled: bool | None) -> tqdm:
     """A tqdm bar on stderr; ``enabled`` None = only when stderr is a terminal."""
     from tqdm import tqdm
 
@@ -121,15 +128,17 @@ def progress_bar(total: int, desc: str, unit: str, enabled: bool | None):
                 leave=False, dynamic_ncols=True)
 
 
-def curves_for(rig, max_order: int, n_avg: int, cache_dir: str | None,
-               progress: bool | None = None, force: bool = False):
+def curves_for(rig: Rig, max_order: int, n_avg: int, cache_dir: str | None,
+               progress: bool | None = None, force: bool = False
+               ) -> tuple[IndicatorCurves, Path, bool]:
     """The rig's indicator curves from the cache, simulated (with a progress bar) on a miss.
 
     Args:
         rig: Rig description.
         max_order: Band limit of the chain (``MonitorSettings.max_order``).
         n_avg: Revolutions averaged, as the monitor uses them.
-        cache_dir: Cache directory; None = :func:`gear_te_monitor.curves.default_cache_dir`.
+        cache_dir: Cache directory (``~`` expanded); None =
+            :func:`gear_te_monitor.curves.default_cache_dir`.
         progress: Progress bar: None = when stderr is a terminal.
         force: Rebuild even when cached (the new curves replace the cached ones).
 
@@ -139,49 +148,31 @@ def curves_for(rig, max_order: int, n_avg: int, cache_dir: str | None,
     Raises:
         CliError: The cache directory cannot be created or written, or holds a damaged file.
     """
-    from gear_te_monitor.curves import (
-        DEFAULT_SEEDS,
-        build_curves,
-        default_cache_dir,
-        default_curves_key,
-        load_or_build_curves,
-    )
-    from gear_te_monitor.estimator import (
-        DEFAULT_DEPTHS,
-        IndicatorCurves,
-        curves_cache_path,
-        load_cached_curves,
-        save_cached_curves,
-    )
+    from gear_te_monitor.curves import CurvesSpec, DamagedCacheFile
 
-    cache = Path(cache_dir).expanduser() if cache_dir else default_cache_dir()
+    spec = CurvesSpec(rig, max_order, Path(cache_dir).expanduser() if cache_dir else None,
+                      n_avg=n_avg)
+    cache = spec.directory
     if cache.exists() and not cache.is_dir():
         raise CliError(f'{cache}: curves cache is not a directory')
-    key = default_curves_key(rig, max_order, n_avg)
-    path = curves_cache_path(cache, key)
     try:
-        cached = None if force else load_cached_curves(cache, key)
-    except Exception as exc:  # noqa: BLE001 - np.load: ValueError, BadZipFile, EOFError...
-        raise CliError(f'{path}: damaged curves cache file ({one_line(exc)}); '
+        cached = None if force else spec.load()
+    except DamagedCacheFile as exc:
+        raise CliError(f'{exc.path}: damaged curves cache file ({one_line(exc)}); '
                        'delete it or rebuild with "curves --force"') from None
     if cached is not None:
-        return cached, path, False
+        return cached, spec.path, False
     try:
-        total = len(DEFAULT_DEPTHS) * len(DEFAULT_SEEDS)
-        with progress_bar(total, 'simulating indicator curves', 'run', progress) as bar:
+        with progress_bar(spec.simulations, 'simulating indicator curves', 'run',
+                          progress) as bar:
             def step(done: int, _total: int) -> None:
                 bar.update(done - bar.n)
 
-            if force:
-                built = build_curves(rig, max_order, n_avg=n_avg, progress=step)
-                curves = IndicatorCurves.load(save_cached_curves(built, cache, key))
-            else:
-                curves = load_or_build_curves(rig, max_order, cache, n_avg=n_avg,
-                                              progress=step)
+            curves = spec.build_and_store(step)
     except OSError as exc:
         raise CliError(f'{cache}: cannot use the curves cache '
                        f'({exc.strerror or one_line(exc)})') from None
-    return curves, path, True
+    return curves, spec.path, True
 
 
 def json_safe(obj: object) -> object:
@@ -206,7 +197,7 @@ def json_safe(obj: object) -> object:
     return obj
 
 
-def write_json(path: str | os.PathLike, payload: dict) -> Path:
+def write_json(path: str | os.PathLike[str], payload: dict) -> Path:
     """Write ``payload`` (via :func:`json_safe`) to ``path`` atomically.
 
     Raises:

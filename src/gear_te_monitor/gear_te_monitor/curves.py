@@ -1,34 +1,129 @@
-"""Indicator-vs-depth curves of a rig, simulated through the live data's own chain (model.md 7).
+"""Indicator-vs-depth curves of a rig: simulated, stored and cached (model.md 7).
 
-For each crack depth ratio q on the grid, the gear model (gear_sim) gives the steady-state
-response; synthetic encoders with the rig's counter (clock, ppm offset, jitter) turn it into
-interval streams; those pass through the *same* TE speed (eq. 20) and TSA code as live data
-(:mod:`gear_te_monitor.te`, :mod:`gear_te_monitor.tsa`), and the five indicators (eqs.
-24-28) of the TSA are averaged over several noise seeds. Curves built from point samples
-instead would underestimate the depth (model.md 7, [ref]: 0.75 came out as 0.736).
+This module is the one owner of the curves' life outside the inversion
+(:mod:`gear_te_monitor.estimator` holds the data type and the inversion, no I/O):
 
-The indicators of a TSA do not depend on which tooth is cracked (a circular shift of the
-revolution), so one tooth is simulated. Curves are cached on disk keyed by everything they
-depend on (:func:`curves_key`), so a second start is instant.
+* **Building.** For each crack depth ratio q on the grid, the gear model (gear_sim) gives the
+  steady-state response; synthetic encoders with the rig's counter (clock, ppm offset,
+  jitter) turn it into interval streams; those pass through the *same* TE speed (eq. 20)
+  and TSA code as live data (:mod:`gear_te_monitor.te`, :mod:`gear_te_monitor.tsa`), and
+  the five indicators (eqs. 24-28) of the TSA are averaged over several noise seeds. Curves
+  built from point samples instead would underestimate the depth (model.md 7, [ref]: 0.75
+  came out as 0.736). The indicators of a TSA do not depend on which tooth is cracked (a
+  circular shift of the revolution), so one tooth is simulated.
+* **Storing.** :func:`save_curves` / :func:`load_curves`: one ``.npz`` file, written
+  atomically, read back bit-identical.
+* **Caching.** Curves are cached on disk keyed by everything they depend on
+  (:func:`curves_key`, :func:`curves_cache_path`), so a second start is instant.
+  :class:`CurvesSpec` names one set of curves and its cache entry; :func:`load_or_build_curves`
+  is its short form.
+Imports no ROS code.
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+import hashlib
+import json
 import os
 from pathlib import Path
+import tempfile
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
-from gear_te_monitor.estimator import DEFAULT_DEPTHS, IndicatorCurves, cached_curves
+from gear_te_monitor.estimator import IndicatorCurves, canonical_json
 from gear_te_monitor.indicators import INDICATOR_KEYS, indicators
 from gear_te_monitor.te import te_speed_revolutions
 from gear_te_monitor.tsa import band_limit, tsa
 
+if TYPE_CHECKING:
+    from gear_rig.rig import Rig
+    from gear_sim.dynamics import Response
+    from gear_sim.encoder import CounterSettings
+
+#: Default depth grid q = 0, 0.05, ..., 1 (21 simulations, section 7).
+DEFAULT_DEPTHS: NDArray[np.float64] = np.linspace(0.0, 1.0, 21)
 DEFAULT_SEEDS = (101, 202, 303)
 DEFAULT_AVERAGED = 10
 DEFAULT_TOOTH = 15
 CHAIN_VERSION = 'chain-1'
-"""Bump when the simulation chain changes, so cached curves are rebuilt."""
+"""Bump when the simulation chain changes, so cached curves are rebuilt (in :func:`curves_key`)."""
+
+#: Version of the curve-building code. Bump it whenever a change would alter the curves, so
+#: that cached curves built by older code are not reused (it enters every cache file name).
+CURVES_CODE_VERSION = "1"
+
+#: Layout version of the .npz file written by :func:`save_curves`.
+_FILE_FORMAT = 1
+
+Progress = Callable[[int, int], None]
+"""``progress(done, total)``: called after each simulation of a build."""
+
+
+# --------------------------------------------------------------------------- one file
+
+
+def save_curves(curves: IndicatorCurves, path: str | os.PathLike[str]) -> Path:
+    """Write the curves to an .npz file atomically (temporary file, then os.replace).
+
+    Args:
+        curves: The curves to write.
+        path: Destination file. Its directory must exist.
+
+    Returns:
+        The destination path.
+    """
+    dest = Path(path)
+    arrays: dict[str, NDArray[np.generic]] = {
+        "format": np.array(_FILE_FORMAT),
+        "depths": np.asarray(curves.depths),
+        "metadata_json": np.array(canonical_json(dict(curves.metadata))),
+    }
+    for key in INDICATOR_KEYS:
+        arrays[f"values_{key}"] = np.asarray(curves.values[key])
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)  # type: ignore[arg-type]
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp_name, dest)
+    except BaseException:
+        Path(tmp_name).unlink(missing_ok=True)
+        raise
+    return dest
+
+
+def load_curves(path: str | os.PathLike[str]) -> IndicatorCurves:
+    """Read curves written by :func:`save_curves`.
+
+    Args:
+        path: The .npz file.
+
+    Returns:
+        The curves, bit-identical to those saved.
+
+    Raises:
+        ValueError: If the file is not a curves file of a known format.
+        OSError: If the file cannot be read.
+    """
+    with np.load(Path(path), allow_pickle=False) as data:
+        if "format" not in data.files or int(data["format"]) != _FILE_FORMAT:
+            raise ValueError(f"{path}: not an indicator-curves file of format {_FILE_FORMAT}")
+        try:
+            values = {key: data[f"values_{key}"] for key in INDICATOR_KEYS}
+            return IndicatorCurves(
+                depths=data["depths"],
+                values=values,
+                metadata=json.loads(str(data["metadata_json"])),
+            )
+        except KeyError as exc:
+            raise ValueError(f"{path}: missing array {exc}") from exc
+
+
+# --------------------------------------------------------------------------- on-disk cache
 
 
 def default_cache_dir() -> Path:
@@ -37,7 +132,7 @@ def default_cache_dir() -> Path:
     return Path(base) / 'gear_te_monitor'
 
 
-def curves_key(rig, depths: Sequence[float], n_avg: int, seeds: Sequence[int],
+def curves_key(rig: Rig, depths: Sequence[float], n_avg: int, seeds: Sequence[int],
                tooth: int, max_order: int) -> dict:
     """Everything the curves depend on: the cache key."""
     return {'rig': rig.fingerprint(), 'depths': [round(float(q), 12) for q in depths],
@@ -45,13 +140,108 @@ def curves_key(rig, depths: Sequence[float], n_avg: int, seeds: Sequence[int],
             'max_order': int(max_order), 'chain': CHAIN_VERSION}
 
 
-def default_curves_key(rig, max_order: int, n_avg: int = DEFAULT_AVERAGED) -> dict:
+def default_curves_key(rig: Rig, max_order: int, n_avg: int = DEFAULT_AVERAGED) -> dict:
     """The cache key of :func:`load_or_build_curves` with its default depths, seeds, tooth."""
     return curves_key(rig, DEFAULT_DEPTHS, n_avg, DEFAULT_SEEDS, DEFAULT_TOOTH, max_order)
 
 
-def simulated_tsa(rig, depth: float, n_avg: int, seed: int, tooth: int = DEFAULT_TOOTH,
-                  counter=None, response_cache: dict | None = None) -> np.ndarray:
+def _cache_payload(key_dict: Mapping[str, object]) -> dict[str, object]:
+    """What the cache file name hashes and the file records: the key and the code version."""
+    return {"code_version": CURVES_CODE_VERSION, "key": dict(key_dict)}
+
+
+def curves_cache_path(cache_dir: str | os.PathLike[str], key_dict: Mapping[str, object]) -> Path:
+    """Cache file for the curves described by ``key_dict``.
+
+    The name holds the sha256 of the canonical JSON of the key together with
+    :data:`CURVES_CODE_VERSION`. The key must hold everything the curves depend on: rig
+    fingerprint, preset, te_mode, encoder chain settings (clock, ppm offset, jitter), n_avg,
+    seeds and the depth grid.
+
+    Args:
+        cache_dir: Cache directory (need not exist yet).
+        key_dict: JSON-serialisable description of the curves.
+
+    Returns:
+        ``cache_dir / "indicator_curves_<sha256>.npz"``.
+    """
+    digest = hashlib.sha256(canonical_json(_cache_payload(key_dict)).encode("ascii"))
+    return Path(cache_dir) / f"indicator_curves_{digest.hexdigest()}.npz"
+
+
+def save_cached_curves(
+    curves: IndicatorCurves, cache_dir: str | os.PathLike[str], key_dict: Mapping[str, object]
+) -> Path:
+    """Store curves in the cache atomically, recording the key in their metadata.
+
+    Args:
+        curves: The curves to store.
+        cache_dir: Cache directory; created if missing.
+        key_dict: The key the curves were built for.
+
+    Returns:
+        The cache file written.
+    """
+    path = curves_cache_path(cache_dir, key_dict)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    metadata = dict(curves.metadata)
+    metadata["cache_key"] = _cache_payload(key_dict)
+    save_curves(IndicatorCurves(curves.depths, curves.values, metadata), path)
+    return path
+
+
+def load_cached_curves(
+    cache_dir: str | os.PathLike[str], key_dict: Mapping[str, object]
+) -> IndicatorCurves | None:
+    """Load cached curves for ``key_dict`` if present.
+
+    Args:
+        cache_dir: Cache directory.
+        key_dict: The key the curves must have been built for.
+
+    Returns:
+        The curves, or None when no file exists or the file records a different key.
+
+    Raises:
+        ValueError: If the cache file exists but is not a valid curves file.
+    """
+    path = curves_cache_path(cache_dir, key_dict)
+    if not path.is_file():
+        return None
+    curves = load_curves(path)
+    expected = json.loads(canonical_json(_cache_payload(key_dict)))
+    if curves.metadata.get("cache_key") != expected:
+        return None
+    return curves
+
+
+def cached_curves(
+    cache_dir: str | os.PathLike[str],
+    key_dict: Mapping[str, object],
+    build: Callable[[], IndicatorCurves],
+) -> IndicatorCurves:
+    """Return cached curves for ``key_dict``, building and caching them on a miss.
+
+    Args:
+        cache_dir: Cache directory; created if missing.
+        key_dict: Everything the curves depend on (see :func:`curves_cache_path`).
+        build: Called without arguments on a cache miss to build the curves.
+
+    Returns:
+        The curves (from the cache, or freshly built and then stored).
+    """
+    curves = load_cached_curves(cache_dir, key_dict)
+    if curves is not None:
+        return curves
+    return load_curves(save_cached_curves(build(), cache_dir, key_dict))
+
+
+# --------------------------------------------------------------------------- building
+
+
+def simulated_tsa(rig: Rig, depth: float, n_avg: int, seed: int, tooth: int = DEFAULT_TOOTH,
+                  counter: CounterSettings | None = None,
+                  response_cache: dict | None = None) -> np.ndarray:
     """TSA [m/s] of ``n_avg`` revolutions of simulated encoder data for a crack ``depth``.
 
     Args:
@@ -70,7 +260,7 @@ def simulated_tsa(rig, depth: float, n_avg: int, seed: int, tooth: int = DEFAULT
     crack = CrackSpec(tooth, float(depth)) if depth > 0 else None
     cache = response_cache if response_cache is not None else {}
 
-    def response(r, c):
+    def response(r: Rig, c: CrackSpec | None) -> Response:
         key = (r.fingerprint(), repr(c))
         if key not in cache:
             cache[key] = steady_state(r, c)
@@ -92,11 +282,11 @@ def simulated_tsa(rig, depth: float, n_avg: int, seed: int, tooth: int = DEFAULT
     return tsa(res.te_speed[-n_avg:])
 
 
-def build_curves(rig, max_order: int, depths: Sequence[float] = DEFAULT_DEPTHS,
+def build_curves(rig: Rig, max_order: int, depths: Sequence[float] = DEFAULT_DEPTHS,
                  n_avg: int = DEFAULT_AVERAGED, seeds: Sequence[int] = DEFAULT_SEEDS,
                  tooth: int = DEFAULT_TOOTH,
-                 progress: Callable[[int, int], None] | None = None,
-                 counter=None) -> IndicatorCurves:
+                 progress: Progress | None = None,
+                 counter: CounterSettings | None = None) -> IndicatorCurves:
     """Simulate the indicator curves of ``rig`` over ``depths`` (mean over ``seeds``).
 
     Args:
@@ -131,13 +321,126 @@ def build_curves(rig, max_order: int, depths: Sequence[float] = DEFAULT_DEPTHS,
     return IndicatorCurves(depths=depths, values=values, metadata=meta)
 
 
-def load_or_build_curves(rig, max_order: int, cache_dir: str | os.PathLike | None = None,
+# --------------------------------------------------------------------------- one cache entry
+
+
+class DamagedCacheFile(ValueError):
+    """A cache file exists under the curves' name but cannot be read as curves.
+
+    Its message is that of the underlying error (``__cause__``); ``path`` is the file.
+    """
+
+    def __init__(self, path: Path, cause: BaseException) -> None:
+        super().__init__(str(cause))
+        self.path = path
+
+
+@dataclass(frozen=True)
+class CachedCurves:
+    """Curves obtained through the cache.
+
+    Attributes:
+        curves: The curves, as read back from the cache file.
+        path: The cache file.
+        built: True when they were simulated now (a miss or a forced rebuild).
+    """
+
+    curves: IndicatorCurves
+    path: Path
+    built: bool
+
+
+@dataclass(frozen=True, eq=False)
+class CurvesSpec:
+    """One set of curves (rig, chain, depth grid, seeds) and where it is cached.
+
+    Attributes:
+        rig: Rig description.
+        max_order: Band limit of the chain in shaft orders (``MonitorSettings.max_order``).
+        cache_dir: Cache directory; None = :func:`default_cache_dir`. Used as given (no ``~``
+            expansion; the CLIs expand it).
+        n_avg: Revolutions in each simulated TSA, as the monitor averages them.
+        depths: Crack depth ratio grid.
+        seeds: Noise seeds averaged per depth.
+        tooth: Cracked tooth simulated.
+    """
+
+    rig: Rig
+    max_order: int
+    cache_dir: str | os.PathLike[str] | None = None
+    n_avg: int = DEFAULT_AVERAGED
+    depths: Sequence[float] = tuple(DEFAULT_DEPTHS.tolist())
+    seeds: Sequence[int] = DEFAULT_SEEDS
+    tooth: int = DEFAULT_TOOTH
+
+    @property
+    def directory(self) -> Path:
+        """The cache directory in use."""
+        return Path(self.cache_dir) if self.cache_dir else default_cache_dir()
+
+    @property
+    def key(self) -> dict:
+        """The cache key (:func:`curves_key`)."""
+        return curves_key(self.rig, self.depths, self.n_avg, self.seeds, self.tooth,
+                          self.max_order)
+
+    @property
+    def path(self) -> Path:
+        """The cache file of these curves (:func:`curves_cache_path`)."""
+        return curves_cache_path(self.directory, self.key)
+
+    @property
+    def simulations(self) -> int:
+        """Simulations a build runs: depths times seeds (the progress total)."""
+        return len(self.depths) * len(self.seeds)
+
+    def load(self) -> IndicatorCurves | None:
+        """The cached curves, or None on a miss.
+
+        Raises:
+            DamagedCacheFile: The cache file exists but cannot be read as curves.
+        """
+        directory, key = self.directory, self.key
+        try:
+            return load_cached_curves(directory, key)
+        except Exception as exc:  # noqa: BLE001 - np.load: ValueError, BadZipFile, EOFError...
+            raise DamagedCacheFile(curves_cache_path(directory, key), exc) from exc
+
+    def build_and_store(self, progress: Progress | None = None) -> IndicatorCurves:
+        """Simulate the curves, replace the cache entry, and return them as read back.
+
+        Raises:
+            OSError: The cache directory cannot be created or written.
+        """
+        built = build_curves(self.rig, self.max_order, self.depths, self.n_avg, self.seeds,
+                             self.tooth, progress)
+        return load_curves(save_cached_curves(built, self.directory, self.key))
+
+    def get(self, progress: Progress | None = None, force: bool = False) -> CachedCurves:
+        """The curves from the cache, simulated and stored on a miss (or when ``force``).
+
+        Args:
+            progress: ``progress(done, total)`` after each simulation of a build.
+            force: Rebuild even when cached; the new curves replace the cached ones.
+
+        Raises:
+            DamagedCacheFile: The cache file exists but cannot be read (not when ``force``).
+            OSError: The cache directory cannot be created or written.
+        """
+        cached = None if force else self.load()
+        if cached is not None:
+            return CachedCurves(cached, self.path, False)
+        return CachedCurves(self.build_and_store(progress), self.path, True)
+
+
+def load_or_build_curves(rig: Rig, max_order: int,
+                         cache_dir: str | os.PathLike[str] | None = None,
                          n_avg: int = DEFAULT_AVERAGED, depths: Sequence[float] = DEFAULT_DEPTHS,
                          seeds: Sequence[int] = DEFAULT_SEEDS, tooth: int = DEFAULT_TOOTH,
-                         progress: Callable[[int, int], None] | None = None
-                         ) -> IndicatorCurves:
-    """The rig's curves from the on-disk cache, built and stored on a miss."""
-    cache_dir = Path(cache_dir) if cache_dir else default_cache_dir()
-    key = curves_key(rig, depths, n_avg, seeds, tooth, max_order)
-    return cached_curves(cache_dir, key, lambda: build_curves(
-        rig, max_order, depths, n_avg, seeds, tooth, progress))
+                         progress: Progress | None = None) -> IndicatorCurves:
+    """The rig's curves from the on-disk cache, built and stored on a miss.
+
+    Short form of :meth:`CurvesSpec.get` (see :class:`CurvesSpec` for the arguments).
+    """
+    return CurvesSpec(rig, max_order, cache_dir, n_avg, depths, seeds, tooth).get(
+        progress).curves

@@ -6,21 +6,19 @@ Each indicator gives its own depth; the combined estimate is the mean of the in-
 impulse and clearance factor estimates (the text of the paper), and the mean of all five
 in-range estimates (what the paper's Table 2 average 0.821 actually is) is reported beside it.
 
-Building the curves needs the dynamic model (gear_sim) and is done elsewhere; this module
-holds the curves' container, its on-disk cache and the inversion. It imports no ROS code.
+Building, storing and caching the curves needs the dynamic model (gear_sim) and the file
+system and is :mod:`gear_te_monitor.curves`'s job; this module holds only the curves' data
+type and the inversion: no file I/O, no ROS code.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
-import hashlib
 import json
 import math
 import os
-from pathlib import Path
-import tempfile
 from typing import Literal
 
 import numpy as np
@@ -29,18 +27,8 @@ from scipy.interpolate import PchipInterpolator
 
 from gear_te_monitor.indicators import INDICATOR_KEYS
 
-#: Version of the curve-building code. Bump it whenever a change would alter the curves, so
-#: that cached curves built by older code are not reused (it enters every cache key).
-CURVES_CODE_VERSION = "1"
-
 #: Indicators averaged into the combined depth estimate (section 7, inversion step 4).
 RATIO_KEYS: tuple[str, ...] = ("crest_factor", "impulse_factor", "clearance_factor")
-
-#: Default depth grid q = 0, 0.05, ..., 1 (21 simulations, section 7).
-DEFAULT_DEPTHS: NDArray[np.float64] = np.linspace(0.0, 1.0, 21)
-
-#: Layout version of the .npz file written by :meth:`IndicatorCurves.save`.
-_FILE_FORMAT = 1
 
 #: Outcome of one inversion. "ok": inside the curve's final monotonic run; "low" / "high":
 #: the measured value lies below / above the run's value range and the depth is clipped to
@@ -50,6 +38,7 @@ Flag = Literal["ok", "low", "high", "flat", "invalid"]
 
 
 def _float_vector(values: ArrayLike, name: str) -> NDArray[np.float64]:
+    """``values`` as a read-only 1-D float64 copy of at least two finite points."""
     arr = np.array(values, dtype=np.float64, copy=True)
     if arr.ndim != 1 or arr.size < 2:
         raise ValueError(f"{name} must be a 1-D array of at least two points")
@@ -68,7 +57,8 @@ class IndicatorCurves:
         values: One array per indicator of :data:`INDICATOR_KEYS`, same length as depths.
         metadata: JSON-serialisable description of what the curves were built from (rig
             fingerprint, preset, te_mode, encoder chain, n_avg, seeds, code version ...).
-            Tuples come back as lists after a save/load round trip.
+            Normalised through :func:`canonical_json` as stored on disk (tuples become
+            lists).
     """
 
     depths: NDArray[np.float64]
@@ -92,62 +82,6 @@ class IndicatorCurves:
         object.__setattr__(self, "depths", depths)
         object.__setattr__(self, "values", values)
         object.__setattr__(self, "metadata", metadata)
-
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write the curves to an .npz file atomically (temporary file, then os.replace).
-
-        Args:
-            path: Destination file. Its directory must exist.
-
-        Returns:
-            The destination path.
-        """
-        dest = Path(path)
-        arrays: dict[str, NDArray[np.generic]] = {
-            "format": np.array(_FILE_FORMAT),
-            "depths": np.asarray(self.depths),
-            "metadata_json": np.array(canonical_json(dict(self.metadata))),
-        }
-        for key in INDICATOR_KEYS:
-            arrays[f"values_{key}"] = np.asarray(self.values[key])
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **arrays)  # type: ignore[arg-type]
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp_name, dest)
-        except BaseException:
-            Path(tmp_name).unlink(missing_ok=True)
-            raise
-        return dest
-
-    @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> IndicatorCurves:
-        """Read curves written by :meth:`save`.
-
-        Args:
-            path: The .npz file.
-
-        Returns:
-            The curves, bit-identical to those saved.
-
-        Raises:
-            ValueError: If the file is not a curves file of a known format.
-            OSError: If the file cannot be read.
-        """
-        with np.load(Path(path), allow_pickle=False) as data:
-            if "format" not in data.files or int(data["format"]) != _FILE_FORMAT:
-                raise ValueError(f"{path}: not an indicator-curves file of format {_FILE_FORMAT}")
-            try:
-                values = {key: data[f"values_{key}"] for key in INDICATOR_KEYS}
-                return cls(
-                    depths=data["depths"],
-                    values=values,
-                    metadata=json.loads(str(data["metadata_json"])),
-                )
-            except KeyError as exc:
-                raise ValueError(f"{path}: missing array {exc}") from exc
 
 
 def final_monotonic_run(values: ArrayLike) -> tuple[int, int]:
@@ -304,10 +238,11 @@ def estimate_depth(curves: IndicatorCurves, measured: Mapping[str, float]) -> De
     )
 
 
-# --------------------------------------------------------------------------- on-disk cache
+# --------------------------------------------------------------------------- metadata JSON
 
 
 def _json_default(obj: object) -> object:
+    """JSON form of the numpy and path values :func:`canonical_json` accepts."""
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, np.bool_):
@@ -341,93 +276,3 @@ def canonical_json(obj: object) -> str:
         allow_nan=False,
         default=_json_default,
     )
-
-
-def _cache_payload(key_dict: Mapping[str, object]) -> dict[str, object]:
-    return {"code_version": CURVES_CODE_VERSION, "key": dict(key_dict)}
-
-
-def curves_cache_path(cache_dir: str | os.PathLike[str], key_dict: Mapping[str, object]) -> Path:
-    """Cache file for the curves described by ``key_dict``.
-
-    The name holds the sha256 of the canonical JSON of the key together with
-    :data:`CURVES_CODE_VERSION`. The key must hold everything the curves depend on: rig
-    fingerprint, preset, te_mode, encoder chain settings (clock, ppm offset, jitter), n_avg,
-    seeds and the depth grid.
-
-    Args:
-        cache_dir: Cache directory (need not exist yet).
-        key_dict: JSON-serialisable description of the curves.
-
-    Returns:
-        ``cache_dir / "indicator_curves_<sha256>.npz"``.
-    """
-    digest = hashlib.sha256(canonical_json(_cache_payload(key_dict)).encode("ascii"))
-    return Path(cache_dir) / f"indicator_curves_{digest.hexdigest()}.npz"
-
-
-def save_cached_curves(
-    curves: IndicatorCurves, cache_dir: str | os.PathLike[str], key_dict: Mapping[str, object]
-) -> Path:
-    """Store curves in the cache atomically, recording the key in their metadata.
-
-    Args:
-        curves: The curves to store.
-        cache_dir: Cache directory; created if missing.
-        key_dict: The key the curves were built for.
-
-    Returns:
-        The cache file written.
-    """
-    path = curves_cache_path(cache_dir, key_dict)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    metadata = dict(curves.metadata)
-    metadata["cache_key"] = _cache_payload(key_dict)
-    IndicatorCurves(curves.depths, curves.values, metadata).save(path)
-    return path
-
-
-def load_cached_curves(
-    cache_dir: str | os.PathLike[str], key_dict: Mapping[str, object]
-) -> IndicatorCurves | None:
-    """Load cached curves for ``key_dict`` if present.
-
-    Args:
-        cache_dir: Cache directory.
-        key_dict: The key the curves must have been built for.
-
-    Returns:
-        The curves, or None when no file exists or the file records a different key.
-
-    Raises:
-        ValueError: If the cache file exists but is not a valid curves file.
-    """
-    path = curves_cache_path(cache_dir, key_dict)
-    if not path.is_file():
-        return None
-    curves = IndicatorCurves.load(path)
-    expected = json.loads(canonical_json(_cache_payload(key_dict)))
-    if curves.metadata.get("cache_key") != expected:
-        return None
-    return curves
-
-
-def cached_curves(
-    cache_dir: str | os.PathLike[str],
-    key_dict: Mapping[str, object],
-    build: Callable[[], IndicatorCurves],
-) -> IndicatorCurves:
-    """Return cached curves for ``key_dict``, building and caching them on a miss.
-
-    Args:
-        cache_dir: Cache directory; created if missing.
-        key_dict: Everything the curves depend on (see :func:`curves_cache_path`).
-        build: Called without arguments on a cache miss to build the curves.
-
-    Returns:
-        The curves (from the cache, or freshly built and then stored).
-    """
-    curves = load_cached_curves(cache_dir, key_dict)
-    if curves is not None:
-        return curves
-    return IndicatorCurves.load(save_cached_curves(build(), cache_dir, key_dict))

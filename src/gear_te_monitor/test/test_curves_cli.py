@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 
+from gear_te_monitor.curves import load_curves
 from gear_te_monitor.curves_cli import main as curves_main
-from gear_te_monitor.estimator import IndicatorCurves
 from gear_te_monitor.indicators import INDICATOR_KEYS
 
 
@@ -37,7 +37,7 @@ def test_second_run_is_cached_and_json_matches_the_cache_file(curves_cache, tmp_
     data = json.loads(out.read_text())
     assert np.allclose(data['depths'], np.linspace(0, 1, 21))
     assert set(data['values']) == set(INDICATOR_KEYS)
-    stored = IndicatorCurves.load(data['cache_file'])
+    stored = load_curves(data['cache_file'])
     for key in INDICATOR_KEYS:
         assert len(data['values'][key]) == 21
         assert all(isinstance(v, float) and math.isfinite(v) for v in data['values'][key])

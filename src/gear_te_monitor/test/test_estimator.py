@@ -1,29 +1,26 @@
-"""Tests of the depth estimator (model.md section 7, check 18) and its curve cache."""
+"""Tests of the depth estimator (model.md section 7, check 18): curves and inversion.
+
+The curves' file and cache are :mod:`gear_te_monitor.curves`'s (test_curves_cache.py).
+"""
 
 from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from gear_te_monitor import estimator
+from gear_te_monitor.curves import DEFAULT_DEPTHS
 from gear_te_monitor.estimator import (
-    DEFAULT_DEPTHS,
     RATIO_KEYS,
     DepthEstimate,
     IndicatorCurves,
-    cached_curves,
     canonical_json,
-    curves_cache_path,
     estimate_depth,
     final_monotonic_run,
     invert_curve,
-    load_cached_curves,
     mean_depth,
-    save_cached_curves,
 )
 from gear_te_monitor.indicators import INDICATOR_KEYS
 
@@ -212,119 +209,7 @@ def test_curves_validate_inputs() -> None:
         IndicatorCurves(Q, good.values, {"bad": math.nan})
 
 
-def assert_same_curves(a: IndicatorCurves, b: IndicatorCurves) -> None:
-    assert a.depths.dtype == b.depths.dtype == np.float64
-    assert np.array_equal(a.depths, b.depths)
-    for key in INDICATOR_KEYS:
-        assert b.values[key].dtype == np.float64
-        assert np.array_equal(a.values[key], b.values[key])
-    assert a.metadata == b.metadata
-
-
-def test_save_load_round_trip_is_exact(tmp_path: Path) -> None:
-    rng = np.random.default_rng(3)
-    values = {key: rng.standard_normal(Q.size) for key in INDICATOR_KEYS}
-    meta = {"rig": "paper", "seeds": [1, 2, 3], "f_c": 80e6, "ppm": 37.0, "dt": 1 / 7200}
-    curves = IndicatorCurves(Q, values, meta)
-    path = curves.save(tmp_path / "curves.npz")
-    assert path == tmp_path / "curves.npz"
-    assert_same_curves(curves, IndicatorCurves.load(path))
-    assert [p.name for p in tmp_path.iterdir()] == ["curves.npz"]  # no temporary file left
-
-
-def test_load_rejects_foreign_npz(tmp_path: Path) -> None:
-    path = tmp_path / "other.npz"
-    np.savez(path, depths=Q)
-    with pytest.raises(ValueError):
-        IndicatorCurves.load(path)
-
-
-# --------------------------------------------------------------------------- cache
-
-
-def cache_key(**changes: object) -> dict[str, object]:
-    key: dict[str, object] = {
-        "rig_fingerprint": "sha256:0123abcd",
-        "preset": "paper",
-        "te_mode": "mesh",
-        "encoder": {"f_c": 80e6, "ppm": 37.0, "jitter_s": 1e-9},
-        "n_avg": 10,
-        "seeds": [0, 1, 2],
-        "depths": DEFAULT_DEPTHS,
-    }
-    key.update(changes)
-    return key
-
-
-def test_cache_path_depends_on_every_key_entry(tmp_path: Path) -> None:
-    base = curves_cache_path(tmp_path, cache_key())
-    assert base.parent == tmp_path
-    assert base.name.startswith("indicator_curves_") and base.suffix == ".npz"
-    assert len(base.stem.rsplit("_", 1)[1]) == 64
-    # Key order and numpy vs plain types do not matter.
-    reordered = dict(reversed(list(cache_key(depths=DEFAULT_DEPTHS.tolist()).items())))
-    assert curves_cache_path(tmp_path, reordered) == base
-    changed = [
-        cache_key(rig_fingerprint="sha256:0123abce"),
-        cache_key(preset="physical"),
-        cache_key(te_mode="kinematic"),
-        cache_key(encoder={"f_c": 10e6, "ppm": 37.0, "jitter_s": 1e-9}),
-        cache_key(n_avg=np.int64(11)),
-        cache_key(seeds=[0, 1, 3]),
-        cache_key(depths=np.linspace(0.0, 1.0, 11)),
-    ]
-    paths = {curves_cache_path(tmp_path, key) for key in changed}
-    assert len(paths) == len(changed) and base not in paths
-
-
-def test_cache_path_depends_on_code_version(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    before = curves_cache_path(tmp_path, cache_key())
-    monkeypatch.setattr(estimator, "CURVES_CODE_VERSION", estimator.CURVES_CODE_VERSION + "x")
-    assert curves_cache_path(tmp_path, cache_key()) != before
-
-
 def test_canonical_json_is_stable() -> None:
     assert canonical_json({"b": 1, "a": [np.float64(0.1), np.int32(2)]}) == '{"a":[0.1,2],"b":1}'
     with pytest.raises(ValueError):
         canonical_json({"a": math.inf})
-
-
-def test_cache_save_load_round_trip(tmp_path: Path) -> None:
-    cache_dir = tmp_path / "cache"
-    assert load_cached_curves(cache_dir, cache_key()) is None
-    curves = synthetic_curves({"built_from": "test"})
-    path = save_cached_curves(curves, cache_dir, cache_key())
-    assert path == curves_cache_path(cache_dir, cache_key())
-    loaded = load_cached_curves(cache_dir, cache_key())
-    assert loaded is not None
-    assert np.array_equal(loaded.depths, curves.depths)
-    for key in INDICATOR_KEYS:
-        assert np.array_equal(loaded.values[key], curves.values[key])
-    assert loaded.metadata["built_from"] == "test"
-    assert loaded.metadata["cache_key"]["key"]["te_mode"] == "mesh"  # type: ignore[index]
-    assert load_cached_curves(cache_dir, cache_key(n_avg=20)) is None
-
-
-def test_cache_ignores_file_recording_another_key(tmp_path: Path) -> None:
-    """A file under the right name but holding another key's curves is not trusted."""
-    other = save_cached_curves(synthetic_curves(), tmp_path, cache_key(n_avg=99))
-    other.replace(curves_cache_path(tmp_path, cache_key()))
-    assert load_cached_curves(tmp_path, cache_key()) is None
-
-
-def test_cached_curves_builds_once(tmp_path: Path) -> None:
-    calls: list[int] = []
-
-    def build() -> IndicatorCurves:
-        calls.append(1)
-        return synthetic_curves()
-
-    first = cached_curves(tmp_path, cache_key(), build)
-    second = cached_curves(tmp_path, cache_key(), build)
-    assert len(calls) == 1
-    assert_same_curves(first, second)
-    cached_curves(tmp_path, cache_key(preset="physical"), build)
-    assert len(calls) == 2
-    assert not [p for p in tmp_path.iterdir() if p.suffix != ".npz"]
