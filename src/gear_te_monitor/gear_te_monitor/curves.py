@@ -17,6 +17,9 @@ This module is the one owner of the curves' life outside the inversion
   (:func:`curves_key`, :func:`curves_cache_path`), so a second start is instant.
   :class:`CurvesSpec` names one set of curves and its cache entry; :func:`load_or_build_curves`
   is its short form.
+* **Loading in the background.** :class:`CurvesLoader` builds or loads curves in a worker
+  thread, one job at a time, and reports ready / failed (the ``monitor`` node's use).
+
 Imports no ROS code.
 """
 from __future__ import annotations
@@ -28,7 +31,9 @@ import json
 import os
 from pathlib import Path
 import tempfile
-from typing import TYPE_CHECKING
+import threading
+import time
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -444,3 +449,111 @@ def load_or_build_curves(rig: Rig, max_order: int,
     """
     return CurvesSpec(rig, max_order, cache_dir, n_avg, depths, seeds, tooth).get(
         progress).curves
+
+
+# --------------------------------------------------------------------------- background loader
+
+LoaderState = Literal['none', 'building', 'ready', 'failed']
+"""``none``: nothing requested; ``building``: a request is being loaded or built;
+``ready`` / ``failed``: the latest request finished with curves / with an error."""
+
+
+@dataclass(frozen=True)
+class _Job:
+    generation: int
+    load: Callable[[], IndicatorCurves]
+    on_ready: Callable[[IndicatorCurves, float], None] | None
+    on_failed: Callable[[Exception], None] | None
+
+
+class CurvesLoader:
+    """Loads or builds curves in a background thread, at most one job at a time.
+
+    Each :meth:`request` supersedes the earlier ones: while a job runs, a new request waits
+    (only the newest waiting request is kept) and starts when the running job ends; the
+    result of a superseded job is dropped (no callback, no state change). The state always
+    describes the newest request.
+
+    Args:
+        clock: Monotonic seconds, for the duration reported to ``on_ready``.
+    """
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
+        self._clock = clock
+        self._lock = threading.Lock()
+        self._idle = threading.Condition(self._lock)
+        self._state: LoaderState = 'none'
+        self._generation = 0
+        self._busy = False
+        self._pending: _Job | None = None
+        self.error: Exception | None = None
+        """The newest request's error when it failed, else None."""
+
+    @property
+    def state(self) -> LoaderState:
+        """What became of the newest request (see :data:`LoaderState`)."""
+        with self._lock:
+            return self._state
+
+    @property
+    def ready(self) -> bool:
+        """True when the newest request gave curves."""
+        return self.state == 'ready'
+
+    def request(self, load: Callable[[], IndicatorCurves],
+                on_ready: Callable[[IndicatorCurves, float], None] | None = None,
+                on_failed: Callable[[Exception], None] | None = None) -> None:
+        """Run ``load`` in the background, superseding any earlier request.
+
+        Args:
+            load: Returns the curves (e.g. ``lambda: spec.get().curves``); any exception it
+                raises is a failure.
+            on_ready: ``on_ready(curves, seconds)``, from the worker thread, *before* the
+                state turns ``ready`` (so whoever sees ``ready`` sees the curves delivered).
+            on_failed: ``on_failed(exc)``, from the worker thread, after the state turned
+                ``failed``.
+        """
+        with self._lock:
+            self._generation += 1
+            job = _Job(self._generation, load, on_ready, on_failed)
+            self._state, self.error = 'building', None
+            if self._busy:
+                self._pending = job
+                return
+            self._busy = True
+        threading.Thread(target=self._work, args=(job,), name='curves', daemon=True).start()
+
+    def wait(self, timeout: float | None = None) -> bool:
+        """Wait until no job runs or waits; returns False on timeout."""
+        with self._idle:
+            return self._idle.wait_for(lambda: not self._busy, timeout)
+
+    def _current(self, job: _Job) -> bool:
+        with self._lock:
+            return job.generation == self._generation
+
+    def _work(self, job: _Job | None) -> None:
+        """Worker thread: run jobs until none waits."""
+        while job is not None:
+            t0 = self._clock()
+            error: Exception | None = None
+            try:
+                curves = job.load()
+                if job.on_ready is not None and self._current(job):
+                    job.on_ready(curves, self._clock() - t0)
+            except Exception as exc:  # noqa: BLE001 - reported; the caller keeps running
+                error = exc
+            with self._lock:
+                current = job.generation == self._generation
+                if current:
+                    self._state = 'failed' if error is not None else 'ready'
+                    self.error = error
+            try:
+                if error is not None and current and job.on_failed is not None:
+                    job.on_failed(error)
+            finally:
+                with self._lock:
+                    job, self._pending = self._pending, None
+                    if job is None:
+                        self._busy = False
+                        self._idle.notify_all()

@@ -3,8 +3,10 @@
 Subscribes ``/gear/encoder/pinion`` and ``/gear/encoder/gear``; publishes ``/gear/te_speed``
 (one per revolution), ``/gear/tsa``, ``/gear/moving_average``, ``/gear/crack`` and the
 ``DiagnosticArray`` on ``/gear/diagnosis`` and ``/diagnostics`` (each update and at least
-once a second). All the processing is :class:`gear_te_monitor.pipeline.MonitorPipeline`;
-this node only moves parameters in and messages out.
+once a second). All the processing is :class:`gear_te_monitor.pipeline.MonitorPipeline`,
+when to diagnose and publish is :class:`gear_te_monitor.pipeline.UpdatePolicy` and the depth
+curves come from :class:`gear_te_monitor.curves.CurvesLoader` (all ROS-free); this node only
+declares and validates parameters, converts messages, calls those and publishes.
 
 States: COLLECTING ("k/N revolutions") until the TSA is full; HEALTHY or CRACK; FAULT with a
 reason for broken input; STALE when the encoders are silent for ``stale_timeout_s``. The
@@ -13,8 +15,6 @@ node keeps running in every case; bad messages are counted and reported.
 from __future__ import annotations
 
 from collections import deque
-import math
-import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -23,6 +23,7 @@ from gear_msgs.msg import CrackEstimate as CrackEstimateMsg
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from gear_msgs_py.codecs import angle_signal_msg, encoder_batch_from_msg
@@ -46,27 +47,31 @@ from gear_msgs_py.topics import (
 from gear_rig.rig import RigError, load_rig
 from gear_runtime.feedback import ConsumerFeedback
 from gear_runtime.node_main import descriptor, run_node
-from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
+from gear_te_monitor.curves import CurvesLoader, CurvesSpec
+from gear_te_monitor.estimator import IndicatorCurves
+from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings, UpdatePolicy
 
 MM_PER_M = 1e3
 SETTING_PARAMETERS = ('revolutions', 'update_every', 'indicator_max_order', 'detect_sigma',
                       'detect_rel', 'thresh_sigma', 'thresh_rel', 'max_pulse_loss',
                       'speed_ratio_tolerance')
+POLICY_PARAMETERS = ('max_update_hz', 'stale_timeout_s')
 
 
-
-def _float(desc, lo, hi, read_only=False):
+def _float(desc: str, lo: float, hi: float, read_only: bool = False) -> ParameterDescriptor:
+    """Descriptor of a float parameter in [lo, hi]."""
     return descriptor(desc, read_only=read_only, float_range=(lo, hi))
 
 
-def _int(desc, lo, hi, read_only=False):
+def _int(desc: str, lo: int, hi: int, read_only: bool = False) -> ParameterDescriptor:
+    """Descriptor of an integer parameter in [lo, hi]."""
     return descriptor(desc, read_only=read_only, int_range=(lo, hi))
 
 
 class MonitorNode(Node):
     """Thin ROS face of :class:`MonitorPipeline`."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         super().__init__('monitor')
         d = MonitorSettings()
         self.declare_parameter('rig', '', ParameterDescriptor(
@@ -105,6 +110,8 @@ class MonitorNode(Node):
         self.rig = load_rig(self.get_parameter('rig').value or None)
         self.settings = self._settings_from({})
         self.pipeline = MonitorPipeline(self.rig, self.settings)
+        self.policy = UpdatePolicy(**{n: self.get_parameter(n).value for n in POLICY_PARAMETERS})
+        self.curves_loader = CurvesLoader()
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
@@ -122,13 +129,9 @@ class MonitorNode(Node):
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_timer(0.05, self._on_timer)
 
-        self._last_data = None
-        self._last_published = 0.0
-        self._last_update = 0.0
         self._analysis = None
         self._message = f'collecting 0/{self.settings.revolutions} revolutions'
         self._proc_ms: deque = deque(maxlen=200)
-        self._curves_state = 'none'
         self._start_curves()
         self.get_logger().info(
             f'monitor: {self.rig.gearbox_name}, averaging {self.settings.revolutions} '
@@ -137,19 +140,24 @@ class MonitorNode(Node):
     # -- parameters ----------------------------------------------------------------------
 
     def _settings_from(self, overrides: dict) -> MonitorSettings:
+        """The chain settings from the parameters, ``overrides`` (name -> value) applied."""
         v = {n: overrides.get(n, self.get_parameter(n).value) for n in SETTING_PARAMETERS}
         order = v.pop('indicator_max_order')
         return MonitorSettings(indicator_max_order=None if order < 0 else order, **v)
 
-    def _check_parameters(self, params) -> SetParametersResult:
+    def _check_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Reject parameter values that make invalid settings (before they are set)."""
         try:
             self._settings_from({p.name: p.value for p in params if p.name in SETTING_PARAMETERS})
         except (TypeError, ValueError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
-    def _apply_parameters(self, params) -> None:
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        """Apply set parameters: policy values, settings (restart averaging if needed)."""
         names = {p.name for p in params}
+        for name in names & set(POLICY_PARAMETERS):
+            setattr(self.policy, name, self.get_parameter(name).value)
         if names & set(SETTING_PARAMETERS):
             new = self._settings_from({})
             restart = (new.revolutions != self.settings.revolutions
@@ -165,32 +173,27 @@ class MonitorNode(Node):
     # -- curves --------------------------------------------------------------------------
 
     def _start_curves(self) -> None:
+        """Load or build the current settings' depth curves in the background."""
         if not self.get_parameter('build_curves').value:
             return
-        pipeline, settings = self.pipeline, self.settings
-        cache = self.get_parameter('curves_cache').value or None
+        pipeline, settings, log = self.pipeline, self.settings, self.get_logger()
+        spec = CurvesSpec(self.rig, settings.max_order(pipeline.n_teeth),
+                          self.get_parameter('curves_cache').value or None,
+                          n_avg=settings.revolutions)
 
-        def work():
-            from gear_te_monitor.curves import load_or_build_curves
-
-            self._curves_state = 'building'
-            t0 = time.monotonic()
-            try:
-                curves = load_or_build_curves(self.rig, settings.max_order(pipeline.n_teeth),
-                                              cache, n_avg=settings.revolutions)
-            except Exception as exc:  # noqa: BLE001 - reported, the node keeps running
-                self._curves_state = 'failed'
-                self.get_logger().error(f'depth curves could not be built: {exc}')
-                return
+        def ready(curves: IndicatorCurves, seconds: float) -> None:
             pipeline.curves = curves
-            self._curves_state = 'ready'
-            self.get_logger().info(f'depth curves ready ({time.monotonic() - t0:.1f} s)')
+            log.info(f'depth curves ready ({seconds:.1f} s)')
 
-        threading.Thread(target=work, name='curves', daemon=True).start()
+        def failed(exc: Exception) -> None:
+            log.error(f'depth curves could not be built: {exc}')
+
+        self.curves_loader.request(lambda: spec.get().curves, ready, failed)
 
     # -- data ----------------------------------------------------------------------------
 
-    def _on_batch(self, msg, topic_encoder: str) -> None:
+    def _on_batch(self, msg: EncoderIntervals, topic_encoder: str) -> None:
+        """Subscription callback: process one batch; no input may stop the node."""
         try:
             self._process(msg, topic_encoder)
         except Exception as exc:  # noqa: BLE001 - the monitor must outlive any bad input
@@ -198,8 +201,9 @@ class MonitorNode(Node):
             self.get_logger().error(f'batch not processed: {type(exc).__name__}: {exc}',
                                     throttle_duration_sec=5.0)
 
-    def _process(self, msg, topic_encoder: str) -> None:
-        self._last_data = time.monotonic()
+    def _process(self, msg: EncoderIntervals, topic_encoder: str) -> None:
+        """Feed one batch, publish its revolutions, diagnose when the policy says so."""
+        self.policy.data_received(time.monotonic())
         if msg.encoder_id != topic_encoder:
             self.pipeline.count_bad_message()
             return
@@ -210,24 +214,25 @@ class MonitorNode(Node):
             self.pub_te.publish(angle_signal_msg(  # NaN where pulses were lost
                 'te_speed', 'mm/s', rev.te_speed * MM_PER_M, 0.5 * self._step_deg,
                 self._step_deg, 1, now, allow_nan=True))
-        if revs and self.pipeline.update_due and self._update_allowed():
+        if self.policy.update_after_batch(time.monotonic(), len(revs), self.pipeline.update_due,
+                                          bool(self.pipeline.health.lines_mismatch)):
             self._update(now)
-        elif not revs and self.pipeline.health.lines_mismatch \
-                and time.monotonic() - self._last_published > 0.2:
-            self._update(now)  # no revolution can complete: say why now
         if revs:
             self._proc_ms.append((time.perf_counter() - t0) * 1e3 / len(revs))
         self.feedback.taken(msg.encoder_id, msg.first_pulse_index + len(msg.intervals))
 
     @property
     def _step_deg(self) -> float:
+        """Pinion angle between two samples [deg]."""
         return 360.0 / self.pipeline.lines
 
     def _now_s(self) -> float:
+        """The node clock [s] (message stamps)."""
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _update(self, now: float) -> None:
-        self._last_update = time.monotonic()
+        """Diagnose now and publish TSA, moving average, crack estimate and diagnosis."""
+        self.policy.updated(time.monotonic())
         a = self.pipeline.evaluate(now)
         self._analysis, self._message = a, a.message
         if a.tsa is not None:
@@ -240,7 +245,9 @@ class MonitorNode(Node):
         self.pub_crack.publish(crack_estimate_msg(a.estimate))
         self._publish_diagnosis(now)
 
-    def _publish_diagnosis(self, now: float, level=None, message=None) -> None:
+    def _publish_diagnosis(self, now: float, level: int | None = None,
+                           message: str | None = None) -> None:
+        """Publish the last diagnosis (``level``/``message`` override its own)."""
         est = self._analysis.estimate if self._analysis else CrackEstimate(state=COLLECTING)
         extra = self.pipeline.counters()
         if self._analysis is not None:
@@ -248,36 +255,25 @@ class MonitorNode(Node):
         if self._proc_ms:
             extra['processing_ms_median'] = float(np.median(self._proc_ms))
             extra['processing_ms_p95'] = float(np.percentile(self._proc_ms, 95))
-        extra['curves_ready'] = int(self._curves_state == 'ready')
+        extra['curves_ready'] = int(self.curves_loader.ready)
         status = diagnosis_status(est, self.rig.gearbox_name, self.rig.rig_id,
                                   message or self._message, level=level, extra=extra)
         arr = diagnosis_array([status], now)
         self.pub_diag.publish(arr)
         self.pub_diags.publish(arr)
-        self._last_published = time.monotonic()
-
-    def _update_allowed(self) -> bool:
-        hz = self.get_parameter('max_update_hz').value
-        return hz <= 0 or time.monotonic() - self._last_update >= 1.0 / hz
+        self.policy.published(time.monotonic())
 
     def _on_timer(self) -> None:
-        mono = time.monotonic()
-        if self.pipeline.update_due and self._update_allowed():
-            self._update(self._now_s())  # revolutions held back by max_update_hz
-            return
-        timeout = self.get_parameter('stale_timeout_s').value
-        silent = mono - self._last_data if self._last_data is not None else math.inf
-        if silent > timeout:
-            what = ('no encoder data yet' if self._last_data is None
-                    else f'no encoder data for {silent:.1f} s')
-            if mono - self._last_published >= 1.0:
-                self._publish_diagnosis(self._now_s(), level=STALE, message=what)
-        elif mono - self._last_published >= 1.0:
-            # Data flows but no update was due (e.g. every revolution dropped): re-evaluate,
-            # so input faults are reported at >= 1 Hz.
+        """Every 50 ms: held-back update, STALE republication or heartbeat (the policy's)."""
+        action = self.policy.on_timer(time.monotonic(), self.pipeline.update_due)
+        if action.kind == 'update':
             self._update(self._now_s())
+        elif action.kind == 'stale':
+            self._publish_diagnosis(self._now_s(), level=STALE, message=action.message)
 
-    def _on_reset(self, request, response):
+    def _on_reset(self, request: Trigger.Request,
+                  response: Trigger.Response) -> Trigger.Response:
+        """``~/reset`` service: restart the averaging."""
         self.pipeline.reset()
         self._analysis = None
         self._message = f'collecting 0/{self.settings.revolutions} revolutions (reset)'
@@ -288,6 +284,6 @@ class MonitorNode(Node):
         return response
 
 
-def main(args=None) -> int:
+def main(args: list[str] | None = None) -> int:
     """Run the monitor until Ctrl-C (Jazzy idiom, :mod:`gear_runtime.node_main`)."""
     return run_node(MonitorNode, 'monitor', (RigError, OSError), args, events=True)

@@ -7,12 +7,15 @@ moving average, crack zone and tooth (eqs. 21-23, localiser) -> indicators (eqs.
 :func:`analyse` turns one TSA into a diagnosis; :class:`MonitorPipeline` feeds it from a
 stream of batches, as the ``monitor`` node and the offline ``diagnose`` CLI both do, and
 watches the input for faults (lines per revolution, speed ratio, persistent pulse loss).
+:class:`UpdatePolicy` decides when the live monitor diagnoses and publishes (rate limit,
+heartbeat, stale input), from times its caller gives it.
 """
 from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
 import math
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
@@ -31,12 +34,20 @@ from gear_te_monitor.localiser import (
 from gear_te_monitor.te import TeRevolution, TeSpeedStream, sample_angles
 from gear_te_monitor.tsa import TsaAccumulator, band_limit, condition_metrics
 
+if TYPE_CHECKING:
+    from gear_rig.rig import Rig
+
 LOSS_WINDOW_BATCHES = 200
 """Batches over which pulse loss counts as persistent (about 3.6 s at 1800 per batch)."""
 RATIO_MIN_SPAN_S = 0.5
 """Data needed on each encoder before the speed ratio is checked [s]."""
 RESTART_REVOLUTIONS = 10
 """A pulse index this many revolutions behind the delivered data means a source restart."""
+HEARTBEAT_S = 1.0
+"""The diagnosis is published at least this often [s], whatever the input does."""
+MISMATCH_REPORT_S = 0.2
+"""With a lines-per-revolution mismatch no revolution completes; the FAULT is re-reported
+after each batch once this long has passed since the last publication [s]."""
 
 
 @dataclass(frozen=True)
@@ -183,8 +194,8 @@ class MonitorPipeline:
         curves: Indicator curves for the depth estimate (may be set later).
     """
 
-    def __init__(self, rig, settings: MonitorSettings = MonitorSettings(),
-                 curves: IndicatorCurves | None = None):
+    def __init__(self, rig: Rig, settings: MonitorSettings = MonitorSettings(),
+                 curves: IndicatorCurves | None = None) -> None:
         from gear_rig.geometry import contact_zones
 
         geom = rig.geometry
@@ -337,3 +348,119 @@ class MonitorPipeline:
         if reuse is None:
             self._metrics, self._metrics_age = a.metrics, 0
         return a
+
+
+@dataclass(frozen=True)
+class TimerAction:
+    """What the monitor does on a timer tick (:meth:`UpdatePolicy.on_timer`).
+
+    Attributes:
+        kind: ``idle``: nothing; ``update``: diagnose and publish
+            (:meth:`MonitorPipeline.evaluate`); ``stale``: republish the last diagnosis with
+            level STALE and ``message``.
+        message: Why the input is stale (``stale`` only).
+    """
+
+    kind: Literal['idle', 'update', 'stale'] = 'idle'
+    message: str = ''
+
+
+@dataclass
+class UpdatePolicy:
+    """When the live monitor diagnoses and publishes; ROS-free, clock given by the caller.
+
+    All times are monotonic seconds passed in as ``now``, so a test drives the policy with a
+    fake clock. The caller reports what happened (:meth:`data_received`, :meth:`updated`,
+    :meth:`published`) and asks what to do (:meth:`update_after_batch`, :meth:`on_timer`).
+
+    * Rate limit: at most ``max_update_hz`` diagnoses a second (a replay faster than real
+      time would otherwise ask for one per revolution); 0 = no limit. Revolutions held back
+      are diagnosed on a later timer tick.
+    * Stale: encoders silent for more than ``stale_timeout_s`` (or no data yet) -> the last
+      diagnosis is republished with level STALE every :data:`HEARTBEAT_S`.
+    * Heartbeat: data flowing but no update due (e.g. every revolution dropped) -> a fresh
+      diagnosis every :data:`HEARTBEAT_S`, so input faults are reported at >= 1 Hz.
+
+    Attributes:
+        max_update_hz: Most diagnoses a second [Hz]; <= 0 = no limit.
+        stale_timeout_s: Silence after which the input is stale [s].
+        last_data_s: When the last encoder message arrived (None: none yet).
+        last_update_s: When the last diagnosis started.
+        last_published_s: When a diagnosis was last published.
+    """
+
+    max_update_hz: float = 20.0
+    stale_timeout_s: float = 1.0
+    last_data_s: float | None = None
+    last_update_s: float = -math.inf
+    last_published_s: float = -math.inf
+
+    # -- what happened --------------------------------------------------------------------
+
+    def data_received(self, now: float) -> None:
+        """An encoder message arrived at ``now`` (usable or not)."""
+        self.last_data_s = now
+
+    def updated(self, now: float) -> None:
+        """A diagnosis started at ``now`` (counts against the rate limit)."""
+        self.last_update_s = now
+
+    def published(self, now: float) -> None:
+        """A diagnosis (fresh or republished) went out at ``now``."""
+        self.last_published_s = now
+
+    # -- what to do ----------------------------------------------------------------------
+
+    def rate_allows(self, now: float) -> bool:
+        """True when a diagnosis at ``now`` keeps within ``max_update_hz``."""
+        hz = self.max_update_hz
+        return hz <= 0 or now - self.last_update_s >= 1.0 / hz
+
+    def silent_s(self, now: float) -> float:
+        """Seconds since the last encoder message (inf before any)."""
+        return now - self.last_data_s if self.last_data_s is not None else math.inf
+
+    def update_after_batch(self, now: float, revolutions: int, update_due: bool,
+                           lines_mismatch: bool) -> bool:
+        """Whether to diagnose right after a batch was fed.
+
+        Args:
+            now: Monotonic time [s].
+            revolutions: Revolutions the batch completed.
+            update_due: :attr:`MonitorPipeline.update_due`.
+            lines_mismatch: The input reports other lines per revolution than the rig.
+
+        Returns:
+            True for a due update within the rate limit; also True when the batch completed
+            nothing because of a lines mismatch and nothing was published for
+            :data:`MISMATCH_REPORT_S` (no revolution can complete: say why now).
+        """
+        if revolutions and update_due and self.rate_allows(now):
+            return True
+        return bool(not revolutions and lines_mismatch
+                    and now - self.last_published_s > MISMATCH_REPORT_S)
+
+    def on_timer(self, now: float, update_due: bool) -> TimerAction:
+        """What to do on a timer tick at ``now``.
+
+        Args:
+            now: Monotonic time [s].
+            update_due: :attr:`MonitorPipeline.update_due`.
+
+        Returns:
+            ``update`` for revolutions held back by the rate limit; else, when the encoders
+            are silent beyond ``stale_timeout_s``, ``stale`` once per :data:`HEARTBEAT_S`
+            (message "no encoder data yet" / "no encoder data for X.X s"); else ``update``
+            once per :data:`HEARTBEAT_S`; else ``idle``.
+        """
+        if update_due and self.rate_allows(now):
+            return TimerAction('update')
+        silent = self.silent_s(now)
+        heartbeat = now - self.last_published_s >= HEARTBEAT_S
+        if silent > self.stale_timeout_s:
+            if not heartbeat:
+                return TimerAction()
+            what = ('no encoder data yet' if self.last_data_s is None
+                    else f'no encoder data for {silent:.1f} s')
+            return TimerAction('stale', what)
+        return TimerAction('update') if heartbeat else TimerAction()

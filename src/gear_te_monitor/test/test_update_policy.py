@@ -1,0 +1,81 @@
+"""UpdatePolicy: when the monitor diagnoses and publishes, driven by a fake clock (ROS-free)."""
+import math
+
+from gear_te_monitor.pipeline import HEARTBEAT_S, MISMATCH_REPORT_S, TimerAction, UpdatePolicy
+
+IDLE, UPDATE = TimerAction('idle'), TimerAction('update')
+
+
+def test_defaults_are_the_node_parameters_defaults():
+    p = UpdatePolicy()
+    assert (p.max_update_hz, p.stale_timeout_s) == (20.0, 1.0)
+    assert HEARTBEAT_S == 1.0 and MISMATCH_REPORT_S == 0.2
+    assert p.last_data_s is None and math.isinf(p.silent_s(0.0))
+
+
+def test_stale_before_any_data_once_a_second():
+    p = UpdatePolicy()
+    assert p.on_timer(0.0, False) == TimerAction('stale', 'no encoder data yet')
+    p.published(0.0)
+    assert p.on_timer(0.05, False) == IDLE
+    assert p.on_timer(0.999, False) == IDLE
+    assert p.on_timer(1.0, False) == TimerAction('stale', 'no encoder data yet')
+
+
+def test_stale_only_after_the_timeout_then_says_how_long():
+    p = UpdatePolicy(stale_timeout_s=0.5)
+    p.data_received(10.0)
+    p.published(10.0)
+    assert p.on_timer(10.5, False) == IDLE  # silent exactly the timeout: not yet stale
+    assert p.on_timer(10.75, False) == IDLE  # stale, but published less than 1 s ago
+    assert p.on_timer(11.0, False) == TimerAction('stale', 'no encoder data for 1.0 s')
+    p.published(11.0)
+    assert p.on_timer(11.5, False) == IDLE
+    assert p.on_timer(12.25, False) == TimerAction('stale', 'no encoder data for 2.2 s')
+    # Data again: no longer stale.
+    p.data_received(12.3)
+    p.published(12.3)
+    assert p.on_timer(12.4, False) == IDLE
+
+
+def test_heartbeat_update_while_data_flows_without_updates_due():
+    p = UpdatePolicy(stale_timeout_s=5.0)
+    p.published(0.0)
+    for t in (0.25, 0.5, 0.75, 1.0):
+        p.data_received(t)
+    assert p.on_timer(0.75, False) == IDLE
+    assert p.on_timer(1.0, False) == UPDATE  # every revolution dropped: report at >= 1 Hz
+
+
+def test_rate_limit_after_a_batch_and_held_back_updates_on_the_timer():
+    p = UpdatePolicy(max_update_hz=4.0)  # at most one update per 0.25 s
+    p.data_received(8.0)
+    assert p.update_after_batch(8.0, 1, True, False)
+    p.updated(8.0)
+    p.published(8.0)
+    p.data_received(8.125)
+    assert not p.update_after_batch(8.125, 1, True, False)  # too soon: held back
+    assert p.on_timer(8.125, True) == IDLE
+    assert p.on_timer(8.25, True) == UPDATE  # the held-back revolutions
+    assert p.update_after_batch(8.25, 2, True, False)
+    assert not p.update_after_batch(8.25, 1, False, False)  # no update due
+    assert not p.update_after_batch(8.25, 0, True, False)  # no revolution completed
+
+
+def test_no_rate_limit_when_zero():
+    p = UpdatePolicy(max_update_hz=0.0)
+    p.updated(3.0)
+    assert p.rate_allows(3.0)
+    assert p.update_after_batch(3.0, 1, True, False)
+    assert p.on_timer(3.0, True) == UPDATE
+
+
+def test_lines_mismatch_is_reported_after_a_batch_at_most_every_0_2_s():
+    p = UpdatePolicy()
+    p.data_received(1.0)
+    assert p.update_after_batch(1.0, 0, False, True)  # nothing published yet
+    p.updated(1.0)
+    p.published(1.0)
+    assert not p.update_after_batch(1.2, 0, False, True)  # not more than 0.2 s
+    assert p.update_after_batch(1.25, 0, False, True)
+    assert not p.update_after_batch(1.25, 0, False, False)  # without a mismatch: wait
