@@ -15,7 +15,11 @@ arguments, an unreadable rig or an unusable cache directory.
 """
 from __future__ import annotations
 
+import argparse
+from collections.abc import Sequence
+import os
 import sys
+from typing import TYPE_CHECKING
 
 from gear_te_monitor.cli import (
     Parser,
@@ -28,6 +32,9 @@ from gear_te_monitor.cli import (
     write_json,
 )
 from gear_te_monitor.indicators import INDICATOR_KEYS
+
+if TYPE_CHECKING:
+    from gear_te_monitor.estimator import IndicatorCurves
 
 PROG = 'curves'
 SHORT = {'crest_factor': 'CF', 'impulse_factor': 'IF', 'clearance_factor': 'CLF',
@@ -49,7 +56,7 @@ def build_parser() -> Parser:
     return p
 
 
-def curves_table(curves) -> str:
+def curves_table(curves: IndicatorCurves) -> str:
     """The curves as a fixed-width text table, one row per depth."""
     head = f'{"q":>5} ' + ' '.join(f'{SHORT[k]:>9}' for k in INDICATOR_KEYS)
     rows = [head]
@@ -59,14 +66,15 @@ def curves_table(curves) -> str:
     return '\n'.join(rows)
 
 
-def curves_json(curves, path) -> dict:
+def curves_json(curves: IndicatorCurves, path: str | os.PathLike[str]) -> dict:
     """JSON object of the curves: depths, values per indicator, cache file, metadata."""
     return {'depths': list(curves.depths),
             'values': {k: list(curves.values[k]) for k in INDICATOR_KEYS},
             'cache_file': str(path), 'metadata': dict(curves.metadata)}
 
 
-def _run(args) -> int:
+def _run(args: argparse.Namespace) -> int:
+    """Build or load the curves, print the cache file and the table."""
     from gear_te_monitor.pipeline import MonitorSettings
 
     rig = load_rig_or_fail(args.rig)
@@ -82,7 +90,7 @@ def _run(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     return run_main(PROG, _run, build_parser(), argv)
 

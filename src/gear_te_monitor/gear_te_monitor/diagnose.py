@@ -33,13 +33,16 @@ scores), ``metrics`` (gearConditionMetrics), ``counters`` (input quality),
 """
 from __future__ import annotations
 
+import argparse
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 import math
+import os
 from pathlib import Path
 import sys
 import time
+from typing import TYPE_CHECKING
 
 from gear_te_monitor.cli import (
     CliError,
@@ -53,6 +56,13 @@ from gear_te_monitor.cli import (
     run_main,
     write_json,
 )
+
+if TYPE_CHECKING:
+    from gear_io.sources import Recording, RecordingInfo
+    from gear_msgs_py.batch import EncoderBatch
+    from gear_rig.rig import Rig
+    from gear_te_monitor.estimator import IndicatorCurves
+    from gear_te_monitor.pipeline import Analysis, MonitorPipeline, MonitorSettings
 
 PROG = 'diagnose'
 DEFAULT_REVOLUTIONS = 10
@@ -80,15 +90,16 @@ def build_parser() -> Parser:
 class Replay:
     """What :func:`replay` produced: the final analysis and what led to it."""
 
-    pipeline: object
-    analysis: object
+    pipeline: MonitorPipeline
+    analysis: Analysis
     revolutions_complete: int = 0
     last_revolutions: list = field(default_factory=list)
     batches: int = 0
     seconds: float = 0.0
 
 
-def replay(batches: Iterable, rig, settings, curves, total: int = 0,
+def replay(batches: Iterable[EncoderBatch | tuple[str, EncoderBatch]], rig: Rig,
+           settings: MonitorSettings, curves: IndicatorCurves | None, total: int = 0,
            progress: bool | None = None) -> Replay:
     """Feed every batch through a :class:`MonitorPipeline` and diagnose its final TSA.
 
@@ -135,6 +146,7 @@ def replay(batches: Iterable, rig, settings, curves, total: int = 0,
 
 
 def _inside(path: Path, root: Path) -> bool:
+    """True when ``path`` lies inside ``root`` (both resolved)."""
     try:
         path.resolve().relative_to(root.resolve())
     except ValueError:
@@ -152,10 +164,13 @@ def _check_outputs(bag: Path, json_path: Path, figures: Path | None) -> None:
 
 
 def _deg(x: float) -> float:
+    """Radians to degrees, as a plain float."""
     return math.degrees(float(x))
 
 
-def diagnosis_json(run: Replay, rig, settings, recording_info=None, curves_path=None,
+def diagnosis_json(run: Replay, rig: Rig, settings: MonitorSettings,
+                   recording_info: RecordingInfo | None = None,
+                   curves_path: str | os.PathLike[str] | None = None,
                    figures: list | None = None) -> dict:
     """The diagnose JSON object (contract keys first, then the extended ones)."""
     from gear_msgs_py.estimate import INDICATOR_KEYS
@@ -207,7 +222,8 @@ def diagnosis_json(run: Replay, rig, settings, recording_info=None, curves_path=
     return out
 
 
-def _open(bag: Path):
+def _open(bag: Path) -> Recording:
+    """Open the recording; it must hold both encoders (else :class:`CliError`)."""
     from gear_io.sources import RecordingError, open_recording
 
     try:
@@ -222,7 +238,8 @@ def _open(bag: Path):
     return rec
 
 
-def _batches(rec):
+def _batches(rec: Recording) -> Iterator[tuple[str, EncoderBatch]]:
+    """The recording's batches, a read error turned into a :class:`CliError`."""
     from gear_io.sources import RecordingError
 
     try:
@@ -231,7 +248,8 @@ def _batches(rec):
         raise CliError(str(exc)) from None
 
 
-def _run(args) -> int:
+def _run(args: argparse.Namespace) -> int:
+    """Replay the recording, write the JSON (and figures); the exit status."""
     from gear_te_monitor.pipeline import MonitorSettings
 
     t_start = time.perf_counter()
@@ -272,7 +290,7 @@ def _run(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status (0 diagnosis, 2 bad input or no diagnosis)."""
     return run_main(PROG, _run, build_parser(), argv)
 

@@ -16,6 +16,8 @@ value must be a finite number), an unreadable rig or an unusable cache.
 """
 from __future__ import annotations
 
+import argparse
+from collections.abc import Sequence
 import math
 import sys
 
@@ -52,7 +54,8 @@ def build_parser() -> Parser:
     return p
 
 
-def _run(args) -> int:
+def _run(args: argparse.Namespace) -> int:
+    """Invert the curves for the given indicators; print and write the result."""
     from gear_te_monitor.estimator import estimate_depth
     from gear_te_monitor.pipeline import MonitorSettings
 
@@ -75,7 +78,7 @@ def _run(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     return run_main(PROG, _run, build_parser(), argv)
 
