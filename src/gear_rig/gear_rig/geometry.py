@@ -289,22 +289,29 @@ class Geometry:
 
 
 def line_of_action_position(
-    geom: Geometry, theta: np.ndarray | float, tooth: int, z: np.ndarray | float = 0.0
+    geom: Geometry,
+    theta: np.ndarray | float,
+    tooth: int | np.ndarray,
+    z: np.ndarray | float = 0.0,
 ) -> np.ndarray:
     """Contact position s_k(theta, z) of pinion tooth ``tooth`` (model.md section 3).
 
     s_k(theta, z) = s_A + rb1 * wrap(theta - (k-1) w - theta_off) - z tan(beta_b).
 
-    The section is in contact iff s_A <= s <= s_E (see :func:`in_contact`).
+    The one home of this formula: the mesh stiffness (gear_sim.stiffness) evaluates it for
+    all the teeth in contact at once by passing arrays. The section is in contact iff
+    s_A <= s <= s_E (see :func:`in_contact`); a tooth that reached A more than half a turn
+    ago wraps to s < s_A.
 
     Args:
         geom: Pair geometry.
         theta: Pinion angle(s) [rad].
-        tooth: 1-based pinion tooth number k.
+        tooth: 1-based pinion tooth number(s) k, an int or an array broadcast with
+            ``theta``.
         z: Axial position(s) of the transverse section, 0 (leading) .. b [m].
 
     Returns:
-        s [m], broadcast over ``theta`` and ``z``.
+        s [m], broadcast over ``theta``, ``tooth`` and ``z``.
     """
     phase = wrap_angle(np.asarray(theta, dtype=float) - (tooth - 1) * geom.w - geom.theta_off)
     return geom.s_A + geom.rb1 * np.asarray(phase) - np.asarray(z, dtype=float) * geom.tan_beta_b
