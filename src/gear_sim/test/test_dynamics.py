@@ -21,6 +21,7 @@ import pytest
 from gear_rig.geometry import Geometry
 from gear_rig.rig import load_rig
 from gear_sim import dynamics as dyn
+from gear_sim.equations import system_matrices
 from gear_sim.stiffness import CrackSpec, mesh_stiffness
 
 KM_MEAN_REF = 1.2556e8
@@ -54,7 +55,7 @@ def test_matrices_reproduce_section_4_3_forces(rig, coupling):
     """Matrix form == the force formulas of model.md 4.3 at a random state (full model)."""
     p = dyn.ModelParameters.from_rig(rig.with_values({"model.coupling": coupling}))
     km, km_mean = 1.31e8, 1.2556e8
-    mx = dyn._matrices(p, km_mean, reduced=False)
+    mx = system_matrices(p, km_mean, reduced=False)
     rng = np.random.default_rng(5)
     q = rng.normal(size=6) * [1e-4, 1e-4, 1e-5, 1e-5, 1e-5, 1e-5]
     v = rng.normal(size=6) * [1e-2, 1e-2, 1e-3, 1e-3, 1e-3, 1e-3]
@@ -155,7 +156,7 @@ def test_constant_stiffness_harmonic_response(rig, zeta, coupling):
                                           "model.mesh_error_phase_deg": 30.0})
     ss = dyn.steady_state(r, stiffness=lambda th: np.full_like(th, KM_MEAN_REF))
     p = ss.params
-    mx = dyn._matrices(p, KM_MEAN_REF, reduced=True)
+    mx = system_matrices(p, KM_MEAN_REF, reduced=True)
     w = p.omega_m
     dyn_k = mx.k_bearing + KM_MEAN_REF * mx.g_mesh - w**2 * mx.mass + 1j * w * mx.damping
     amp = np.linalg.solve(dyn_k, (KM_MEAN_REF + 1j * w * mx.c_m) * p.e0
