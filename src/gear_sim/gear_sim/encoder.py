@@ -1,24 +1,9 @@
 """Synthetic shaft encoders and interval counter (model.md section 5, paper eqs 19-20).
 
-Edge times
-----------
-Line k of an encoder with L lines sits at shaft angle k * Delta_theta + eps_k,
-Delta_theta = 2 pi / L (eq 19), eps_k an optional fixed graduation error (per line,
-seeded). The replayed shaft angle is phi(t) = Omega t + dev(t), with the periodic
-deviation dev(t) of a noise-free steady state (:meth:`gear_sim.dynamics.Response.
-encoder_angles`; mesh mode phi_p = theta_p + y_p/R_p, phi_g = theta_g + (y_g + e)/R_g).
-Edge times solve phi(t_k) = k Delta_theta + eps_k; dev is interpolated by a periodic cubic
-Hermite interpolant from (dev, dev') on the model grid and the equation is solved by three
-vectorised Newton iterations (:func:`solve_edge_times`).
-
-The steady state repeats every pinion revolution T, so the pinion's L edges of one
-revolution are tiled with the offset T. The gear advances N1/N2 of a revolution per
-pinion revolution (2684.75 of 3600 lines on the Table 1 rig), so its edges do not align
-with pinion revolutions: pinion revolution r holds gear edges
-k in [ceil(r L N1/N2), ceil((r+1) L N1/N2)), whose local targets
-k Delta_theta - r 2 pi N1/N2 repeat only after P = N2/gcd(N1, N2) pinion revolutions
-(59 here, = 44 gear revolutions). :class:`EdgeTables` solves the edges of all P
-revolutions once (158 400 gear edges) and replays them, exactly.
+The noise-free edge times of a steady state (eq 19: line k at k Delta_theta + eps_k,
+solved on the periodic shaft angle and replayed exactly over the gear's super-period) come
+from :mod:`gear_sim.edges`; this module counts them with a real counter and streams them
+as batches. ``EdgeTables`` and ``solve_edge_times`` are re-exported here.
 
 Counter model
 -------------
@@ -61,7 +46,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from gear_msgs_py.batch import EncoderBatch
-from gear_sim.dynamics import EncoderAngles, Response, steady_state
+from gear_sim.dynamics import steady_state
+from gear_sim.edges import EdgeTables, solve_edge_times
+from gear_sim.response import Response
 
 if TYPE_CHECKING:
     from gear_rig.rig import Rig
@@ -168,139 +155,6 @@ class SpeedDrift:
                 break
         return t0, x
 
-
-# --------------------------------------------------------------------------------------
-# Edge times
-# --------------------------------------------------------------------------------------
-
-
-def solve_edge_times(
-    t: np.ndarray, dev: np.ndarray, rate: np.ndarray, omega: float, period: float,
-    targets: np.ndarray, iterations: int = 3,
-) -> np.ndarray:
-    """Times tau with omega tau + dev(tau) = target, dev periodic (model.md section 5).
-
-    dev is the periodic cubic Hermite interpolant of the samples (dev_i, rate_i) on the
-    uniform grid t_i = i period/n; Newton iterations start from (target - mean dev)/omega.
-
-    Args:
-        t: Uniform sample times i * period / n [s] (only the spacing is used).
-        dev: Angle deviation samples [rad].
-        rate: Their time derivatives [rad/s].
-        omega: Nominal angular speed [rad/s], > 0.
-        period: Period of dev [s].
-        targets: Angles to reach [rad].
-        iterations: Newton iterations (3 reach rounding level).
-
-    Returns:
-        Times [s], same shape as ``targets``.
-    """
-    n = dev.shape[0]
-    step = period / n
-    if t.shape[0] != n or abs(t[1] - t[0] - step) > 1e-9 * step:
-        raise ValueError("samples must lie on the uniform grid i * period / n")
-    tau = (np.asarray(targets, dtype=float) - float(np.mean(dev))) / omega
-    d_diff = None
-    for _ in range(iterations):
-        u = tau / step
-        i = np.floor(u)
-        s = u - i
-        i0 = i.astype(np.int64) % n
-        i1 = (i0 + 1) % n
-        d0, d1 = dev[i0], dev[i1]
-        r0, r1 = rate[i0] * step, rate[i1] * step
-        s2 = s * s
-        s3 = s2 * s
-        d_diff = d0 - d1
-        val = d0 + (2 * s3 - 3 * s2) * d_diff + (s3 - 2 * s2 + s) * r0 + (s3 - s2) * r1
-        der = ((6 * s2 - 6 * s) * d_diff + (3 * s2 - 4 * s + 1) * r0 + (3 * s2 - 2 * s) * r1)
-        tau = tau - (omega * tau + val - targets) / (omega + der / step)
-    return tau
-
-
-@dataclass(frozen=True)
-class EdgeTables:
-    """Noise-free edge times of one steady state, exact over any number of revolutions.
-
-    Attributes:
-        period: Pinion revolution period T [s].
-        lines: Encoder lines L (both encoders).
-        n1: Pinion teeth N1.
-        n2: Gear teeth N2.
-        pinion: Local times of pinion edges j = 0..L-1 within a revolution [s].
-        gear: Local times of the gear edges of the P-revolution super-period [s],
-            concatenated by revolution.
-        gear_offsets: Start of revolution r' (0..P) in ``gear``.
-    """
-
-    period: float
-    lines: int
-    n1: int
-    n2: int
-    pinion: np.ndarray
-    gear: np.ndarray
-    gear_offsets: np.ndarray
-
-    @property
-    def super_period(self) -> int:
-        """P = N2/gcd(N1, N2): revolutions after which the gear edge pattern repeats."""
-        return self.n2 // math.gcd(self.n1, self.n2)
-
-    def gear_first_edge(self, rev: int) -> int:
-        """First gear edge of pinion revolution ``rev``: ceil(rev L N1 / N2)."""
-        return -((-rev * self.lines * self.n1) // self.n2)
-
-    def gear_local(self, rev: int) -> np.ndarray:
-        """Local times of the gear edges of pinion revolution ``rev`` [s]."""
-        rp = rev % self.super_period
-        return self.gear[self.gear_offsets[rp]:self.gear_offsets[rp + 1]]
-
-    @classmethod
-    def build(
-        cls, angles: EncoderAngles, lines: int, n1: int, n2: int,
-        graduation_p: np.ndarray | None = None, graduation_g: np.ndarray | None = None,
-    ) -> EdgeTables:
-        """Solve the edge times of a periodic response.
-
-        Args:
-            angles: One revolution of encoder angles (steady state).
-            lines: Encoder lines L.
-            n1: Pinion teeth.
-            n2: Gear teeth.
-            graduation_p: Fixed pinion line errors eps_k [rad], shape (L,), or None.
-            graduation_g: Fixed gear line errors [rad], shape (L,), or None.
-        """
-        dtheta = TWO_PI / lines
-        g = math.gcd(n1, n2)
-        a, c = n1 // g, n2 // g
-        targets_p = np.arange(lines) * dtheta
-        if graduation_p is not None:
-            targets_p = targets_p + graduation_p
-        tau_p = solve_edge_times(angles.t, angles.dev_p, angles.rate_dev_p, angles.omega_p,
-                                 angles.period, targets_p)
-        # Super-period of c pinion revolutions holds lines * a gear edges.
-        revs = np.arange(c + 1)
-        firsts = -((-revs * lines * a) // c)
-        k = np.arange(lines * a)
-        rev_of_k = (k * c) // (lines * a)
-        # target = k dtheta - r' 2 pi a/c = (k c - r' L a) 2 pi / (L c)
-        targets_g = (k * c - rev_of_k * lines * a) * (TWO_PI / (lines * c))
-        if graduation_g is not None:
-            targets_g = targets_g + graduation_g[k % lines]
-        tau_g = solve_edge_times(angles.t, angles.dev_g, angles.rate_dev_g, angles.omega_g,
-                                 angles.period, targets_g)
-        return cls(period=angles.period, lines=lines, n1=n1, n2=n2, pinion=tau_p,
-                   gear=tau_g, gear_offsets=firsts.astype(np.int64))
-
-    def edge_times(self, revolutions: int) -> tuple[np.ndarray, np.ndarray]:
-        """Noise-free edge times [s] of both encoders over ``revolutions`` revolutions.
-
-        Pinion edges 0..L R - 1 and the gear edges of pinion revolutions 0..R-1 (edge 0
-        first), in model time from the start of revolution 0.
-        """
-        t_p = (np.arange(revolutions)[:, None] * self.period + self.pinion[None, :]).ravel()
-        t_g = np.concatenate([r * self.period + self.gear_local(r) for r in range(revolutions)])
-        return t_p, t_g
 
 
 # --------------------------------------------------------------------------------------
