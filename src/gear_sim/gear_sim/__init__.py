@@ -9,8 +9,9 @@ tested without a ROS installation:
 * ``periodic``: the exact periodic RK4 steady state; ``response``: the time response;
 * ``dynamics``: the solvers (steady state, plain RK4) and the model's public names;
 * ``edges``: noise-free encoder edge times; ``encoder``: counter, noise and batch stream.
- The rig they model
-and its geometry come from :mod:`gear_rig`. ``emulator`` feeds the model's encoders to a
-counter-device emulator (:mod:`gear_io.emulator`); ``make_bag`` writes them to a bag
+
+The rig they model and its geometry come from :mod:`gear_rig`. ``scenario`` validates a
+run's crack, speed and load; ``emulator`` feeds the model's encoders to a counter-device
+emulator (:mod:`gear_io.emulator`); ``make_bag`` writes them to a bag
 (:mod:`gear_io.bag_writer`); ``sim_node`` publishes them.
 """
