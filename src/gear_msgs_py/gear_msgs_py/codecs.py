@@ -8,17 +8,24 @@ Encoding is strict: a wrong dtype, a non-finite value or, for intervals, a value
 ``ValueError`` naming the field. Nothing is ever cast silently. Decoding never raises on the
 values: a receiver counts bad data itself (a monitor must keep running on bad input).
 """
+from __future__ import annotations
+
 from array import array
 import math
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from gear_msgs_py.batch import EncoderBatch
 
+if TYPE_CHECKING:
+    from builtin_interfaces.msg import Time
+    from gear_msgs.msg import AngleSignal, EncoderIntervals
+
 ANGLE_SIGNAL_NAMES = ('te_speed', 'tsa', 'residual', 'moving_average')
 
 
-def stamp_to_time(stamp_s: float):
+def stamp_to_time(stamp_s: float) -> Time:
     """Convert a time in seconds to ``builtin_interfaces/Time``."""
     from builtin_interfaces.msg import Time
 
@@ -31,16 +38,16 @@ def stamp_to_time(stamp_s: float):
     return Time(sec=sec, nanosec=nanosec)
 
 
-def time_to_stamp(t) -> float:
-    """Convert a ``builtin_interfaces/Time`` (rclpy or rosbags) to seconds."""
+def time_to_stamp(t: Any) -> float:
+    """Convert a ``builtin_interfaces/Time`` (rclpy or rosbags, duck-typed) to seconds."""
     return t.sec + t.nanosec * 1e-9
 
 
-def check_float64(values, field: str, positive: bool = False) -> np.ndarray:
+def check_float64(values: Any, field: str, positive: bool = False) -> np.ndarray:
     """Return ``values`` as a contiguous float64 array after strict checks.
 
     Args:
-        values: A 1-D numpy array of dtype float64.
+        values: A 1-D numpy array of dtype float64 (anything else is rejected).
         field: The message field's name, used in error messages.
         positive: Require every value to be > 0 (intervals).
 
@@ -71,7 +78,7 @@ def _float64_field(values: np.ndarray) -> array:
     return array('d', values.tobytes())
 
 
-def encoder_intervals_msg(batch: EncoderBatch):
+def encoder_intervals_msg(batch: EncoderBatch) -> EncoderIntervals:
     """Build a ``gear_msgs/EncoderIntervals`` from an :class:`EncoderBatch` (strict)."""
     from gear_msgs.msg import EncoderIntervals
 
@@ -92,7 +99,7 @@ def encoder_intervals_msg(batch: EncoderBatch):
     return msg
 
 
-def encoder_batch_from_msg(msg) -> EncoderBatch:
+def encoder_batch_from_msg(msg: Any) -> EncoderBatch:
     """View a received ``EncoderIntervals`` (rclpy or rosbags) as an :class:`EncoderBatch`.
 
     The intervals are a zero-copy float64 view; their values are not checked here.
@@ -108,7 +115,7 @@ def encoder_batch_from_msg(msg) -> EncoderBatch:
 
 def angle_signal_msg(name: str, unit: str, values: np.ndarray, angle_start_deg: float,
                      angle_step_deg: float, revolutions: int, stamp_s: float,
-                     frame_id: str = 'pinion', allow_nan: bool = False):
+                     frame_id: str = 'pinion', allow_nan: bool = False) -> AngleSignal:
     """Build a ``gear_msgs/AngleSignal`` on a uniform pinion-angle grid (strict).
 
     ``allow_nan`` lets NaN mark missing samples (a single revolution's TE speed where pulses
@@ -141,11 +148,11 @@ def angle_signal_msg(name: str, unit: str, values: np.ndarray, angle_start_deg: 
     return msg
 
 
-def angle_signal_values(msg) -> np.ndarray:
+def angle_signal_values(msg: Any) -> np.ndarray:
     """Zero-copy float64 view of an ``AngleSignal``'s values."""
     return np.frombuffer(msg.values, dtype=np.float64)
 
 
-def angle_signal_angles_deg(msg) -> np.ndarray:
+def angle_signal_angles_deg(msg: Any) -> np.ndarray:
     """Pinion angles [deg] of an ``AngleSignal``'s samples."""
     return msg.angle_start_deg + msg.angle_step_deg * np.arange(len(msg.values))

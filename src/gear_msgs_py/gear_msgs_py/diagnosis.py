@@ -6,9 +6,16 @@ Contract: one ``DiagnosticStatus`` per monitored gearbox, named
 a person reads, and one ``KeyValue`` per number whose value is a plain number string
 (``nan`` where there is no value), keys as in ``CrackEstimate``.
 """
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
 import math
+from typing import TYPE_CHECKING, Any
 
 from gear_msgs_py.estimate import COLLECTING, CRACK, FAULT, HEALTHY, INT_KEYS, CrackEstimate
+
+if TYPE_CHECKING:
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR', STALE: 'STALE'}
@@ -16,7 +23,7 @@ STATE_LEVEL = {HEALTHY: OK, CRACK: WARN, FAULT: ERROR, COLLECTING: STALE}
 STATUS_PREFIX = 'gear_te_monitor: '
 
 
-def number_string(value) -> str:
+def number_string(value: float) -> str:
     """Format a number as a plain string that ``float()`` reads back exactly."""
     if isinstance(value, bool):
         return str(int(value))
@@ -58,7 +65,8 @@ def summary_line(est: CrackEstimate, reason: str = '') -> str:
 
 
 def diagnosis_status(est: CrackEstimate, gearbox_name: str, hardware_id: str, message: str,
-                     level: int | None = None, extra: dict | None = None):
+                     level: int | None = None, extra: Mapping[str, float] | None = None
+                     ) -> DiagnosticStatus:
     """Build one ``diagnostic_msgs/DiagnosticStatus`` for a gearbox.
 
     Args:
@@ -85,7 +93,7 @@ def diagnosis_status(est: CrackEstimate, gearbox_name: str, hardware_id: str, me
     return status
 
 
-def diagnosis_array(statuses, stamp_s: float):
+def diagnosis_array(statuses: Iterable[DiagnosticStatus], stamp_s: float) -> DiagnosticArray:
     """Wrap statuses into a ``diagnostic_msgs/DiagnosticArray`` stamped ``stamp_s``."""
     from diagnostic_msgs.msg import DiagnosticArray
 
@@ -97,8 +105,8 @@ def diagnosis_array(statuses, stamp_s: float):
     return arr
 
 
-def parse_status(status) -> dict:
-    """Parse a ``DiagnosticStatus`` (rclpy or rosbags) into a plain dict.
+def parse_status(status: Any) -> dict[str, Any]:
+    """Parse a ``DiagnosticStatus`` (rclpy or rosbags, duck-typed) into a plain dict.
 
     Returns:
         ``{'name', 'gearbox', 'hardware_id', 'level', 'message', 'values'}`` where
@@ -123,7 +131,7 @@ def parse_status(status) -> dict:
             'values': values}
 
 
-def estimate_from_status(status) -> CrackEstimate:
+def estimate_from_status(status: Any) -> CrackEstimate:
     """Rebuild the :class:`CrackEstimate` a status carries (the inverse of its KeyValues)."""
     values = parse_status(status)['values']
     return CrackEstimate(**{k: values[k] for k in CrackEstimate().numbers() if k in values})

@@ -1,6 +1,12 @@
 """``gear_msgs/CrackEstimate`` as a plain dataclass, and conversion to and from the message."""
+from __future__ import annotations
+
 from dataclasses import asdict, dataclass, fields
 import math
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from gear_msgs.msg import CrackEstimate as CrackEstimateMsg
 
 COLLECTING, HEALTHY, CRACK, FAULT = 0, 1, 2, 3
 STATE_NAMES = {COLLECTING: 'collecting', HEALTHY: 'healthy', CRACK: 'crack', FAULT: 'fault'}
@@ -43,7 +49,7 @@ class CrackEstimate:
         """``collecting``, ``healthy``, ``crack`` or ``fault`` (the diagnose JSON spelling)."""
         return STATE_NAMES[self.state]
 
-    def numbers(self) -> dict:
+    def numbers(self) -> dict[str, float | int]:
         """Every numeric field but the stamp, keyed as in the message."""
         d = asdict(self)
         d.pop('stamp_s')
@@ -54,7 +60,7 @@ NUMBER_KEYS = tuple(f.name for f in fields(CrackEstimate) if f.name != 'stamp_s'
 INT_KEYS = ('state', 'tooth_id', 'revolutions')
 
 
-def crack_estimate_msg(est: CrackEstimate):
+def crack_estimate_msg(est: CrackEstimate) -> CrackEstimateMsg:
     """Build a ``gear_msgs/CrackEstimate`` message from the dataclass."""
     from gear_msgs.msg import CrackEstimate as CrackEstimateMsg
 
@@ -71,8 +77,8 @@ def crack_estimate_msg(est: CrackEstimate):
     return msg
 
 
-def crack_estimate_from_msg(msg) -> CrackEstimate:
-    """Read a ``gear_msgs/CrackEstimate`` (rclpy or rosbags) into the dataclass."""
+def crack_estimate_from_msg(msg: Any) -> CrackEstimate:
+    """Read a ``gear_msgs/CrackEstimate`` (rclpy or rosbags, duck-typed) into the dataclass."""
     from gear_msgs_py.codecs import time_to_stamp
 
     values = {k: getattr(msg, k) for k in NUMBER_KEYS}

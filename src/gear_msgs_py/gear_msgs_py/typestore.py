@@ -4,13 +4,19 @@ The ``.msg`` files in ``gear_msgs`` are the single source of truth: they are fou
 installed share directory (``share/gear_msgs/msg``) or, with no built workspace, in the
 source tree beside this package. Recordings can then be written and read with rosbags alone.
 """
+from __future__ import annotations
+
 from functools import lru_cache
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from gear_msgs_py.batch import EncoderBatch
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
 
 GEAR_MSG_TYPES = ('EncoderIntervals', 'AngleSignal', 'CrackEstimate')
 ENCODER_INTERVALS = 'gear_msgs/msg/EncoderIntervals'
@@ -39,14 +45,14 @@ def msg_dir() -> Path:
     raise FileNotFoundError('gear_msgs .msg files not found (set GEAR_MSGS_DIR)')
 
 
-def msg_definitions() -> dict:
+def msg_definitions() -> dict[str, str]:
     """``{'gear_msgs/msg/X': text}`` for every gear_msgs type."""
     d = msg_dir()
     return {f'gear_msgs/msg/{name}': (d / f'{name}.msg').read_text() for name in GEAR_MSG_TYPES}
 
 
 @lru_cache(maxsize=1)
-def gear_typestore():
+def gear_typestore() -> Typestore:
     """The ROS 2 Jazzy typestore of rosbags with the gear_msgs types registered."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
@@ -58,18 +64,18 @@ def gear_typestore():
     return store
 
 
-def _time(store, stamp_s: float):
+def _time(store: Typestore, stamp_s: float) -> Any:
     from gear_msgs_py.codecs import stamp_to_time
 
     t = stamp_to_time(stamp_s)
     return store.types['builtin_interfaces/msg/Time'](sec=t.sec, nanosec=t.nanosec)
 
 
-def _header(store, stamp_s: float, frame_id: str):
+def _header(store: Typestore, stamp_s: float, frame_id: str) -> Any:
     return store.types['std_msgs/msg/Header'](stamp=_time(store, stamp_s), frame_id=frame_id)
 
 
-def encoder_intervals_record(batch: EncoderBatch, store=None):
+def encoder_intervals_record(batch: EncoderBatch, store: Typestore | None = None) -> Any:
     """A rosbags ``EncoderIntervals`` message for ``batch`` (strict checks as the codec)."""
     from gear_msgs_py.codecs import check_float64
 
@@ -81,13 +87,13 @@ def encoder_intervals_record(batch: EncoderBatch, store=None):
         first_pulse_index=int(batch.first_pulse_index), intervals=intervals)
 
 
-def serialize_encoder_intervals(batch: EncoderBatch, store=None) -> bytes:
+def serialize_encoder_intervals(batch: EncoderBatch, store: Typestore | None = None) -> bytes:
     """CDR bytes of ``batch`` as an ``EncoderIntervals`` message (what a bag stores)."""
     store = store or gear_typestore()
     return bytes(store.serialize_cdr(encoder_intervals_record(batch, store), ENCODER_INTERVALS))
 
 
-def deserialize_cdr(data: bytes, typename: str, store=None):
+def deserialize_cdr(data: bytes, typename: str, store: Typestore | None = None) -> Any:
     """``store.deserialize_cdr`` that accepts Fast CDR's trailing alignment padding.
 
     rclpy (Fast CDR) aligns an empty float64 sequence to 8 bytes and so may end a message
@@ -107,7 +113,8 @@ def deserialize_cdr(data: bytes, typename: str, store=None):
         raise
 
 
-def deserialize_encoder_intervals(data: bytes, store=None) -> EncoderBatch:
+def deserialize_encoder_intervals(data: bytes, store: Typestore | None = None
+                                  ) -> EncoderBatch:
     """Decode CDR bytes of an ``EncoderIntervals`` into an :class:`EncoderBatch`."""
     from gear_msgs_py.codecs import encoder_batch_from_msg
 

@@ -244,8 +244,11 @@ class EncoderStream:
         self.te_mode = te_mode or rig.model.te_mode
         self.drift = drift
         self.lines = rig.encoder.lines
-        self._response_fn = response_fn or (
-            lambda r, c: steady_state(r, c, store_every=store_every))
+
+        def default_response(r: Rig, c: CrackSpec | None) -> Response:
+            return steady_state(r, c, store_every=store_every)
+
+        self._response_fn = response_fn or default_response
         seq = np.random.SeedSequence(seed)
         s_phase, s_grad, s_noise = seq.spawn(3)
         self._rng = np.random.default_rng(s_noise)

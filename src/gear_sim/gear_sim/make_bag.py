@@ -11,13 +11,17 @@ rig with one line on stderr. An existing OUT is never overwritten without ``--fo
 from __future__ import annotations
 
 import argparse
+from collections.abc import Iterator, Sequence
 import sys
+from typing import NoReturn
 
 import numpy as np
 
+from gear_msgs_py.batch import EncoderBatch
+
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message):
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f'make_bag: {message}\n')
 
 
@@ -48,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit code."""
     args = build_parser().parse_args(argv)
     try:
@@ -58,7 +62,7 @@ def main(argv=None) -> int:
         return 130
 
 
-def _run(args) -> int:
+def _run(args: argparse.Namespace) -> int:
     from gear_io.bag_writer import RecordingExistsError, drop_pulses, write_bag
     from gear_rig.rig import RigError, load_rig
     from gear_sim.encoder import CounterSettings, EncoderStream, SpeedDrift
@@ -92,7 +96,7 @@ def _run(args) -> int:
                            counter=CounterSettings.ideal() if args.noise_free else None)
     rng = np.random.default_rng([args.seed, 7])
 
-    def batches():
+    def batches() -> Iterator[EncoderBatch]:
         for batch in stream:
             yield from drop_pulses(batch, args.drop_pulses, rng)
 

@@ -9,12 +9,14 @@ through the parameter callback with a reason, and the node keeps running.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 import time
 
 from gear_msgs.msg import EncoderIntervals
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from gear_msgs_py.codecs import encoder_intervals_msg
 from gear_msgs_py.topics import ENCODER_QOS, ENCODER_TOPICS
@@ -25,7 +27,6 @@ from gear_sim.scenario import MAX_SPEED_RPM, Scenario, scenario_problem, scenari
 
 TICK_S = 0.01
 RUNTIME_PARAMETERS = ('crack_tooth', 'crack_depth', 'speed_rpm')
-
 
 
 def _float(desc: str, lo: float, hi: float, read_only: bool = False) -> ParameterDescriptor:
@@ -39,7 +40,7 @@ def _int(desc: str, lo: int, hi: int, read_only: bool = False) -> ParameterDescr
 class SimNode(Node):
     """Thin node over :class:`gear_sim.encoder.EncoderStream`."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         super().__init__('sim')
         self.declare_parameter('rig', '', ParameterDescriptor(
             description="rig YAML file; '' = the paper's Table 1 rig", read_only=True))
@@ -106,7 +107,7 @@ class SimNode(Node):
         """The pinion speed being simulated [rpm]."""
         return float(self.scenario.speed_rpm)
 
-    def _check_parameters(self, params) -> SetParametersResult:
+    def _check_parameters(self, params: list[Parameter]) -> SetParametersResult:
         sc = self.scenario
         for prm in params:
             if prm.name in RUNTIME_PARAMETERS:
@@ -118,7 +119,7 @@ class SimNode(Node):
             return SetParametersResult(successful=False, reason=problem)
         return SetParametersResult(successful=True)
 
-    def _apply_parameters(self, params) -> None:
+    def _apply_parameters(self, params: list[Parameter]) -> None:
         changed = False
         for prm in params:
             if prm.name in RUNTIME_PARAMETERS:
@@ -164,6 +165,6 @@ class SimNode(Node):
             self._last_report = now
 
 
-def main(args=None) -> int:
+def main(args: Sequence[str] | None = None) -> int:
     """Run the node until Ctrl-C (Jazzy idiom, :mod:`gear_runtime.node_main`)."""
     return run_node(SimNode, 'sim', (RigError, ValueError, OSError), args)
