@@ -176,7 +176,6 @@ def steady_state(
                     km_mean=km_mean, revolutions=1, samples_per_rev=n_out)
 
 
-
 def simulate(
     rig: Rig | None = None,
     revolutions: int = 4,

@@ -260,7 +260,7 @@ def first_order_form(mx: SystemMatrices) -> tuple[np.ndarray, np.ndarray, np.nda
 
 
 # --------------------------------------------------------------------------------------
-# Mesh stiffness on the step grid
+# Mesh stiffness on the step grid, natural frequencies, static equilibrium
 # --------------------------------------------------------------------------------------
 
 
@@ -329,7 +329,6 @@ def modes(
     lam = scipy.linalg.eigvals(k, mx.mass)
     lam = np.sort(np.clip(lam.real, 0.0, None))
     return np.sqrt(lam) / TWO_PI
-
 
 
 def static_equilibrium(p: ModelParameters, km_mean: float) -> np.ndarray:
