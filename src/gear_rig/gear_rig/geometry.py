@@ -46,10 +46,25 @@ def involute(x: float) -> float:
 
 
 def wrap_angle(x: np.ndarray | float) -> np.ndarray | float:
-    """Map an angle [rad] to the interval (-pi, pi] (model.md section 3, ``wrap``)."""
-    y = np.pi - np.mod(np.pi - np.asarray(x, dtype=float), TWO_PI)
-    if np.ndim(y) == 0:
+    """Map an angle [rad] to the interval (-pi, pi] (model.md section 3, ``wrap``).
+
+    Angles already in (-pi, pi] are returned exactly as they are; only the others are
+    reduced by whole turns, pi - ((pi - x) mod 2 pi).
+    """
+    y = _wrap_in_place(np.array(x, dtype=float))
+    if y.ndim == 0:
         return float(y)
+    return y
+
+
+def _wrap_in_place(y: np.ndarray) -> np.ndarray:
+    """:func:`wrap_angle` of a float array the caller owns, overwriting it; returns it.
+
+    The common case (every angle already in range) costs two comparisons, not a modulo.
+    """
+    out = (y <= -np.pi) | (y > np.pi)
+    if out.any():
+        y[out] = np.pi - np.mod(np.pi - y[out], TWO_PI)
     return y
 
 
@@ -313,8 +328,17 @@ def line_of_action_position(
     Returns:
         s [m], broadcast over ``theta``, ``tooth`` and ``z``.
     """
-    phase = wrap_angle(np.asarray(theta, dtype=float) - (tooth - 1) * geom.w - geom.theta_off)
-    return geom.s_A + geom.rb1 * np.asarray(phase) - np.asarray(z, dtype=float) * geom.tan_beta_b
+    # In place on the one fresh array of the difference: at the mesh stiffness's sizes
+    # every further temporary array would cost as much as the arithmetic.
+    s = np.asarray(np.asarray(theta, dtype=float) - (tooth - 1) * geom.w)
+    if geom.theta_off:
+        s -= geom.theta_off
+    _wrap_in_place(s)
+    s *= geom.rb1
+    s += geom.s_A
+    if not (np.ndim(z) == 0 and z == 0.0):  # at z = 0: x - 0 tan(beta_b) == x, pass saved
+        s = s - np.asarray(z, dtype=float) * geom.tan_beta_b
+    return s if s.ndim else s[()]
 
 
 def in_contact(geom: Geometry, s: np.ndarray | float) -> np.ndarray:

@@ -247,21 +247,25 @@ class MeshStiffnessModel:
         contributes no stiffness.
         """
         g = self.geometry
-        j0 = np.floor((theta - g.theta_off) / g.w)
-        return np.mod(j0[None, :] - np.arange(self._n_window)[:, None], g.N1) + 1
+        j0 = np.floor((theta - g.theta_off) / g.w).astype(np.intp) % g.N1
+        teeth = j0[None, :] - np.arange(self._n_window)[:, None]
+        teeth[teeth < 0] += g.N1  # (j0 - m) mod N1 with j0 in 0..N1-1 and m < N1
+        teeth += 1
+        return teeth
 
     def __call__(self, theta: np.ndarray | float) -> np.ndarray:
         """K_m(theta) = sum_k K_k(theta) [N/m] at pinion angle(s) theta [rad] (section 3)."""
         th = np.asarray(theta, dtype=float)
         flat = th.ravel()
-        teeth = self._teeth_in_window(flat)
-        s0 = line_of_action_position(self.geometry, flat[None, :], teeth)
-        k_t = self._tooth(s0, False)
-        if self.crack is not None:
-            hit = teeth == self.crack.tooth
-            if np.any(hit):
-                k_t[hit] = self._tooth(s0[hit], True)
-        total = np.sum(k_t, axis=0)
+        total = np.zeros_like(flat)
+        for tooth in self._teeth_in_window(flat):  # one row of angle-sized arrays at a time
+            s0 = line_of_action_position(self.geometry, flat, tooth)
+            k_t = self._tooth(s0, False)
+            if self.crack is not None:
+                hit = tooth == self.crack.tooth
+                if np.any(hit):
+                    k_t[hit] = self._tooth(s0[hit], True)
+            total += k_t
         return total.reshape(th.shape) if th.ndim else float(total[0])
 
     def tooth(self, theta: np.ndarray | float, k: int) -> np.ndarray:
