@@ -46,10 +46,25 @@ def involute(x: float) -> float:
 
 
 def wrap_angle(x: np.ndarray | float) -> np.ndarray | float:
-    """Map an angle [rad] to the interval (-pi, pi] (model.md section 3, ``wrap``)."""
-    y = np.pi - np.mod(np.pi - np.asarray(x, dtype=float), TWO_PI)
-    if np.ndim(y) == 0:
+    """Map an angle [rad] to the interval (-pi, pi] (model.md section 3, ``wrap``).
+
+    Angles already in (-pi, pi] are returned exactly as they are; only the others are
+    reduced by whole turns, pi - ((pi - x) mod 2 pi).
+    """
+    y = _wrap_in_place(np.array(x, dtype=float))
+    if y.ndim == 0:
         return float(y)
+    return y
+
+
+def _wrap_in_place(y: np.ndarray) -> np.ndarray:
+    """:func:`wrap_angle` of a float array the caller owns, overwriting it; returns it.
+
+    The common case (every angle already in range) costs two comparisons, not a modulo.
+    """
+    out = (y <= -np.pi) | (y > np.pi)
+    if out.any():
+        y[out] = np.pi - np.mod(np.pi - y[out], TWO_PI)
     return y
 
 
@@ -289,25 +304,41 @@ class Geometry:
 
 
 def line_of_action_position(
-    geom: Geometry, theta: np.ndarray | float, tooth: int, z: np.ndarray | float = 0.0
+    geom: Geometry,
+    theta: np.ndarray | float,
+    tooth: int | np.ndarray,
+    z: np.ndarray | float = 0.0,
 ) -> np.ndarray:
     """Contact position s_k(theta, z) of pinion tooth ``tooth`` (model.md section 3).
 
     s_k(theta, z) = s_A + rb1 * wrap(theta - (k-1) w - theta_off) - z tan(beta_b).
 
-    The section is in contact iff s_A <= s <= s_E (see :func:`in_contact`).
+    The one home of this formula: the mesh stiffness (gear_sim.stiffness) evaluates it for
+    all the teeth in contact at once by passing arrays. The section is in contact iff
+    s_A <= s <= s_E (see :func:`in_contact`); a tooth that reached A more than half a turn
+    ago wraps to s < s_A.
 
     Args:
         geom: Pair geometry.
         theta: Pinion angle(s) [rad].
-        tooth: 1-based pinion tooth number k.
+        tooth: 1-based pinion tooth number(s) k, an int or an array broadcast with
+            ``theta``.
         z: Axial position(s) of the transverse section, 0 (leading) .. b [m].
 
     Returns:
-        s [m], broadcast over ``theta`` and ``z``.
+        s [m], broadcast over ``theta``, ``tooth`` and ``z``.
     """
-    phase = wrap_angle(np.asarray(theta, dtype=float) - (tooth - 1) * geom.w - geom.theta_off)
-    return geom.s_A + geom.rb1 * np.asarray(phase) - np.asarray(z, dtype=float) * geom.tan_beta_b
+    # In place on the one fresh array of the difference: at the mesh stiffness's sizes
+    # every further temporary array would cost as much as the arithmetic.
+    s = np.asarray(np.asarray(theta, dtype=float) - (tooth - 1) * geom.w)
+    if geom.theta_off:
+        s -= geom.theta_off
+    _wrap_in_place(s)
+    s *= geom.rb1
+    s += geom.s_A
+    if not (np.ndim(z) == 0 and z == 0.0):  # at z = 0: x - 0 tan(beta_b) == x, pass saved
+        s = s - np.asarray(z, dtype=float) * geom.tan_beta_b
+    return s if s.ndim else s[()]
 
 
 def in_contact(geom: Geometry, s: np.ndarray | float) -> np.ndarray:
