@@ -33,6 +33,7 @@ SI units throughout (s, rad, m, m/s); the module imports no ROS code.
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 
 from numpy.typing import ArrayLike
 
@@ -51,54 +52,65 @@ _GEAR_CHUNKS_BEFORE_TRIM = 8
 _MAX_PENDING_REVOLUTIONS = 64  # default of TeSpeedStream
 
 
-def _check_config(
-    pinion_radius: float,
-    gear_radius: float,
-    lines_pinion: int,
-    lines_gear: int,
-    reorder_window: int,
-    max_pending_revolutions: int,
-    max_missing_fraction: float,
-) -> None:
-    """Raise ValueError for a configuration the TE computation cannot run with."""
-    if not (pinion_radius > 0.0 and gear_radius > 0.0):
-        raise ValueError("base radii must be positive")
-    if lines_pinion < 1 or lines_gear < 1:
-        raise ValueError("encoder lines must be >= 1")
-    if reorder_window < 0 or max_pending_revolutions < 1:
-        raise ValueError("reorder_window must be >= 0 and max_pending_revolutions >= 1")
-    if not 0.0 <= max_missing_fraction < 1.0:
-        raise ValueError("max_missing_fraction must be in [0, 1)")
+@dataclass(frozen=True)
+class TeConfig:
+    """What the TE computation runs with, validated once (both entry points use it).
 
+    Attributes:
+        pinion_radius: Pinion base radius R_p [m] (eq. 20).
+        gear_radius: Gear base radius R_g [m] (eq. 20).
+        lines_pinion: Pinion encoder lines per revolution.
+        lines_gear: Gear encoder lines per revolution.
+        reorder_window: Batches held back per encoder to put late ones in order.
+        max_pending_revolutions: Revolutions the stream may hold while the gear lags.
+        max_missing_fraction: Largest fraction of missing samples a revolution may have.
 
-def _parts(
-    pinion_radius: float,
-    gear_radius: float,
-    lines_pinion: int,
-    lines_gear: int,
-    reorder_window: int,
-    max_pending_revolutions: int,
-    max_missing_fraction: float,
-) -> tuple[TeCounters, EdgeTrack, EdgeTrack, GearBuffer, RevolutionAssembler]:
-    """The parts both entry points compose, sharing one set of counters.
-
-    Returns:
-        (counters, pinion edge track, gear edge track, gear knot buffer, revolution
-        assembler), built from the configuration converted to float and int.
+    Raises:
+        ValueError: For a configuration the TE computation cannot run with.
     """
-    lines_pinion, lines_gear = int(lines_pinion), int(lines_gear)
-    counters = TeCounters()
-    pinion = EdgeTrack(lines_pinion, counters.pinion, int(reorder_window))
-    gear = EdgeTrack(lines_gear, counters.gear, int(reorder_window))
-    assembler = RevolutionAssembler(
-        lines_pinion,
-        counters,
-        float(pinion_radius),
-        float(gear_radius),
-        max_missing_fraction=float(max_missing_fraction),
-        max_pending_revolutions=int(max_pending_revolutions),
-    )
-    return counters, pinion, gear, GearBuffer(lines_gear), assembler
+
+    pinion_radius: float
+    gear_radius: float
+    lines_pinion: int = 3600
+    lines_gear: int = 3600
+    reorder_window: int = 4
+    max_pending_revolutions: int = _MAX_PENDING_REVOLUTIONS
+    max_missing_fraction: float = 0.02
+
+    def __post_init__(self) -> None:
+        if not (self.pinion_radius > 0.0 and self.gear_radius > 0.0):
+            raise ValueError("base radii must be positive")
+        if self.lines_pinion < 1 or self.lines_gear < 1:
+            raise ValueError("encoder lines must be >= 1")
+        if self.reorder_window < 0 or self.max_pending_revolutions < 1:
+            raise ValueError("reorder_window must be >= 0 and max_pending_revolutions >= 1")
+        if not 0.0 <= self.max_missing_fraction < 1.0:
+            raise ValueError("max_missing_fraction must be in [0, 1)")
+        for name, kind in (("pinion_radius", float), ("gear_radius", float),
+                           ("lines_pinion", int), ("lines_gear", int),
+                           ("reorder_window", int), ("max_pending_revolutions", int),
+                           ("max_missing_fraction", float)):
+            object.__setattr__(self, name, kind(getattr(self, name)))
+
+    def parts(self) -> tuple[TeCounters, EdgeTrack, EdgeTrack, GearBuffer, RevolutionAssembler]:
+        """The parts both entry points compose, sharing one set of counters.
+
+        Returns:
+            (counters, pinion edge track, gear edge track, gear knot buffer, revolution
+            assembler).
+        """
+        counters = TeCounters()
+        pinion = EdgeTrack(self.lines_pinion, counters.pinion, self.reorder_window)
+        gear = EdgeTrack(self.lines_gear, counters.gear, self.reorder_window)
+        assembler = RevolutionAssembler(
+            self.lines_pinion,
+            counters,
+            self.pinion_radius,
+            self.gear_radius,
+            max_missing_fraction=self.max_missing_fraction,
+            max_pending_revolutions=self.max_pending_revolutions,
+        )
+        return counters, pinion, gear, GearBuffer(self.lines_gear), assembler
 
 
 def _gear_offset(pinion: EdgeTrack, gear: EdgeTrack) -> float | None:
@@ -173,35 +185,19 @@ class TeSpeedStream:
         max_pending_revolutions: int = _MAX_PENDING_REVOLUTIONS,
         max_missing_fraction: float = 0.02,
     ) -> None:
-        _check_config(
-            pinion_radius,
-            gear_radius,
-            lines_pinion,
-            lines_gear,
-            reorder_window,
-            max_pending_revolutions,
-            max_missing_fraction,
-        )
-        self.pinion_radius = float(pinion_radius)
-        self.gear_radius = float(gear_radius)
-        self.lines_pinion = int(lines_pinion)
-        self.lines_gear = int(lines_gear)
-        self._reorder_window = int(reorder_window)
-        self.max_pending_revolutions = int(max_pending_revolutions)
-        self.max_missing_fraction = float(max_missing_fraction)
+        self._config = TeConfig(pinion_radius, gear_radius, lines_pinion, lines_gear,
+                                reorder_window, max_pending_revolutions, max_missing_fraction)
+        self.pinion_radius = self._config.pinion_radius
+        self.gear_radius = self._config.gear_radius
+        self.lines_pinion = self._config.lines_pinion
+        self.lines_gear = self._config.lines_gear
+        self.max_pending_revolutions = self._config.max_pending_revolutions
+        self.max_missing_fraction = self._config.max_missing_fraction
         self.reset()
 
     def reset(self) -> None:
         """Forget all data and counters (e.g. after the encoder source restarted)."""
-        self._c, self._p, self._g, self._gear, self._revs = _parts(
-            self.pinion_radius,
-            self.gear_radius,
-            self.lines_pinion,
-            self.lines_gear,
-            self._reorder_window,
-            self.max_pending_revolutions,
-            self.max_missing_fraction,
-        )
+        self._c, self._p, self._g, self._gear, self._revs = self._config.parts()
         self._offset: float | None = None  # gear minus pinion internal time [s]
 
     # -- public API ----------------------------------------------------------------------
@@ -377,17 +373,10 @@ def te_speed_revolutions(
     Returns:
         The complete revolutions as arrays (missing samples NaN), with the counters.
     """
-    config = (
-        pinion_radius,
-        gear_radius,
-        lines_pinion,
-        lines_gear,
-        reorder_window,
-        _MAX_PENDING_REVOLUTIONS,  # unused: the final settlement takes every revolution
-        max_missing_fraction,
-    )
-    _check_config(*config)
-    counters, pinion_track, gear_track, gear_knots, revolutions = _parts(*config)
+    config = TeConfig(  # max_pending_revolutions unused: the final settlement takes all
+        pinion_radius, gear_radius, lines_pinion, lines_gear, reorder_window,
+        max_missing_fraction=max_missing_fraction)
+    counters, pinion_track, gear_track, gear_knots, revolutions = config.parts()
     for batch in pinion_batches:
         revolutions.add(pinion_track.push(*_batch_fields(batch)))
     for batch in gear_batches:

@@ -22,29 +22,15 @@ from te_synth import (  # noqa: E402
     R_G,
     R_P,
     L,
-    Synth,
     arrival_order,
     as_arrays,
     batches,
-    clean_data,
-    exact_data,
     lossy_batches,
     make_synth,
     mk,
     random_loss,
     run_stream,
 )
-
-
-@pytest.fixture(scope="module")
-def clean() -> tuple[Synth, list, list, dict[int, np.ndarray]]:
-    return clean_data()
-
-
-@pytest.fixture(scope="module")
-def exact() -> tuple[Synth, dict[int, np.ndarray], TE.TeResult]:
-    return exact_data()
-
 
 # --- streaming vs offline ---------------------------------------------------------------------
 

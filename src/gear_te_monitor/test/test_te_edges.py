@@ -23,22 +23,14 @@ from te_synth import (  # noqa: E402
     R_G,
     R_P,
     L,
-    Synth,
     arrival_order,
     batches,
     by_rev,
-    clean_data,
     make_synth,
     mk,
     reanchor_bound,
     run_stream,
 )
-
-
-@pytest.fixture(scope="module")
-def clean() -> tuple[Synth, list, list, dict[int, np.ndarray]]:
-    return clean_data()
-
 
 # --- bad input -----------------------------------------------------------------------------
 

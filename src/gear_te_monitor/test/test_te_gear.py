@@ -9,7 +9,6 @@ from pathlib import Path
 import sys
 
 import numpy as np
-import pytest
 
 from gear_te_monitor import te as TE
 from gear_te_monitor.te_common import BAD, GAP, NO_GEAR, OK
@@ -20,12 +19,9 @@ from te_synth import (  # noqa: E402
     R_G,
     R_P,
     L,
-    Synth,
     arrival_order,
     batches,
     by_rev,
-    clean_data,
-    exact_data,
     expected_missing,
     lossy_batches,
     make_synth,
@@ -33,17 +29,6 @@ from te_synth import (  # noqa: E402
     reanchor_bound,
     run_stream,
 )
-
-
-@pytest.fixture(scope="module")
-def clean() -> tuple[Synth, list, list, dict[int, np.ndarray]]:
-    return clean_data()
-
-
-@pytest.fixture(scope="module")
-def exact() -> tuple[Synth, dict[int, np.ndarray], TE.TeResult]:
-    return exact_data()
-
 
 # --- gear coverage ------------------------------------------------------------------------
 

@@ -27,15 +27,12 @@ from te_synth import (  # noqa: E402
     W_MESH,
     L,
     Q,
-    Synth,
     alignment_bound,
     arrival_order,
     as_arrays,
     batches,
     by_rev,
-    clean_data,
     edge_time_interp_bound,
-    exact_data,
     expected_missing,
     lose_in_revolution,
     lossy_batches,
@@ -46,17 +43,6 @@ from te_synth import (  # noqa: E402
     run_stream,
     stream_arrays,
 )
-
-
-@pytest.fixture(scope="module")
-def clean() -> tuple[Synth, list, list, dict[int, np.ndarray]]:
-    return clean_data()
-
-
-@pytest.fixture(scope="module")
-def exact() -> tuple[Synth, dict[int, np.ndarray], TE.TeResult]:
-    return exact_data()
-
 
 # --- pending revolutions --------------------------------------------------------------------
 
