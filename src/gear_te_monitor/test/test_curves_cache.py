@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from synthetic_curves import synthetic_curves  # noqa: E402  (test dir on sys.path: conftest)
 
 from gear_te_monitor import curves as curves_module
 from gear_te_monitor.curves import (
@@ -25,18 +26,6 @@ from gear_te_monitor.estimator import IndicatorCurves
 from gear_te_monitor.indicators import INDICATOR_KEYS
 
 Q = DEFAULT_DEPTHS
-
-
-def synthetic_curves(metadata: dict[str, object] | None = None) -> IndicatorCurves:
-    """Curves with known inverses: three linear rising, S_r with a dip, S_alpha falling."""
-    values = {
-        "crest_factor": 1.5 + 1.0 * Q,
-        "impulse_factor": 1.7 + 1.2 * Q,
-        "clearance_factor": 1.9 + 1.3 * Q,
-        "s_r": np.where(Q <= 0.2, 0.15 - 0.1 * Q, 0.13 + 0.05 * (Q - 0.2)),
-        "s_alpha": 1.9 - 0.1 * Q,
-    }
-    return IndicatorCurves(Q, values, metadata or {"source": "synthetic"})
 
 
 # --------------------------------------------------------------------------- one file
