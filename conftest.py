@@ -46,8 +46,7 @@ def ros_env(ros_domain) -> dict:
 def py_env() -> dict:
     """Environment for ``python -m`` children that import this checkout's sources."""
     env = dict(os.environ)
-    src = [str(REPO / 'src' / p) for p in ('gear_msgs_py', 'gear_runtime', 'gear_rig', 'gear_io',
-                                           'gear_sim', 'gear_encoder_bridge', 'gear_te_monitor')]
+    src = [str(p.parent) for p in sorted((REPO / 'src').glob('*/setup.py'))]
     env['PYTHONPATH'] = os.pathsep.join(src + [env.get('PYTHONPATH', '')])
     return env
 

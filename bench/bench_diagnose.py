@@ -25,8 +25,7 @@ import tempfile
 import time
 
 REPO = Path(__file__).resolve().parents[1]
-SRC = [str(REPO / 'src' / p) for p in
-       ('gear_msgs_py', 'gear_sim', 'gear_encoder_bridge', 'gear_te_monitor')]
+SRC = [str(p.parent) for p in sorted((REPO / 'src').glob('*/setup.py'))]  # every Python package
 sys.path[:0] = SRC  # this checkout ahead of an installed copy
 TARGET_S = 3.0
 REVOLUTIONS = 100
