@@ -20,11 +20,13 @@ def edge_times(intervals: ArrayLike, t0: float = 0.0) -> NDArray[np.float64]:
     Returns:
         float64 array of ``len(intervals) + 1`` edge times [s].
     """
-    dt = np.asarray(intervals, dtype=np.float64).ravel()
+    dt = intervals
+    if not (type(dt) is np.ndarray and dt.dtype == np.float64 and dt.ndim == 1):
+        dt = np.asarray(dt, dtype=np.float64).ravel()  # the fast path above is the common one
     t = np.empty(dt.size + 1)
     t[0] = t0
     t[1:] = dt
-    return np.cumsum(t, out=t)
+    return t.cumsum()
 
 
 @dataclass(frozen=True)
