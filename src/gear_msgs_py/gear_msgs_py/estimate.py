@@ -15,6 +15,14 @@ INDICATOR_KEYS = ('crest_factor', 'impulse_factor', 'clearance_factor', 's_r', '
 
 NAN = math.nan
 
+FLAG_OK, FLAG_LOW, FLAG_HIGH, FLAG_FLAT, FLAG_INVALID = 0, 1, 2, 3, 4
+FLAG_NAMES = {FLAG_OK: 'ok', FLAG_LOW: 'low', FLAG_HIGH: 'high', FLAG_FLAT: 'flat',
+              FLAG_INVALID: 'invalid'}
+"""Per-indicator depth flags (message constants ``FLAG_*``), and their JSON spelling."""
+CALIBRATION_NONE, CALIBRATION_OK, CALIBRATION_POOR = 0, 1, 2
+CALIBRATION_NAMES = {CALIBRATION_NONE: 'none', CALIBRATION_OK: 'ok', CALIBRATION_POOR: 'poor'}
+"""What the curves' rig model is (message constants ``CALIBRATION_*``), and the JSON spelling."""
+
 
 @dataclass
 class CrackEstimate:
@@ -22,7 +30,10 @@ class CrackEstimate:
 
     ``depth_<indicator>`` are the per-indicator depth estimates, ``depth_ratio`` their
     combined estimate (NaN when there is none); the indicators are the values measured on
-    the TSA behind the estimate.
+    the TSA behind the estimate. The fields after ``pinion_speed_rpm`` were appended after
+    the first release (contract): the 90 % interval, the five-indicator mean, per-indicator
+    flags (``FLAG_*``), the runner-up tooth, the calibration state (``CALIBRATION_*``), the
+    curves' load and the endurance figures.
     """
 
     state: int = COLLECTING
@@ -42,6 +53,20 @@ class CrackEstimate:
     s_alpha: float = NAN
     revolutions: int = 0
     pinion_speed_rpm: float = NAN
+    depth_low: float = NAN
+    depth_high: float = NAN
+    depth_mean_all: float = NAN
+    depth_flag_crest_factor: int = FLAG_INVALID
+    depth_flag_impulse_factor: int = FLAG_INVALID
+    depth_flag_clearance_factor: int = FLAG_INVALID
+    depth_flag_s_r: int = FLAG_INVALID
+    depth_flag_s_alpha: int = FLAG_INVALID
+    runner_up_tooth: int = 0
+    tooth_confidence: float = NAN
+    calibration: int = CALIBRATION_NONE
+    power_w: float = NAN
+    onset_time: float = NAN
+    growth_rate_per_hour: float = NAN
     stamp_s: float = 0.0
 
     @property
@@ -57,7 +82,9 @@ class CrackEstimate:
 
 
 NUMBER_KEYS = tuple(f.name for f in fields(CrackEstimate) if f.name != 'stamp_s')
-INT_KEYS = ('state', 'tooth_id', 'revolutions')
+INT_KEYS = ('state', 'tooth_id', 'revolutions', 'depth_flag_crest_factor',
+            'depth_flag_impulse_factor', 'depth_flag_clearance_factor', 'depth_flag_s_r',
+            'depth_flag_s_alpha', 'runner_up_tooth', 'calibration')
 
 
 def crack_estimate_msg(est: CrackEstimate) -> CrackEstimateMsg:

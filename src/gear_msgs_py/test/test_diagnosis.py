@@ -24,6 +24,11 @@ CRACKED = CrackEstimate(state=CRACK, tooth_id=15, zone_start_deg=122.6, zone_end
                         depth_clearance_factor=0.81, depth_s_r=0.9, depth_s_alpha=0.72,
                         crest_factor=2.81, impulse_factor=3.18, clearance_factor=3.50,
                         s_r=1.28, s_alpha=1.85, revolutions=10, pinion_speed_rpm=1000.2,
+                        depth_low=0.78, depth_high=0.87, depth_mean_all=0.818,
+                        depth_flag_crest_factor=0, depth_flag_impulse_factor=0,
+                        depth_flag_clearance_factor=0, depth_flag_s_r=2, depth_flag_s_alpha=3,
+                        runner_up_tooth=14, tooth_confidence=0.9, calibration=1,
+                        power_w=31000.0, onset_time=3600.5, growth_rate_per_hour=0.012,
                         stamp_s=3.0)
 
 

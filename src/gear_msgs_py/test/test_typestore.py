@@ -96,9 +96,13 @@ def test_types_come_from_the_msg_files():
     assert set(defs) == {ENCODER_INTERVALS, ANGLE_SIGNAL, CRACK_ESTIMATE}
     store = gear_typestore()
     fields = [f for f, _ in store.fielddefs[CRACK_ESTIMATE][1]]
-    assert fields[:3] == ['header', 'state', 'tooth_id'] and fields[-1] == 'pinion_speed_rpm'
+    # Append-only (contract): the first release's fields first, in order, then the added ones.
+    assert fields[:3] == ['header', 'state', 'tooth_id']
+    assert fields.index('pinion_speed_rpm') == 17 and fields[-1] == 'growth_rate_per_hour'
     consts = dict((c[0], c[2]) for c in store.fielddefs[CRACK_ESTIMATE][0])
-    assert consts == {'COLLECTING': 0, 'HEALTHY': 1, 'CRACK': 2, 'FAULT': 3}
+    assert {k: consts[k] for k in ('COLLECTING', 'HEALTHY', 'CRACK', 'FAULT')} == {
+        'COLLECTING': 0, 'HEALTHY': 1, 'CRACK': 2, 'FAULT': 3}
+    assert consts['FLAG_INVALID'] == 4 and consts['CALIBRATION_POOR'] == 2
 
 
 def test_encoder_intervals_cdr_identical(rclpy_serialization):
