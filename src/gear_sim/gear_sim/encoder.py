@@ -215,6 +215,7 @@ class EncoderStream:
         drift: SpeedDrift | None = None,
         response_fn: ResponseFunction | None = None,
         store_every: int = 2,
+        tables_cache: dict | None = None,
     ) -> None:
         """Create the stream.
 
@@ -231,6 +232,10 @@ class EncoderStream:
             response_fn: (rig, crack) -> steady-state Response; default
                 ``steady_state(rig, crack, store_every=store_every)``.
             store_every: Model samples used for the Hermite interpolant (2: 0.1 deg grid).
+            tables_cache: A dict shared by streams of the same rig, te_mode, response_fn
+                and store_every (e.g. the noise seeds of one curve point): their noise-free
+                edge tables depend on neither the seed nor the counter, so they are solved
+                once. Not used with graduation errors (those depend on the seed).
         """
         if batch_size < 1:
             raise ValueError("batch_size must be >= 1")
@@ -259,6 +264,7 @@ class EncoderStream:
         self._f_true = fc * (1.0 + 1e-6 * self.counter.clock_ppm) if fc else 0.0
         self._phase = float(np.random.default_rng(s_phase).uniform(0.0, 1.0 / fc)) if fc else 0.0
         self._cache: dict = {}
+        self._shared_tables = tables_cache if self._grad[0] is None else None
         self._crack = crack
         self._speed = float(speed_rpm if speed_rpm is not None else rig.operation.pinion_speed_rpm)
         dtype = np.int64 if self._quantised else np.float64
@@ -277,6 +283,9 @@ class EncoderStream:
         return (repr(self._crack), self._speed)
 
     def _tables(self, key: tuple) -> EdgeTables:
+        shared = self._shared_tables
+        if key not in self._cache and shared is not None and key in shared:
+            self._cache[key] = shared[key]
         if key not in self._cache:
             rig = self.rig
             if self._speed != rig.operation.pinion_speed_rpm:
@@ -285,6 +294,8 @@ class EncoderStream:
             angles = resp.encoder_angles(self.te_mode)
             p = resp.params
             self._cache[key] = EdgeTables.build(angles, self.lines, p.n1, p.n2, *self._grad)
+            if shared is not None:
+                shared[key] = self._cache[key]
             while len(self._cache) > 8:
                 self._cache.pop(next(iter(self._cache)))
         return self._cache[key]

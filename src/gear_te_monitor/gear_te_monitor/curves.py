@@ -256,7 +256,8 @@ def simulated_tsa(rig: Rig, depth: float, n_avg: int, seed: int, tooth: int = DE
         seed: Counter-noise seed.
         tooth: Cracked pinion tooth.
         counter: Counter settings; default the rig's (``gear_sim.encoder.CounterSettings``).
-        response_cache: Dict reused across calls so each depth is solved once.
+        response_cache: Dict reused across calls so each depth is solved once (it also
+            holds the noise-free edge tables, which the seeds of one depth share).
     """
     from gear_sim.dynamics import steady_state
     from gear_sim.encoder import EncoderStream
@@ -272,8 +273,9 @@ def simulated_tsa(rig: Rig, depth: float, n_avg: int, seed: int, tooth: int = DE
         return cache[key]
 
     # One extra revolution: the stream starts between index pulses of the gear encoder.
+    tables = cache.setdefault(('edge_tables', rig.fingerprint()), {})
     stream = EncoderStream(rig, crack, batch_size=3600, revolutions=n_avg + 1, seed=seed,
-                           counter=counter, response_fn=response)
+                           counter=counter, response_fn=response, tables_cache=tables)
     batches = {'pinion': [], 'gear': []}
     for b in stream:
         # The stamps matter: they put both encoders on one time base (a few microseconds of
