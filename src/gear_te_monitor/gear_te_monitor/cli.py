@@ -5,7 +5,8 @@
   and exits 2. Any other exception is an internal error: one line, exit 1, no traceback
   (set ``GEAR_TE_MONITOR_DEBUG=1`` to see it).
 * :func:`load_rig_or_fail`, :func:`curves_for`: the rig and its cached indicator curves,
-  built with a progress bar on a cache miss.
+  built with a progress bar on a cache miss, at an operating point (:func:`rig_at_or_fail`;
+  ``--power`` / ``--speed-rpm``: :func:`add_operating_point_arguments`).
 * :func:`write_json`: NaN and infinities become ``null``; numpy scalars become numbers; the
   file is replaced atomically.
 """
@@ -26,6 +27,7 @@ if TYPE_CHECKING:
 
     from gear_rig.rig import Rig
     from gear_te_monitor.estimator import IndicatorCurves
+    from gear_te_monitor.operating_point import OperatingPoint
 
 DEBUG_ENV = 'GEAR_TE_MONITOR_DEBUG'
 
@@ -66,6 +68,74 @@ def finite_float(text: str) -> float:
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f'{text!r} is not a finite number')
     return value
+
+
+def power_arg(text: str) -> float:
+    """Argparse type: a transmitted power [W] the curves can be simulated at."""
+    from gear_te_monitor.operating_point import power_problem
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    problem = power_problem(value)
+    if problem:
+        raise argparse.ArgumentTypeError(problem)
+    return value
+
+
+def speed_arg(text: str) -> float:
+    """Argparse type: a pinion speed [rpm] the curves can be simulated at."""
+    from gear_te_monitor.operating_point import speed_problem
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    problem = speed_problem(value)
+    if problem:
+        raise argparse.ArgumentTypeError(problem)
+    return value
+
+
+def add_operating_point_arguments(parser: argparse.ArgumentParser, speed: bool = True) -> None:
+    """``--power W`` (and, with ``speed``, ``--speed-rpm S``): the curves' operating point."""
+    parser.add_argument('--power', metavar='W', type=power_arg, default=None,
+                        help="transmitted power the curves are simulated at [W] "
+                             "(default: the rig's operation.power)")
+    if speed:
+        parser.add_argument('--speed-rpm', metavar='S', type=speed_arg, default=None,
+                            help="pinion speed the curves are simulated at [rpm], rounded to "
+                                 "the monitor's speed bin (default: the rig's "
+                                 "operation.pinion_speed_rpm)")
+
+
+def cli_operating_point(rig: Rig, speed_rpm: float | None, power_w: float | None
+                        ) -> OperatingPoint:
+    """The operating point of ``--speed-rpm`` / ``--power`` (None: the rig's value).
+
+    A given speed is rounded to its bin (:func:`gear_te_monitor.operating_point.speed_bin`),
+    as the monitor and ``diagnose`` round a measured one, so they share the cache entry.
+    """
+    from gear_te_monitor.operating_point import OperatingPoint, speed_bin
+
+    return OperatingPoint(
+        float(rig.operation.pinion_speed_rpm if speed_rpm is None else speed_bin(speed_rpm)),
+        float(rig.operation.power if power_w is None else power_w))
+
+
+def rig_at_or_fail(rig: Rig, op: OperatingPoint) -> Rig:
+    """``rig`` at the operating point ``op`` (:func:`gear_te_monitor.operating_point.rig_at`).
+
+    Raises:
+        CliError: The model cannot simulate curves at ``op``.
+    """
+    from gear_te_monitor.operating_point import OperatingPointError, rig_at
+
+    try:
+        return rig_at(rig, op)
+    except OperatingPointError as exc:
+        raise CliError(one_line(exc)) from None
 
 
 def run_main(prog: str, body: Callable[[argparse.Namespace], int], parser: Parser,
@@ -129,27 +199,33 @@ def progress_bar(total: int | None, desc: str, unit: str, enabled: bool | None) 
 
 
 def curves_for(rig: Rig, max_order: int, n_avg: int, cache_dir: str | None,
-               progress: bool | None = None, force: bool = False
-               ) -> tuple[IndicatorCurves, Path, bool]:
+               progress: bool | None = None, force: bool = False,
+               op: OperatingPoint | None = None) -> tuple[IndicatorCurves, Path, bool]:
     """The rig's indicator curves from the cache, simulated (with a progress bar) on a miss.
 
     Args:
-        rig: Rig description.
+        rig: Rig description (its ``operation`` is the curves' operating point unless
+            ``op`` is given).
         max_order: Band limit of the chain (``MonitorSettings.max_order``).
         n_avg: Revolutions averaged, as the monitor uses them.
         cache_dir: Cache directory (``~`` expanded); None =
             :func:`gear_te_monitor.curves.default_cache_dir`.
         progress: Progress bar: None = when stderr is a terminal.
         force: Rebuild even when cached (the new curves replace the cached ones).
+        op: Operating point to simulate at (:func:`rig_at_or_fail`); None = the rig's. Each
+            operating point has its own cache entry (the rig fingerprint keys it).
 
     Returns:
         (curves, cache_file, built): ``built`` is True when they were simulated now.
 
     Raises:
-        CliError: The cache directory cannot be created or written, or holds a damaged file.
+        CliError: The cache directory cannot be created or written, or holds a damaged file,
+            or the model cannot simulate curves at ``op``.
     """
     from gear_te_monitor.curves import CurvesSpec, DamagedCacheFile
 
+    if op is not None:
+        rig = rig_at_or_fail(rig, op)
     spec = CurvesSpec(rig, max_order, Path(cache_dir).expanduser() if cache_dir else None,
                       n_avg=n_avg)
     cache = spec.directory
@@ -169,6 +245,10 @@ def curves_for(rig: Rig, max_order: int, n_avg: int, cache_dir: str | None,
                 bar.update(done - bar.n)
 
             curves = spec.build_and_store(step)
+    except ValueError as exc:  # the model's solver (e.g. numpy's LinAlgError) at this point
+        raise CliError(f'the gear model cannot simulate curves at '
+                       f'{rig.operation.pinion_speed_rpm:g} rpm, {rig.operation.power:g} W '
+                       f'({one_line(exc)})') from None
     except OSError as exc:
         raise CliError(f'{cache}: cannot use the curves cache '
                        f'({exc.strerror or one_line(exc)})') from None

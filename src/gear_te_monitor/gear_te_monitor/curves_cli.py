@@ -2,12 +2,13 @@
 
 Usage::
 
-    curves [--rig FILE] [--revolutions N] [--cache-dir DIR] [--json FILE] [--force]
-           [--no-progress]
+    curves [--rig FILE] [--revolutions N] [--speed-rpm S] [--power W] [--cache-dir DIR]
+           [--json FILE] [--force] [--no-progress]
 
 The curves are simulated with gear_sim through the live chain (encoders, TE speed, TSA over
 N revolutions, band limit; :mod:`gear_te_monitor.curves`) for q = 0, 0.05, ..., 1 and stored
-in the cache the ``monitor`` node and ``diagnose`` read, keyed by everything they depend on.
+in the cache the ``monitor`` node and ``diagnose`` read, keyed by everything they depend on,
+the operating point included (``--speed-rpm`` / ``--power``, default the rig file's).
 A cached set is reused unless ``--force``. Prints the cache file and a table of the curves
 on stdout; ``--json`` writes ``{"depths": [...], "values": {indicator: [...]}}`` plus the
 cache file and the curves' metadata. Exit 0 on success, 2 with one line on stderr on bad
@@ -24,7 +25,9 @@ from typing import TYPE_CHECKING
 from gear_te_monitor.cli import (
     Parser,
     add_cache_argument,
+    add_operating_point_arguments,
     add_rig_argument,
+    cli_operating_point,
     curves_for,
     load_rig_or_fail,
     positive_int,
@@ -48,6 +51,7 @@ def build_parser() -> Parser:
     add_rig_argument(p)
     p.add_argument('--revolutions', metavar='N', type=positive_int, default=10,
                    help='revolutions in each TSA, as the monitor averages them (default 10)')
+    add_operating_point_arguments(p)
     add_cache_argument(p, '--cache-dir')
     p.add_argument('--json', metavar='FILE', default=None,
                    help='also write the curves as JSON')
@@ -79,13 +83,16 @@ def _run(args: argparse.Namespace) -> int:
 
     rig = load_rig_or_fail(args.rig)
     settings = MonitorSettings(revolutions=args.revolutions)
+    op = cli_operating_point(rig, args.speed_rpm, args.power)
     curves, path, built = curves_for(rig, settings.max_order(rig.pinion.teeth),
                                      settings.revolutions, args.cache_dir,
-                                     False if args.no_progress else None, args.force)
+                                     False if args.no_progress else None, args.force, op=op)
     if args.json:
-        write_json(args.json, curves_json(curves, path))
+        payload = curves_json(curves, path)
+        payload['operating_point'] = op.to_json_dict()
+        write_json(args.json, payload)
     print(f'{"built" if built else "cached"} indicator curves for {rig.gearbox_name} '
-          f'({settings.revolutions} revolutions averaged): {path}')
+          f'at {op.label()} ({settings.revolutions} revolutions averaged): {path}')
     print(curves_table(curves))
     return 0
 

@@ -2,15 +2,18 @@
 
 Usage (contract)::
 
-    diagnose BAG --json FILE [--figures DIR] [--rig FILE] [--revolutions N]
+    diagnose BAG --json FILE [--figures DIR] [--rig FILE] [--revolutions N] [--power W]
              [--curves-cache DIR] [--no-progress]
 
 BAG is anything :func:`gear_io.sources.open_recording` reads: a rosbag2
 directory (mcap or sqlite3 storage), a bare ``.mcap`` file, or a CSV/NPZ DAQ export. Every
 batch goes through :class:`gear_te_monitor.pipeline.MonitorPipeline`, the live node's own
 chain, as fast as it can; the diagnosis is that of the TSA over the last N complete
-revolutions (N = ``--revolutions``, default 10, as in the paper). The indicator curves of the
-rig come from the cache and are simulated once (with a progress bar) when missing.
+revolutions (N = ``--revolutions``, default 10, as in the paper). The depth curves are those of the
+recording's operating point (:mod:`gear_te_monitor.operating_point`): the pipeline measures
+the pinion speed over the averaged revolutions, the curves are simulated at that speed's bin
+and at the load (``--power W``, default the rig's ``operation.power``) once (with a progress
+bar) and cached per operating point, then the final TSA is analysed: one pass over the data.
 
 Exit status and output:
 
@@ -20,12 +23,15 @@ Exit status and output:
   had and how many are needed); state ``fault``: broken input (mismatched encoder lines, a
   speed ratio that contradicts the teeth counts, persistent pulse loss). A script that only
   checks the exit status therefore never mistakes "no diagnosis" for "healthy".
+* 2 with one line on stderr, the JSON written without a depth: the recording's speed lies
+  outside what the gear model can simulate curves for.
 * 2 with one line on stderr, nothing written: bad arguments, an unreadable rig file, a
   missing/corrupt/truncated recording, a recording without both encoder topics, or an output
   path inside the recording (nothing is ever written into the bag).
 
 JSON keys: the contract's (state, tooth_id, zone_start_deg, zone_end_deg, depth_ratio, depth,
-indicators, revolutions, pinion_speed_rpm; NaN written as null) plus ``message``,
+indicators, revolutions, pinion_speed_rpm; NaN written as null) plus ``operating_point``
+(``{pinion_speed_rpm, power_w}`` of the curves used, null when none), ``message``,
 ``depth_flags``, ``depth_ratio_all5``, ``localiser`` (observed edges, runner-up tooth,
 scores), ``metrics`` (gearConditionMetrics), ``counters`` (input quality),
 ``revolutions_complete``/``revolutions_needed``, ``recording``, ``rig``, ``curves_cache``,
@@ -35,7 +41,7 @@ from __future__ import annotations
 
 import argparse
 from collections import deque
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 import math
 import os
@@ -48,6 +54,7 @@ from gear_te_monitor.cli import (
     CliError,
     Parser,
     add_cache_argument,
+    add_operating_point_arguments,
     add_rig_argument,
     curves_for,
     load_rig_or_fail,
@@ -62,7 +69,11 @@ if TYPE_CHECKING:
     from gear_msgs_py.batch import EncoderBatch
     from gear_rig.rig import Rig
     from gear_te_monitor.estimator import IndicatorCurves
+    from gear_te_monitor.operating_point import OperatingPoint
     from gear_te_monitor.pipeline import Analysis, MonitorPipeline, MonitorSettings
+
+CurvesAt = Callable[['OperatingPoint'], 'tuple[IndicatorCurves, Path | None]']
+"""``curves_at(op) -> (curves, cache file)``: the curves of one operating point."""
 
 PROG = 'diagnose'
 DEFAULT_REVOLUTIONS = 10
@@ -81,6 +92,7 @@ def build_parser() -> Parser:
     p.add_argument('--revolutions', metavar='N', type=positive_int, default=DEFAULT_REVOLUTIONS,
                    help='revolutions averaged in the TSA, the last N of the recording '
                         f'(default {DEFAULT_REVOLUTIONS})')
+    add_operating_point_arguments(p, speed=False)
     add_cache_argument(p)
     p.add_argument('--no-progress', action='store_true', help='no progress bar on stderr')
     return p
@@ -88,7 +100,11 @@ def build_parser() -> Parser:
 
 @dataclass
 class Replay:
-    """What :func:`replay` produced: the final analysis and what led to it."""
+    """What :func:`replay` produced: the final analysis and what led to it.
+
+    ``curves`` / ``curves_path`` / ``operating_point``: the depth curves the analysis used
+    (None when none did) and their operating point.
+    """
 
     pipeline: MonitorPipeline
     analysis: Analysis
@@ -96,12 +112,21 @@ class Replay:
     last_revolutions: list = field(default_factory=list)
     batches: int = 0
     seconds: float = 0.0
+    curves: IndicatorCurves | None = None
+    curves_path: Path | None = None
+    operating_point: OperatingPoint | None = None
 
 
 def replay(batches: Iterable[EncoderBatch | tuple[str, EncoderBatch]], rig: Rig,
-           settings: MonitorSettings, curves: IndicatorCurves | None, total: int = 0,
-           progress: bool | None = None) -> Replay:
+           settings: MonitorSettings, curves: IndicatorCurves | None = None, total: int = 0,
+           progress: bool | None = None, curves_at: CurvesAt | None = None) -> Replay:
     """Feed every batch through a :class:`MonitorPipeline` and diagnose its final TSA.
+
+    With ``curves_at``, the depth curves are those of the measured operating point: after
+    the last batch the pipeline's :meth:`~MonitorPipeline.operating_point` (the measured
+    speed's bin at ``settings.power_w``) is passed to ``curves_at`` and the final TSA is
+    analysed with what it returns. Not called when no revolution completed or the speed is
+    outside the model's range (the analysis then says why it has no depth).
 
     The pipeline's input-health checks (persistent pulse loss) look at the last few
     diagnosis points, so they are sampled after every completed revolution as the live node
@@ -111,17 +136,20 @@ def replay(batches: Iterable[EncoderBatch | tuple[str, EncoderBatch]], rig: Rig,
         batches: ``EncoderBatch`` objects, or ``(encoder_id, batch)`` pairs, in recorded order.
         rig: Rig description.
         settings: :class:`gear_te_monitor.pipeline.MonitorSettings`.
-        curves: Indicator curves for the depth (None: no depth).
+        curves: Indicator curves simulated at the rig file's operating point (used only while
+            the measured speed is in their bin); ignored with ``curves_at``.
         total: Number of batches, for the progress bar (0: unknown).
         progress: Progress bar: None = when stderr is a terminal.
+        curves_at: ``curves_at(op) -> (curves, cache file)`` for the measured operating point.
 
     Returns:
         The :class:`Replay`; ``last_revolutions`` are the TeRevolution objects behind the TSA.
     """
+    from gear_te_monitor.operating_point import speed_problem
     from gear_te_monitor.pipeline import MonitorPipeline
 
     t0 = time.perf_counter()
-    pipe = MonitorPipeline(rig, settings, curves)
+    pipe = MonitorPipeline(rig, settings, None if curves_at is not None else curves)
     last: deque = deque(maxlen=settings.revolutions)
     complete = n = 0
     restarts = pipe.source_restarts
@@ -141,8 +169,17 @@ def replay(batches: Iterable[EncoderBatch | tuple[str, EncoderBatch]], rig: Rig,
             if n % 16 == 0:
                 bar.update(16)
         bar.update(n % 16)
+    path = None
+    op = pipe.operating_point()
+    if curves_at is not None and op is not None and speed_problem(op.pinion_speed_rpm) is None:
+        t_feed = time.perf_counter()
+        got, path = curves_at(op)
+        pipe.set_curves(got, op)
+        t0 += time.perf_counter() - t_feed  # ``seconds`` is the pipeline's time only
     analysis = pipe.evaluate()
-    return Replay(pipe, analysis, complete, list(last), n, time.perf_counter() - t0)
+    used, used_op, _ = pipe.depth_curves()
+    return Replay(pipe, analysis, complete, list(last), n, time.perf_counter() - t0,
+                  used, path if used is not None else None, used_op)
 
 
 def _inside(path: Path, root: Path) -> bool:
@@ -187,6 +224,8 @@ def diagnosis_json(run: Replay, rig: Rig, settings: MonitorSettings,
         'indicators': {k: getattr(est, k) for k in INDICATOR_KEYS},
         'revolutions': int(est.revolutions),
         'pinion_speed_rpm': est.pinion_speed_rpm,
+        'operating_point': (run.operating_point.to_json_dict()
+                            if run.operating_point is not None else None),
         'message': a.message,
         'revolutions_complete': run.revolutions_complete,
         'revolutions_needed': settings.revolutions,
@@ -250,6 +289,7 @@ def _batches(rec: Recording) -> Iterator[tuple[str, EncoderBatch]]:
 
 def _run(args: argparse.Namespace) -> int:
     """Replay the recording, write the JSON (and figures); the exit status."""
+    from gear_te_monitor.operating_point import speed_problem
     from gear_te_monitor.pipeline import MonitorSettings
 
     t_start = time.perf_counter()
@@ -258,12 +298,19 @@ def _run(args: argparse.Namespace) -> int:
     fig_dir = Path(args.figures).expanduser() if args.figures else None
     _check_outputs(bag, json_path, fig_dir)
     rig = load_rig_or_fail(args.rig)
-    settings = MonitorSettings(revolutions=args.revolutions)
+    settings = MonitorSettings(revolutions=args.revolutions,
+                               power_w=0.0 if args.power is None else args.power)
     rec = _open(bag)
     show = False if args.no_progress else None
-    curves, curves_path, _ = curves_for(rig, settings.max_order(rig.pinion.teeth),
-                                        settings.revolutions, args.cache_dir, show)
-    run = replay(_batches(rec), rig, settings, curves, rec.info.message_count, show)
+
+    def curves_at(op: OperatingPoint) -> tuple[IndicatorCurves, Path]:
+        curves, path, _ = curves_for(rig, settings.max_order(rig.pinion.teeth),
+                                     settings.revolutions, args.cache_dir, show, op=op)
+        return curves, path
+
+    run = replay(_batches(rec), rig, settings, total=rec.info.message_count, progress=show,
+                 curves_at=curves_at)
+    curves, curves_path = run.curves, run.curves_path
 
     figures: list = []
     state = run.analysis.estimate.state_name
@@ -285,6 +332,11 @@ def _run(args: argparse.Namespace) -> int:
         return 2
     if state == 'fault':
         print(f'{PROG}: {bag}: {run.analysis.message}; state fault written to {json_path}',
+              file=sys.stderr)
+        return 2
+    problem = speed_problem(run.pipeline.speed_rpm)
+    if problem:
+        print(f'{PROG}: {bag}: {problem}: no depth; state {state} written to {json_path}',
               file=sys.stderr)
         return 2
     return 0

@@ -4,11 +4,13 @@ Usage (contract)::
 
     estimate_depth --crest-factor X --impulse-factor X --clearance-factor X --s-r X
                    --s-alpha X [--rig FILE] [--curves-cache DIR] [--revolutions N]
-                   --json FILE [--no-progress]
+                   [--speed-rpm S] [--power W] --json FILE [--no-progress]
 
 Inverts the rig's indicator-vs-depth curves (model.md 7; built and cached on first use, with
-a progress bar) for each of the five indicators of eqs. 24-28. JSON: ``depth`` (one entry per
-indicator), ``depth_ratio`` (mean of the in-range CF, IF and CLF estimates), plus
+a progress bar) at the operating point of the measurement (``--speed-rpm`` / ``--power``,
+default the rig file's; JSON ``operating_point``) for each of the five indicators of
+eqs. 24-28. JSON: ``depth`` (one entry per indicator), ``depth_ratio`` (mean of the
+in-range CF, IF and CLF estimates), plus
 ``depth_flags`` (ok, low, high: outside the curve, clipped), ``depth_ratio_all5``,
 ``indicators`` (the given values) and ``curves_cache``. NaN is written as null. The one-line
 result goes to stdout. Exit 0 on success, 2 with one line on stderr on bad arguments (every
@@ -24,7 +26,9 @@ import sys
 from gear_te_monitor.cli import (
     Parser,
     add_cache_argument,
+    add_operating_point_arguments,
     add_rig_argument,
+    cli_operating_point,
     curves_for,
     finite_float,
     load_rig_or_fail,
@@ -49,6 +53,7 @@ def build_parser() -> Parser:
     p.add_argument('--revolutions', metavar='N', type=positive_int, default=10,
                    help='revolutions averaged in the measured TSA (selects the curves; '
                         'default 10)')
+    add_operating_point_arguments(p)
     p.add_argument('--json', metavar='FILE', required=True, help='result JSON to write')
     p.add_argument('--no-progress', action='store_true', help='no progress bar on stderr')
     return p
@@ -61,14 +66,16 @@ def _run(args: argparse.Namespace) -> int:
 
     rig = load_rig_or_fail(args.rig)
     settings = MonitorSettings(revolutions=args.revolutions)
+    op = cli_operating_point(rig, args.speed_rpm, args.power)
     curves, path, _ = curves_for(rig, settings.max_order(rig.pinion.teeth),
                                  settings.revolutions, args.cache_dir,
-                                 False if args.no_progress else None)
+                                 False if args.no_progress else None, op=op)
     measured = {k: getattr(args, k) for k in INDICATOR_KEYS}
     est = estimate_depth(curves, measured)
     payload = est.to_json_dict(extended=True)
     payload['indicators'] = measured
     payload['curves_cache'] = str(path)
+    payload['operating_point'] = op.to_json_dict()
     write_json(args.json, payload)
     per = ', '.join(f'{k} {est.depth[k]:.3f}' + ('' if est.flags[k] == 'ok'
                                                  else f' ({est.flags[k]})')

@@ -8,6 +8,14 @@ when to diagnose and publish is :class:`gear_te_monitor.pipeline.UpdatePolicy` a
 curves come from :class:`gear_te_monitor.curves.CurvesLoader` (all ROS-free); this node only
 declares and validates parameters, converts messages, calls those and publishes.
 
+Operating point: the depth curves are simulated at the measured pinion speed (its bin,
+:mod:`gear_te_monitor.operating_point`) and at the load ``power_w`` (<= 0: the rig's
+``operation.power``). At start the rig file's speed is requested; whenever the measured
+speed leaves the bin of the curves requested last (or ``power_w`` changes), curves for the
+new operating point are requested in the background, and until they are ready the diagnosis
+has no depth and says so ("depth: curves for 1500 rpm not ready yet"). Curves of another
+operating point are never inverted.
+
 States: COLLECTING ("k/N revolutions") until the TSA is full; HEALTHY or CRACK; FAULT with a
 reason for broken input; STALE when the encoders are silent for ``stale_timeout_s``. The
 node keeps running in every case; bad messages are counted and reported.
@@ -49,12 +57,19 @@ from gear_runtime.feedback import ConsumerFeedback
 from gear_runtime.node_main import descriptor, run_node
 from gear_te_monitor.curves import CurvesLoader, CurvesSpec
 from gear_te_monitor.estimator import IndicatorCurves
+from gear_te_monitor.operating_point import (
+    MAX_POWER_W,
+    CurvesFollower,
+    OperatingPoint,
+    resolve_power,
+    rig_at,
+)
 from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings, UpdatePolicy
 
 MM_PER_M = 1e3
 SETTING_PARAMETERS = ('revolutions', 'update_every', 'indicator_max_order', 'detect_sigma',
                       'detect_rel', 'thresh_sigma', 'thresh_rel', 'max_pulse_loss',
-                      'speed_ratio_tolerance')
+                      'speed_ratio_tolerance', 'power_w')
 POLICY_PARAMETERS = ('max_update_hz', 'stale_timeout_s')
 
 
@@ -96,6 +111,9 @@ class MonitorNode(Node):
             'pulse-loss fraction above which the input is a FAULT', 0.0, 1.0))
         self.declare_parameter('speed_ratio_tolerance', d.speed_ratio_tolerance, _float(
             'allowed relative deviation of the speed ratio from N2/N1', 1e-4, 1.0))
+        self.declare_parameter('power_w', d.power_w, _float(
+            "transmitted power the depth curves are simulated at [W]; <= 0 = the rig's "
+            'operation.power; a change requests curves for the new load', -1.0, MAX_POWER_W))
         self.declare_parameter('max_update_hz', 20.0, _float(
             'at most this many diagnoses a second (a replay faster than real time would '
             'otherwise ask for one per revolution); 0 = no limit', 0.0, 1000.0))
@@ -112,6 +130,7 @@ class MonitorNode(Node):
         self.pipeline = MonitorPipeline(self.rig, self.settings)
         self.policy = UpdatePolicy(**{n: self.get_parameter(n).value for n in POLICY_PARAMETERS})
         self.curves_loader = CurvesLoader()
+        self.curves_follower = CurvesFollower(self.curves_loader, self._load_curves, self._log)
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
@@ -132,7 +151,7 @@ class MonitorNode(Node):
         self._analysis = None
         self._message = f'collecting 0/{self.settings.revolutions} revolutions'
         self._proc_ms: deque = deque(maxlen=200)
-        self._start_curves()
+        self._follow_operating_point()
         self.get_logger().info(
             f'monitor: {self.rig.gearbox_name}, averaging {self.settings.revolutions} '
             f'revolutions, update every {self.settings.update_every}')
@@ -148,7 +167,9 @@ class MonitorNode(Node):
     def _check_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Reject parameter values that make invalid settings (before they are set)."""
         try:
-            self._settings_from({p.name: p.value for p in params if p.name in SETTING_PARAMETERS})
+            new = self._settings_from(
+                {p.name: p.value for p in params if p.name in SETTING_PARAMETERS})
+            resolve_power(self.rig, new.power_w)
         except (TypeError, ValueError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
@@ -167,28 +188,26 @@ class MonitorNode(Node):
             self.pipeline.settings = new
             if restart:
                 self.pipeline = MonitorPipeline(self.rig, new)
-                self._start_curves()
                 self.get_logger().info('averaging restarted with the new settings')
+            self._follow_operating_point(force=restart)
 
     # -- curves --------------------------------------------------------------------------
 
-    def _start_curves(self) -> None:
-        """Load or build the current settings' depth curves in the background."""
-        if not self.get_parameter('build_curves').value:
-            return
-        pipeline, settings, log = self.pipeline, self.settings, self.get_logger()
-        spec = CurvesSpec(self.rig, settings.max_order(pipeline.n_teeth),
+    def _load_curves(self, op: OperatingPoint) -> IndicatorCurves:
+        """The curves at ``op`` from the cache, simulated on a miss (the loader's thread)."""
+        return CurvesSpec(rig_at(self.rig, op), self.settings.max_order(self.pipeline.n_teeth),
                           self.get_parameter('curves_cache').value or None,
-                          n_avg=settings.revolutions)
+                          n_avg=self.settings.revolutions).get().curves
 
-        def ready(curves: IndicatorCurves, seconds: float) -> None:
-            pipeline.curves = curves
-            log.info(f'depth curves ready ({seconds:.1f} s)')
+    def _log(self, level: str, text: str) -> None:
+        """The follower's log lines."""
+        logger = self.get_logger()
+        (logger.error if level == 'error' else logger.info)(text)
 
-        def failed(exc: Exception) -> None:
-            log.error(f'depth curves could not be built: {exc}')
-
-        self.curves_loader.request(lambda: spec.get().curves, ready, failed)
+    def _follow_operating_point(self, force: bool = False) -> None:
+        """Request curves when the measured operating point left that of the last request."""
+        if self.get_parameter('build_curves').value:
+            self.curves_follower.follow(self.pipeline, force)
 
     # -- data ----------------------------------------------------------------------------
 
@@ -233,6 +252,7 @@ class MonitorNode(Node):
     def _update(self, now: float) -> None:
         """Diagnose now and publish TSA, moving average, crack estimate and diagnosis."""
         self.policy.updated(time.monotonic())
+        self._follow_operating_point()
         a = self.pipeline.evaluate(now)
         self._analysis, self._message = a, a.message
         if a.tsa is not None:
@@ -255,7 +275,9 @@ class MonitorNode(Node):
         if self._proc_ms:
             extra['processing_ms_median'] = float(np.median(self._proc_ms))
             extra['processing_ms_p95'] = float(np.percentile(self._proc_ms, 95))
-        extra['curves_ready'] = int(self.curves_loader.ready)
+        extra['curves_ready'] = int(self.pipeline.depth_curves()[0] is not None)
+        op = self.pipeline.curves_op
+        extra['curves_speed_rpm'] = op.pinion_speed_rpm if op is not None else float('nan')
         status = diagnosis_status(est, self.rig.gearbox_name, self.rig.rig_id,
                                   message or self._message, level=level, extra=extra)
         arr = diagnosis_array([status], now)

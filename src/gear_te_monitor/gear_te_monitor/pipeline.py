@@ -31,6 +31,14 @@ from gear_te_monitor.localiser import (
     LocaliserResult,
     localise,
 )
+from gear_te_monitor.operating_point import (
+    OperatingPoint,
+    choose_operating_point,
+    keeps_curves,
+    nominal_operating_point,
+    resolve_power,
+    speed_problem,
+)
 from gear_te_monitor.te import TeRevolution, TeSpeedStream, sample_angles
 from gear_te_monitor.tsa import TsaAccumulator, band_limit, condition_metrics
 
@@ -68,6 +76,8 @@ class MonitorSettings:
             from N2/N1 before the input is a FAULT.
         metrics_every: Diagnoses between two computations of the gear condition metrics
             (FM0, FM4, NA4, M6A, M8A, kurtosis, RMS; reported, not used for the estimate).
+        power_w: Transmitted power [W] the depth curves are simulated at; <= 0 = the rig's
+            ``operation.power`` (:func:`gear_te_monitor.operating_point.resolve_power`).
     """
 
     revolutions: int = 10
@@ -80,6 +90,7 @@ class MonitorSettings:
     max_pulse_loss: float = 0.01
     speed_ratio_tolerance: float = 0.01
     metrics_every: int = 10
+    power_w: float = 0.0
 
     def max_order(self, n_teeth: int) -> int:
         """The band limit in shaft orders for a pinion of ``n_teeth``."""
@@ -102,7 +113,8 @@ class Analysis:
 
 def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
             settings: MonitorSettings, curves: IndicatorCurves | None, revolutions: int,
-            speed_rpm: float, stamp_s: float = 0.0, metrics: dict | None = None) -> Analysis:
+            speed_rpm: float, stamp_s: float = 0.0, metrics: dict | None = None,
+            depth_note: str = 'curves not ready yet', power_w: float = math.nan) -> Analysis:
     """Diagnose one TSA of TE speed [m/s] (sample i at pinion angle (i + 1/2) 2 pi / M).
 
     Args:
@@ -117,6 +129,9 @@ def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
         metrics: Gear condition metrics to report instead of computing them (they are
             reported beside the paper's indicators, never used for the estimate, so the
             live monitor refreshes them less often); None computes them.
+        depth_note: Why there is no depth when ``curves`` is None (the message says
+            ``depth: <note>``).
+        power_w: Load of the curves' operating point [W] (``CrackEstimate.power_w``).
     """
     x = band_limit(tsa_x, settings.max_order(n_teeth))
     step = 2.0 * math.pi / x.size
@@ -131,14 +146,15 @@ def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
         ind = {k: math.nan for k in INDICATOR_KEYS}
         metrics, degenerate = {}, True
     est = CrackEstimate(revolutions=int(revolutions), pinion_speed_rpm=float(speed_rpm),
-                        stamp_s=stamp_s, **{k: float(ind[k]) for k in INDICATOR_KEYS})
+                        stamp_s=stamp_s, power_w=float(power_w),
+                        **{k: float(ind[k]) for k in INDICATOR_KEYS})
     depth = estimate_depth(curves, ind) if curves is not None and not degenerate else None
     if loc.detected and loc.tooth_id > 0:
         est.state = CRACK
         est.tooth_id = int(loc.tooth_id)
         est.zone_start_deg = math.degrees(float(loc.zone[0]))
         est.zone_end_deg = math.degrees(float(loc.zone[1]))
-        extra = '' if depth is not None else 'depth: curves not ready yet'
+        extra = '' if depth is not None else f'depth: {depth_note}'
         if depth is not None:
             ratio, bound = combined_depth(depth)
             est.depth_ratio = ratio
@@ -188,20 +204,36 @@ class InputHealth:
 class MonitorPipeline:
     """Streaming chain from EncoderIntervals batches to diagnoses (node and CLI share it).
 
+    Depth curves are valid at one operating point only (:mod:`gear_te_monitor.operating_point`):
+    the pipeline inverts them only while the measured speed (:attr:`speed_rpm`) and the load
+    (``settings.power_w``) are those the curves were simulated for
+    (:func:`~gear_te_monitor.operating_point.keeps_curves`); otherwise the diagnosis has no
+    depth and its message says which curves are missing ("depth: curves for 1500 rpm not
+    ready yet"). :meth:`operating_point` is the operating point whose curves it needs;
+    :meth:`set_curves` hands them over.
+
     Args:
         rig: Rig description (gear_rig.rig.Rig): teeth, base radii, encoder lines, zones.
         settings: Chain settings.
         curves: Indicator curves for the depth estimate (may be set later).
+        curves_op: The operating point ``curves`` were simulated at; None = the rig file's
+            speed at the settings' load (curves built for ``rig`` as given).
     """
 
     def __init__(self, rig: Rig, settings: MonitorSettings = MonitorSettings(),
-                 curves: IndicatorCurves | None = None) -> None:
+                 curves: IndicatorCurves | None = None,
+                 curves_op: OperatingPoint | None = None) -> None:
         from gear_rig.geometry import contact_zones
 
         geom = rig.geometry
         self.rig = rig
         self.settings = settings
-        self.curves = curves
+        if curves is not None and curves_op is None:
+            curves_op = OperatingPoint(nominal_operating_point(rig).pinion_speed_rpm,
+                                       self.power_w)
+        # One attribute, replaced whole: a loader thread's set_curves never pairs the
+        # curves of one operating point with another's.
+        self._curves: tuple[IndicatorCurves | None, OperatingPoint | None] = (curves, curves_op)
         self.n_teeth = geom.N1
         self.ratio_nominal = geom.N2 / geom.N1
         self.lines = rig.encoder.lines
@@ -282,6 +314,63 @@ class MonitorPipeline:
         return float(np.mean(self._speeds)) * 60.0 / (2.0 * math.pi) if self._speeds \
             else math.nan
 
+    @property
+    def power_w(self) -> float:
+        """The load the depth curves must be simulated at [W].
+
+        ``settings.power_w``, or the rig's ``operation.power`` when that is <= 0.
+        """
+        return resolve_power(self.rig, self.settings.power_w)
+
+    def operating_point(self, reference: OperatingPoint | None = None
+                        ) -> OperatingPoint | None:
+        """The operating point whose curves the current TSA needs; None before any revolution.
+
+        The measured speed's bin at :attr:`power_w`, or ``reference`` (default: the curves in
+        use) while that still serves the speed
+        (:func:`~gear_te_monitor.operating_point.choose_operating_point`). The speed may lie
+        outside the model's range (:func:`~gear_te_monitor.operating_point.speed_problem`).
+        """
+        speed = self.speed_rpm
+        if not math.isfinite(speed):
+            return None
+        curves, curves_op = self._curves
+        ref = curves_op if reference is None and curves is not None else reference
+        return choose_operating_point(ref, speed, self.power_w)
+
+    @property
+    def curves(self) -> IndicatorCurves | None:
+        """The depth curves in use (None: none yet)."""
+        return self._curves[0]
+
+    @property
+    def curves_op(self) -> OperatingPoint | None:
+        """The operating point :attr:`curves` were simulated at."""
+        return self._curves[1]
+
+    def set_curves(self, curves: IndicatorCurves | None, op: OperatingPoint | None) -> None:
+        """Use ``curves``, simulated at ``op``, from the next diagnosis on (thread-safe)."""
+        self._curves = (curves, op)
+
+    def depth_curves(self) -> tuple[IndicatorCurves | None, OperatingPoint | None, str]:
+        """The curves to invert now and their operating point, or None, None and why not.
+
+        Never curves of another operating point than the measured one. The note is the
+        message's ``depth:`` text ("curves for 1500 rpm not ready yet").
+        """
+        speed = self.speed_rpm
+        curves, curves_op = self._curves
+        if curves is not None and keeps_curves(curves_op, speed, self.power_w):
+            return curves, curves_op, ''
+        if not math.isfinite(speed):
+            return None, None, 'curves not ready yet'
+        problem = speed_problem(speed)
+        if problem:
+            return None, None, f'no curves: {problem}'
+        op = self.operating_point()
+        load = '' if op.power_w == self.rig.operation.power else f', {op.power_w:g} W'
+        return None, None, f'curves for {op.pinion_speed_rpm:g} rpm{load} not ready yet'
+
     def fault_reason(self) -> str:
         """Why the input is broken, or '' when it is usable."""
         h = self.health
@@ -343,8 +432,11 @@ class MonitorPipeline:
         reuse = None
         if self._metrics is not None and self._metrics_age < self.settings.metrics_every - 1:
             reuse, self._metrics_age = self._metrics, self._metrics_age + 1
+        curves, curves_op, note = self.depth_curves()
+        power = curves_op.power_w if curves_op is not None else self.power_w
         a = analyse(self.accumulator.mean, self.n_teeth, self.zones, self.settings,
-                    self.curves, n, self.speed_rpm, stamp_s, metrics=reuse)
+                    curves, n, self.speed_rpm, stamp_s, metrics=reuse, depth_note=note,
+                    power_w=power)
         if reuse is None:
             self._metrics, self._metrics_age = a.metrics, 0
         return a

@@ -1,0 +1,165 @@
+"""Curves at the operating point (issue 9 item 1): build time, binning cost, depth error.
+
+Three sections:
+
+1. **Build time** of the curves for a new operating point (21 depths x 3 seeds through the
+   encoder chain; target <= 3 s on this machine) and the cache hit that follows, through
+   ``cli.curves_for`` as ``diagnose`` calls it.
+2. **Binning cost** (the measurement behind ``operating_point.SPEED_BIN_RPM``): curves with
+   noise-free encoders (one seed: only the systematic effect) at n -+ 2.5 rpm; the second's
+   indicators inverted on the first give the depth error of 5 rpm of speed mismatch, worst
+   over the grid depths 0.3..1, per rpm. ``--binning`` runs it (about 1 min per speed).
+3. **Depth error**: make_bag recordings (default noisy chain, 20 revolutions, tooth 15) at
+   600 / 1000 / 1500 rpm, depths 0.4 / 0.6 / 0.8, several seeds, diagnosed by the
+   MonitorPipeline over the last 10 revolutions with curves simulated *before* at the rig
+   file's 1000 rpm and *after* at the recording's own operating point. Bias, seed-to-seed
+   spread (sd) and worst |error|, plus the tooth hit rate.
+
+Usage: ``python bench/bench_operating_point.py [--seeds N] [--binning]``.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+import statistics
+import tempfile
+import time
+
+import numpy as np
+
+SPEEDS = (600.0, 1000.0, 1500.0)
+DEPTHS = (0.4, 0.6, 0.8)
+TOOTH = 15
+BUILD_TARGET_S = 3.0
+BIN_SPEEDS = (600.0, 950.0, 1000.0, 1500.0)
+
+
+def build_time(cache: Path) -> None:
+    """Section 1: a new operating point, built then read back from the cache."""
+    from gear_rig.rig import load_rig
+    from gear_te_monitor.cli import curves_for
+    from gear_te_monitor.operating_point import OperatingPoint
+    from gear_te_monitor.pipeline import MonitorSettings
+
+    rig, settings = load_rig(), MonitorSettings()
+    order = settings.max_order(rig.pinion.teeth)
+    print('1. curves for a new operating point (21 depths x 3 seeds, 10-rev TSA)')
+    for op in (OperatingPoint(1205.0, 2700.0), OperatingPoint(805.0, 2100.0)):
+        t0 = time.perf_counter()
+        _, path, built = curves_for(rig, order, settings.revolutions, str(cache), False, op=op)
+        t_build = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        _, path2, built2 = curves_for(rig, order, settings.revolutions, str(cache), False, op=op)
+        t_hit = time.perf_counter() - t0
+        assert built and not built2 and path == path2
+        print(f'   {op.label():>18}: build {t_build:5.2f} s (target {BUILD_TARGET_S:g} s: '
+              f'{"ok" if t_build <= BUILD_TARGET_S else "MISSED"}), then cache hit '
+              f'{1e3 * t_hit:5.1f} ms')
+
+
+def binning_cost() -> None:
+    """Section 2: depth error per rpm of speed mismatch (noise-free chain)."""
+    from gear_rig.rig import load_rig
+    from gear_sim.encoder import CounterSettings
+    from gear_te_monitor.curves import build_curves
+    from gear_te_monitor.estimator import estimate_depth
+    from gear_te_monitor.indicators import INDICATOR_KEYS
+    from gear_te_monitor.operating_point import SPEED_BIN_RPM, SPEED_HYSTERESIS_RPM
+
+    base = load_rig()
+    step = 5.0
+
+    def curves(n: float):  # noqa: ANN202 - IndicatorCurves
+        return build_curves(base.with_values({'operation.pinion_speed_rpm': n}), 176,
+                            seeds=(1,), counter=CounterSettings.ideal())
+
+    worst = 0.0
+    print('2. binning cost: depth error per rpm of speed mismatch (noise-free, q 0.3..1)')
+    for n in BIN_SPEEDS:
+        c0, c1 = curves(n - step / 2), curves(n + step / 2)
+        errs = [estimate_depth(c0, {k: c1.values[k][i] for k in INDICATOR_KEYS}).depth_ratio
+                - q for i, q in enumerate(c0.depths) if q >= 0.3]
+        per = float(np.nanmax(np.abs(errs))) / step
+        worst = max(worst, per)
+        print(f'   {n:6.0f} rpm: max |dq| {per:.5f} per rpm, mean {np.nanmean(errs) / step:+.5f}')
+    far = SPEED_BIN_RPM / 2 + SPEED_HYSTERESIS_RPM
+    print(f'   bin {SPEED_BIN_RPM:g} rpm + hysteresis {SPEED_HYSTERESIS_RPM:g} rpm: at most '
+          f'{far:g} rpm off -> at most {worst * far:.4f} in depth (budget 0.01)')
+
+
+def depth_errors(root: Path, cache: Path, seeds: int) -> None:
+    """Section 3: the error table before and after, over speeds x depths x seeds."""
+    from gear_io.sources import open_recording
+    from gear_rig.rig import load_rig
+    from gear_sim.make_bag import main as make_bag
+    from gear_te_monitor.cli import curves_for
+    from gear_te_monitor.operating_point import nominal_operating_point
+    from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
+
+    rig, settings = load_rig(), MonitorSettings()
+    order = settings.max_order(rig.pinion.teeth)
+
+    def curves_at(op):  # noqa: ANN001, ANN202 - OperatingPoint -> IndicatorCurves
+        return curves_for(rig, order, settings.revolutions, str(cache), False, op=op)[0]
+
+    nominal = curves_at(nominal_operating_point(rig))
+    print(f'3. depth error, {seeds} seeds per cell (make_bag, tooth {TOOTH}, 20 revolutions); '
+          'before: curves at the rig file\'s 1000 rpm, after: at the recording\'s speed')
+    print(f'   {"rpm":>5} {"q":>4}  {"before bias":>11} {"sd":>6} {"max":>6}   '
+          f'{"after bias":>10} {"sd":>6} {"max":>6}  tooth')
+    all_after, all_before = [], []
+    for speed in SPEEDS:
+        for depth in DEPTHS:
+            before, after, hits = [], [], 0
+            for k in range(seeds):
+                seed = 1000 + 97 * k
+                out = root / f'b{speed:.0f}_{depth}_{seed}'
+                if make_bag([str(out), '--crack-tooth', str(TOOTH), '--crack-depth',
+                             str(depth), '--revolutions', '20', '--seed', str(seed),
+                             '--speed-rpm', str(speed)]) != 0:
+                    raise SystemExit('make_bag failed')
+                pipe = MonitorPipeline(rig, settings)
+                for _, batch in open_recording(out).batches():
+                    pipe.feed(batch)
+                op = pipe.operating_point()
+                pipe.set_curves(nominal, op)  # deliberately the wrong curves: "before"
+                a_before = pipe.evaluate()
+                pipe.set_curves(curves_at(op), op)
+                a_after = pipe.evaluate()
+                before.append(a_before.estimate.depth_ratio - depth)
+                after.append(a_after.estimate.depth_ratio - depth)
+                hits += int(a_after.estimate.tooth_id == TOOTH)
+            all_before += before
+            all_after += after
+
+            def stats(e: list) -> str:
+                e = [x for x in e if math.isfinite(x)]
+                sd = statistics.stdev(e) if len(e) > 1 else math.nan
+                return f'{np.mean(e):+11.3f} {sd:6.3f} {np.max(np.abs(e)):6.3f}'
+
+            print(f'   {speed:5.0f} {depth:4.1f}  {stats(before)}   {stats(after)[1:]}  '
+                  f'{hits}/{seeds}')
+    ab = np.abs([x for x in all_after if math.isfinite(x)])
+    bb = np.abs([x for x in all_before if math.isfinite(x)])
+    print(f'   all cells: mean |error| before {bb.mean():.3f} (max {bb.max():.3f}), '
+          f'after {ab.mean():.3f} (max {ab.max():.3f}); '
+          f'{int((ab <= 0.05).sum())}/{ab.size} within 0.05 after')
+
+
+def main() -> None:
+    """Run the sections."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--seeds', type=int, default=4, help='seeds per cell of the error table')
+    ap.add_argument('--binning', action='store_true', help='also measure the binning cost')
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory(prefix='bench_op_') as tmp:
+        root = Path(tmp)
+        build_time(root / 'cache_build')
+        if args.binning:
+            binning_cost()
+        depth_errors(root, root / 'cache', args.seeds)
+
+
+if __name__ == '__main__':
+    main()
