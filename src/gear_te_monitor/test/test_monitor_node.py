@@ -152,3 +152,30 @@ def test_lost_pulses_give_nan_samples_and_the_node_keeps_running(processes, ros_
     assert len(with_nan) == 1 and np.isnan(with_nan[0]).sum() < 72
     assert mon.poll() is None, 'the monitor died on a revolution with missing samples'
     assert diagnosis_log[-1]['values']['lost_pulses'] == 3
+
+
+def test_curves_follow_the_measured_speed(processes, ros_node, diagnosis_log, tmp_path):
+    """Rig file at 1000 rpm, encoders at 1500: the monitor waits for 1500 rpm curves, uses them.
+
+    Meanwhile the diagnosis says so and has no depth (never one from the 1000 rpm curves).
+    """
+    diag = diagnosis_log
+    processes.node('gear_te_monitor', 'monitor', '--ros-args',
+                   '-p', f'curves_cache:={tmp_path / "cache"}')
+    processes.node('gear_sim', 'sim', '--ros-args', '-p', 'crack_tooth:=15',
+                   '-p', 'crack_depth:=0.8', '-p', 'speed_rpm:=1500.0', '-p', 'rate:=2.0')
+
+    def switched():
+        return any(d['level'] == WARN and d['values']['curves_ready'] == 1
+                   and d['values']['curves_speed_rpm'] == 1500.0 for d in diag)
+
+    assert ros_node.spin_until(switched, timeout=90), [d['message'] for d in diag[-5:]]
+    waiting = [d for d in diag if 'depth: curves for 1500 rpm not ready yet' in d['message']]
+    assert waiting, [d['message'] for d in diag]
+    assert all(math.isnan(d['values']['depth_ratio']) for d in waiting)
+    for d in diag:  # a depth only ever from the curves of the measured speed
+        if d['level'] == WARN and math.isfinite(d['values']['depth_ratio']):
+            assert d['values']['curves_speed_rpm'] == 1500.0
+            assert abs(d['values']['pinion_speed_rpm'] - 1500.0) < 1.0
+    last = [d for d in diag if d['level'] == WARN][-1]
+    assert last['values']['tooth_id'] == 15 and last['values']['power_w'] == 2700.0
