@@ -20,6 +20,8 @@ Usage: ``python bench/bench_operating_point.py [--seeds N] [--binning]``.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import math
 from pathlib import Path
 import statistics
@@ -115,9 +117,12 @@ def depth_errors(root: Path, cache: Path, seeds: int) -> None:
             for k in range(seeds):
                 seed = 1000 + 97 * k
                 out = root / f'b{speed:.0f}_{depth}_{seed}'
-                if make_bag([str(out), '--crack-tooth', str(TOOTH), '--crack-depth',
-                             str(depth), '--revolutions', '20', '--seed', str(seed),
-                             '--speed-rpm', str(speed)]) != 0:
+                with contextlib.redirect_stdout(io.StringIO()), \
+                        contextlib.redirect_stderr(io.StringIO()):
+                    rc = make_bag([str(out), '--crack-tooth', str(TOOTH), '--crack-depth',
+                                   str(depth), '--revolutions', '20', '--seed', str(seed),
+                                   '--speed-rpm', str(speed)])
+                if rc != 0:
                     raise SystemExit('make_bag failed')
                 pipe = MonitorPipeline(rig, settings)
                 for _, batch in open_recording(out).batches():
@@ -150,7 +155,7 @@ def depth_errors(root: Path, cache: Path, seeds: int) -> None:
 def main() -> None:
     """Run the sections."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument('--seeds', type=int, default=4, help='seeds per cell of the error table')
+    ap.add_argument('--seeds', type=int, default=6, help='seeds per cell of the error table')
     ap.add_argument('--binning', action='store_true', help='also measure the binning cost')
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix='bench_op_') as tmp:

@@ -334,7 +334,8 @@ def _run(args: argparse.Namespace) -> int:
         print(f'{PROG}: {bag}: {run.analysis.message}; state fault written to {json_path}',
               file=sys.stderr)
         return 2
-    problem = speed_problem(run.pipeline.speed_rpm)
+    wanted = run.pipeline.operating_point()
+    problem = speed_problem(wanted.pinion_speed_rpm) if wanted is not None else None
     if problem:
         print(f'{PROG}: {bag}: {problem}: no depth; state {state} written to {json_path}',
               file=sys.stderr)

@@ -364,10 +364,10 @@ class MonitorPipeline:
             return curves, curves_op, ''
         if not math.isfinite(speed):
             return None, None, 'curves not ready yet'
-        problem = speed_problem(speed)
+        op = self.operating_point()
+        problem = speed_problem(op.pinion_speed_rpm)
         if problem:
             return None, None, f'no curves: {problem}'
-        op = self.operating_point()
         load = '' if op.power_w == self.rig.operation.power else f', {op.power_w:g} W'
         return None, None, f'curves for {op.pinion_speed_rpm:g} rpm{load} not ready yet'
 

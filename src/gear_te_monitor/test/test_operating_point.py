@@ -209,3 +209,15 @@ def test_curves_given_without_an_operating_point_serve_only_the_rig_files_speed(
     a = pipe.evaluate()
     assert math.isnan(a.estimate.depth_ratio)
     assert 'curves for 1500 rpm not ready yet' in a.message
+
+
+def test_a_speed_outside_the_models_range_gives_no_curves_and_says_why(stand_in_curves):
+    pipe = MonitorPipeline(RIG, SETTINGS, stand_in_curves[1000])
+    pipe._speeds.append(150.0 * 2 * math.pi / 60)  # as a 150 rpm revolution would record it
+    curves, op, note = pipe.depth_curves()
+    assert curves is None and op is None
+    assert 'no curves' in note and '150.0 rpm is outside' in note
+    follower = CurvesFollower(FakeLoader(), lambda op: stand_in_curves[1000])
+    assert follower.follow(pipe) is None  # nothing to request
+    pipe._speeds[-1] = 198.0 * 2 * math.pi / 60  # its bin, 200 rpm, can be simulated
+    assert 'curves for 200 rpm not ready yet' in pipe.depth_curves()[2]
