@@ -28,7 +28,8 @@ test: build lint
 	@source scripts/env.sh && $(PY) -m pytest $(PYTEST_ARGS)
 
 demo: build
-	@source scripts/env.sh && scripts/demo $(if $(BAG),--bag $(BAG))
+	@source scripts/env.sh && scripts/demo $(if $(BAG),--bag $(BAG)) $(if $(CAL),--cal $(CAL)) \
+	  $(if $(SIM_RIG),--sim-rig $(SIM_RIG))
 
 bench: build
 	@source scripts/env.sh && for b in bench/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
