@@ -39,22 +39,39 @@ def number_string(value: float) -> str:
     return repr(value)
 
 
+def depth_text(est: CrackEstimate) -> str:
+    """The depth part of the one-line message ('' when there is no depth at all).
+
+    ``depth ratio 0.62 (0.57-0.67)`` (the combined estimate and its 90 % interval; CF, IF
+    and CLF are one measurement, so their separate values are not repeated here),
+    ``depth below 0.25`` (below the curves' resolution), ``depth beyond the model curves
+    (>= 1.00)`` (outside the model).
+    """
+    if math.isfinite(est.depth_ratio):
+        text = f'depth ratio {est.depth_ratio:.2f}'
+        if math.isfinite(est.depth_low) and math.isfinite(est.depth_high):
+            text += f' ({est.depth_low:.2f}-{est.depth_high:.2f})'
+        return text
+    if math.isfinite(est.depth_high):
+        return f'depth below {est.depth_high:.2f}'
+    if math.isfinite(est.depth_low):
+        return f'depth beyond the model curves (>= {est.depth_low:.2f})'
+    return ''
+
+
 def summary_line(est: CrackEstimate, reason: str = '') -> str:
     """The one-line message a person reads.
 
-    For example ``crack on pinion tooth 15, depth ratio 0.82 (CF 0.84, IF 0.82, CLF 0.81)``.
+    For example ``crack on pinion tooth 15, depth ratio 0.62 (0.57-0.67)`` (the combined
+    depth and its 90 % interval), ``crack on pinion tooth 15, depth below 0.25``.
     """
     if est.state == CRACK:
         parts = [f'crack on pinion tooth {est.tooth_id}']
-        if math.isfinite(est.depth_ratio):
-            per = [(n, getattr(est, 'depth_' + k)) for n, k in
-                   (('CF', 'crest_factor'), ('IF', 'impulse_factor'),
-                    ('CLF', 'clearance_factor'))]
-            per_txt = ', '.join(f'{n} {v:.2f}' for n, v in per if math.isfinite(v))
-            depth = f'depth ratio {est.depth_ratio:.2f}'
-            parts.append(depth + (f' ({per_txt})' if per_txt else ''))
+        depth = depth_text(est)
+        if depth:
+            parts.append(depth)
         elif not reason:
-            parts.append('depth outside the model curves')
+            parts.append('no depth estimate')
         return ', '.join(parts) + (f'; {reason}' if reason else '')
     if est.state == HEALTHY:
         return (f'healthy: no localised fault over {est.revolutions} revolutions'

@@ -32,9 +32,20 @@ CRACKED = CrackEstimate(state=CRACK, tooth_id=15, zone_start_deg=122.6, zone_end
                         stamp_s=3.0)
 
 
-def test_crack_message_reads_like_the_contract():
-    assert summary_line(CRACKED) == (
-        'crack on pinion tooth 15, depth ratio 0.82 (CF 0.84, IF 0.82, CLF 0.81)')
+def test_crack_message_gives_the_depth_and_its_interval():
+    # CF, IF and CLF are one measurement: the message shows the combined depth and its 90 %
+    # interval, not the three as separate confirmations.
+    assert summary_line(CRACKED) == 'crack on pinion tooth 15, depth ratio 0.82 (0.78-0.87)'
+
+
+def test_crack_message_below_resolution_and_beyond_the_curves():
+    below = CrackEstimate(state=CRACK, tooth_id=15, depth_low=0.0, depth_high=0.2549)
+    assert summary_line(below) == 'crack on pinion tooth 15, depth below 0.25'
+    beyond = CrackEstimate(state=CRACK, tooth_id=15, depth_low=1.0)
+    assert summary_line(beyond) == (
+        'crack on pinion tooth 15, depth beyond the model curves (>= 1.00)')
+    no_interval = CrackEstimate(state=CRACK, tooth_id=3, depth_ratio=0.5)
+    assert summary_line(no_interval, 'x') == 'crack on pinion tooth 3, depth ratio 0.50; x'
 
 
 @pytest.mark.parametrize('state,level', [(HEALTHY, OK), (CRACK, WARN), (FAULT, ERROR),

@@ -48,17 +48,25 @@ if TYPE_CHECKING:
     from gear_sim.dynamics import Response
     from gear_sim.encoder import CounterSettings
 
+SEED_SKIP = 2
+"""The j-th seed of a build averages revolutions SEED_SKIP * j + 1 ... (model.md 7): the
+indicators' noise depends on the window of revolutions (the gear turns on against the
+pinion), e.g. S_r scatters 40 % more over revolutions 10-19 of a recording than over 1-10,
+so the seeds sample windows as well as counter noise."""
+
 #: Default depth grid q = 0, 0.05, ..., 1 (21 simulations, section 7).
 DEFAULT_DEPTHS: NDArray[np.float64] = np.linspace(0.0, 1.0, 21)
-DEFAULT_SEEDS = (101, 202, 303)
+DEFAULT_SEEDS = (101, 202, 303, 404, 505)
+"""Noise seeds per depth: five, so that the stored seed-to-seed spread (4 dof per depth,
+12 pooled over three depths) is good to about 20 % (model.md 7; three seeds gave 2 dof)."""
 DEFAULT_AVERAGED = 10
 DEFAULT_TOOTH = 15
-CHAIN_VERSION = 'chain-1'
+CHAIN_VERSION = 'chain-2'  # 2: seeds average over different windows of revolutions
 """Bump when the simulation chain changes, so cached curves are rebuilt (in :func:`curves_key`)."""
 
 #: Version of the curve-building code. Bump it whenever a change would alter the curves, so
 #: that cached curves built by older code are not reused (it enters every cache file name).
-CURVES_CODE_VERSION = "1"
+CURVES_CODE_VERSION = "2"  # 2: seed spread and correlation stored
 
 #: Layout version of the .npz file written by :func:`save_curves`.
 _FILE_FORMAT = 1
@@ -88,6 +96,12 @@ def save_curves(curves: IndicatorCurves, path: str | os.PathLike[str]) -> Path:
     }
     for key in INDICATOR_KEYS:
         arrays[f"values_{key}"] = np.asarray(curves.values[key])
+        if curves.spread is not None:
+            arrays[f"spread_{key}"] = np.asarray(curves.spread[key])
+    if curves.correlation is not None:
+        arrays["correlation"] = np.asarray(curves.correlation)
+    if curves.n_seeds:
+        arrays["n_seeds"] = np.array(curves.n_seeds)
     fd, tmp_name = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
@@ -119,10 +133,16 @@ def load_curves(path: str | os.PathLike[str]) -> IndicatorCurves:
             raise ValueError(f"{path}: not an indicator-curves file of format {_FILE_FORMAT}")
         try:
             values = {key: data[f"values_{key}"] for key in INDICATOR_KEYS}
+            # Optional (files written before the spread was stored have none of them).
+            spread = ({key: data[f"spread_{key}"] for key in INDICATOR_KEYS}
+                      if f"spread_{INDICATOR_KEYS[0]}" in data.files else None)
             return IndicatorCurves(
                 depths=data["depths"],
                 values=values,
                 metadata=json.loads(str(data["metadata_json"])),
+                spread=spread,
+                correlation=data["correlation"] if "correlation" in data.files else None,
+                n_seeds=int(data["n_seeds"]) if "n_seeds" in data.files else 0,
             )
         except KeyError as exc:
             raise ValueError(f"{path}: missing array {exc}") from exc
@@ -191,7 +211,8 @@ def save_cached_curves(
     path.parent.mkdir(parents=True, exist_ok=True)
     metadata = dict(curves.metadata)
     metadata["cache_key"] = _cache_payload(key_dict)
-    save_curves(IndicatorCurves(curves.depths, curves.values, metadata), path)
+    save_curves(IndicatorCurves(curves.depths, curves.values, metadata, curves.spread,
+                                curves.correlation, curves.n_seeds), path)
     return path
 
 
@@ -246,7 +267,7 @@ def cached_curves(
 
 def simulated_tsa(rig: Rig, depth: float, n_avg: int, seed: int, tooth: int = DEFAULT_TOOTH,
                   counter: CounterSettings | None = None,
-                  response_cache: dict | None = None) -> np.ndarray:
+                  response_cache: dict | None = None, skip: int = 0) -> np.ndarray:
     """TSA [m/s] of ``n_avg`` revolutions of simulated encoder data for a crack ``depth``.
 
     Args:
@@ -257,6 +278,8 @@ def simulated_tsa(rig: Rig, depth: float, n_avg: int, seed: int, tooth: int = DE
         tooth: Cracked pinion tooth.
         counter: Counter settings; default the rig's (``gear_sim.encoder.CounterSettings``).
         response_cache: Dict reused across calls so each depth is solved once.
+        skip: Revolutions simulated before the averaged ones (beyond the one every stream
+            needs), so that the TSA covers another window of revolutions.
     """
     from gear_sim.dynamics import steady_state
     from gear_sim.encoder import EncoderStream
@@ -272,7 +295,8 @@ def simulated_tsa(rig: Rig, depth: float, n_avg: int, seed: int, tooth: int = DE
         return cache[key]
 
     # One extra revolution: the stream starts between index pulses of the gear encoder.
-    stream = EncoderStream(rig, crack, batch_size=3600, revolutions=n_avg + 1, seed=seed,
+    stream = EncoderStream(rig, crack, batch_size=3600, revolutions=n_avg + 1 + int(skip),
+                           seed=seed,
                            counter=counter, response_fn=response)
     batches = {'pinion': [], 'gear': []}
     for b in stream:
@@ -294,6 +318,10 @@ def build_curves(rig: Rig, max_order: int, depths: Sequence[float] = DEFAULT_DEP
                  counter: CounterSettings | None = None) -> IndicatorCurves:
     """Simulate the indicator curves of ``rig`` over ``depths`` (mean over ``seeds``).
 
+    Besides the mean, the curves carry each indicator's seed-to-seed spread per depth (std,
+    ddof 1) and the pooled correlation of the seed residuals (:func:`residual_correlation`),
+    from which the estimator draws its interval (two seeds at least).
+
     Args:
         rig: Rig description.
         max_order: Band limit of the TSA before the indicators, as the live chain uses it
@@ -306,24 +334,51 @@ def build_curves(rig: Rig, max_order: int, depths: Sequence[float] = DEFAULT_DEP
         counter: Counter settings (``gear_sim.encoder.CounterSettings``); default the rig's.
     """
     depths = np.asarray(depths, dtype=np.float64)
-    values = {k: np.zeros(depths.size) for k in INDICATOR_KEYS}
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ValueError('build_curves needs at least one seed')
+    samples = np.zeros((depths.size, len(seeds), len(INDICATOR_KEYS)))
     total, done = depths.size * len(seeds), 0
     for i, q in enumerate(depths):
         cache: dict = {}
-        for seed in seeds:
+        for j, seed in enumerate(seeds):
             x = simulated_tsa(rig, float(q), n_avg, seed, tooth, counter=counter,
-                              response_cache=cache)
+                              response_cache=cache, skip=SEED_SKIP * j)
             ind = indicators(band_limit(x, max_order))
-            for k in INDICATOR_KEYS:
-                values[k][i] += ind[k] / len(seeds)
+            samples[i, j] = [ind[k] for k in INDICATOR_KEYS]
             done += 1
             if progress:
                 progress(done, total)
+    values = {k: samples[:, :, n].mean(axis=1) for n, k in enumerate(INDICATOR_KEYS)}
+    spread = correlation = None
+    if len(seeds) >= 2:
+        spread = {k: samples[:, :, n].std(axis=1, ddof=1) for n, k in enumerate(INDICATOR_KEYS)}
+        correlation = residual_correlation(samples)
     meta = {'rig_id': rig.rig_id, 'gearbox_name': rig.gearbox_name, 'n_avg': int(n_avg),
             'seeds': [int(s) for s in seeds], 'tooth': int(tooth),
             'te_mode': rig.model.te_mode, 'preset': rig.model.preset, 'chain': CHAIN_VERSION,
             'max_order': int(max_order)}
-    return IndicatorCurves(depths=depths, values=values, metadata=meta)
+    return IndicatorCurves(depths=depths, values=values, metadata=meta, spread=spread,
+                           correlation=correlation, n_seeds=len(seeds))
+
+
+def residual_correlation(samples: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """Correlation of the indicators' seed residuals, pooled over the depths.
+
+    Args:
+        samples: (depths, seeds, indicators) indicator values.
+
+    Returns:
+        (indicators, indicators) correlation of value minus its depth's mean; None when an
+        indicator has no residual at all (noise-free chain).
+    """
+    res = samples - samples.mean(axis=1, keepdims=True)
+    flat = res.reshape(-1, samples.shape[2])
+    cov = flat.T @ flat
+    scale = np.sqrt(np.diag(cov))
+    if np.any(scale <= 0) or not np.all(np.isfinite(cov)):
+        return None
+    return np.clip(cov / np.outer(scale, scale), -1.0, 1.0)
 
 
 # --------------------------------------------------------------------------- one cache entry

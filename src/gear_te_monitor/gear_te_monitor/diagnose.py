@@ -26,10 +26,13 @@ Exit status and output:
 
 JSON keys: the contract's (state, tooth_id, zone_start_deg, zone_end_deg, depth_ratio, depth,
 indicators, revolutions, pinion_speed_rpm; NaN written as null) plus ``message``,
-``depth_flags``, ``depth_ratio_all5``, ``localiser`` (observed edges, runner-up tooth,
-scores), ``metrics`` (gearConditionMetrics), ``counters`` (input quality),
-``revolutions_complete``/``revolutions_needed``, ``recording``, ``rig``, ``curves_cache``,
-``figures`` and ``timing_s``.
+``depth_interval`` ([low, high], the 90 % interval; [0, resolution] below the curves'
+resolution, [end, null] beyond them), ``depth_flags`` (per indicator: ok, low, high, flat,
+invalid), ``depth_mean_all`` (the five-indicator mean; also as ``depth_ratio_all5``),
+``depth_status`` (estimate, below, beyond, none), ``depth_resolution``, ``localiser``
+(observed edges, runner-up tooth, scores), ``metrics`` (gearConditionMetrics),
+``counters`` (input quality), ``revolutions_complete``/``revolutions_needed``,
+``recording``, ``rig``, ``curves_cache``, ``figures`` and ``timing_s``.
 """
 from __future__ import annotations
 
@@ -192,8 +195,10 @@ def diagnosis_json(run: Replay, rig: Rig, settings: MonitorSettings,
         'revolutions_needed': settings.revolutions,
     }
     if a.depth is not None:
-        out['depth_flags'] = dict(a.depth.flags)
-        out['depth_ratio_all5'] = a.depth.depth_ratio_all5
+        ext = a.depth.to_json_dict(extended=True)
+        for key in ('depth_interval', 'depth_flags', 'depth_mean_all', 'depth_ratio_all5',
+                    'depth_status', 'depth_resolution'):
+            out[key] = ext[key]
         if est.state_name != 'crack':  # what the curves say although no zone was found
             out['depth_unlocalised'] = a.depth.to_json_dict()['depth']
     loc = a.localiser

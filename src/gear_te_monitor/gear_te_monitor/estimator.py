@@ -2,9 +2,57 @@
 
 The five indicators of eqs. 24-28, measured on the TSA of the TE speed, are located on curves
 of the same indicators simulated for crack depth ratios q = 0 ... 1 (paper Fig. 11, Table 2).
-Each indicator gives its own depth; the combined estimate is the mean of the in-range crest,
-impulse and clearance factor estimates (the text of the paper), and the mean of all five
-in-range estimates (what the paper's Table 2 average 0.821 actually is) is reported beside it.
+
+How a measured value becomes a number a person can trust (model.md 7, "Inversion"):
+
+1. **Monotone fit.** Each indicator's mean curve is replaced by a monotone fit that noise
+   cannot break (:func:`monotone_fit`): the direction is the sign of the weighted
+   least-squares slope of the *whole* curve; a weighted isotonic regression (pool adjacent
+   violators, weights n_seeds / sigma^2) pools every wiggle with its neighbours; a PCHIP
+   through the pooled blocks (one knot per block at its weighted mean depth; the first and
+   last blocks keep their whole span, flat, so a flat start such as the model's CF below
+   q = 0.2 does not begin to rise early) gives a monotone, smooth curve.
+   A wiggle anywhere only flattens the fit locally; it never cuts the curve short.
+2. **Noise.** The curves carry the seed-to-seed spread sigma(q) of each indicator (a TSA of
+   as many revolutions as the measurement's); it is pooled over neighbouring depths
+   (:data:`SPREAD_WINDOW`) and widened by sqrt(1 + 1/n_seeds) for the noise of the curve
+   mean itself. By the delta method the depth spread of one indicator is
+   sigma_q = sigma / |slope|, the slope a secant of the fit over +-:data:`SLOPE_STEP`,
+   taken at its lower 95 % confidence bound given the curve mean's noise
+   (:meth:`MonotoneCurve.slope_bound`): a curve whose slope the seeds do not pin down
+   (S_r, S_alpha over most depths) cannot claim a small spread and win the combination.
+3. **Families.** CF, IF and CLF are one quantity in disguise (their ratios stay constant
+   within 0.6 % over every depth and their seed residuals correlate at 0.998): they are one
+   measurement (:data:`FAMILIES`), their depth the mean of the three and their sigma the
+   mean of the three sigmas (perfect correlation). S_r and S_alpha are families of their
+   own. Families above their resolution are combined by generalised least squares with the
+   pooled seed-residual correlation the curves carry, at least
+   :data:`FAMILY_CORRELATION_FLOOR` (weights kept non-negative).
+4. **Interval.** depth_ratio +- t sigma_c, t the 95 % Student quantile for the dof of the
+   pooled spread (90 % two-sided), clipped to the curve's depth range; ``extra_sigma`` (a
+   calibration's parameter uncertainty, depth units) is added in quadrature.
+5. **Resolution.** An indicator detects depth q when its fitted rise from q = 0 is at least
+   z90 (sigma_tot(0) + sigma_tot(q)) (z90 = 1.645): a healthy gear's 95th percentile and
+   the crack's 5th percentile just meet there (the detection depth q_det, per indicator).
+   The combined estimate is *below resolution* when the best-resolving family's depth lies
+   under its q_det (a value inside the healthy spread always does): ``depth_ratio`` NaN,
+   interval [0, resolution], where the resolution reported is q_det + t sigma_q(q_det)
+   (with ``extra_sigma``), so that a crack deeper than it reads above q_det with the
+   interval's confidence and "depth below 0.34" is a true statement.
+6. **Beyond the curves.** A value past the curve's deep end (q = 1) is flagged ``high`` and
+   its depth is the curve's end as a lower bound (>=); when the best family lies more than
+   :data:`OUTSIDE_SIGMA` sigmas beyond, the measurement is outside the model: ``depth_ratio``
+   NaN, ``depth_low`` the curve's end, ``depth_high`` NaN.
+
+Per-indicator flags (depth terms): ``ok``; ``low`` below the indicator's resolution (depth
+NaN); ``high`` beyond the curve's deep end (depth = the end, a bound); ``flat`` the fitted
+curve never rises above its noise; ``invalid`` the value is missing or not finite. The
+five-indicator mean of the ``ok`` estimates (what the paper's Table 2 average 0.821 is) is
+reported beside the combined estimate.
+
+Curves without a stored spread (old files, hand-made curves) still invert: no interval, the
+resolution is where the fit starts to rise, and the combined estimate is the CF/IF/CLF mean
+(the paper's text).
 
 Building, storing and caching the curves needs the dynamic model (gear_sim) and the file
 system and is :mod:`gear_te_monitor.curves`'s job; this module holds only the curves' data
@@ -24,17 +72,42 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.interpolate import PchipInterpolator
+from scipy.optimize import brentq
+from scipy.stats import t as student_t
 
 from gear_te_monitor.indicators import INDICATOR_KEYS
 
-#: Indicators averaged into the combined depth estimate (section 7, inversion step 4).
+#: The crest, impulse and clearance factors: one family (the paper's estimate).
 RATIO_KEYS: tuple[str, ...] = ("crest_factor", "impulse_factor", "clearance_factor")
 
-#: Outcome of one inversion. "ok": inside the curve's final monotonic run; "low" / "high":
-#: the measured value lies below / above the run's value range and the depth is clipped to
-#: the run's end holding that extreme value; "flat": the curve's last segment is flat, so it
-#: has no monotonic run; "invalid": the measured value is missing or not finite.
+#: Indicator families combined as independent-ish measurements (step 3 above).
+FAMILIES: tuple[tuple[str, ...], ...] = (RATIO_KEYS, ("s_r",), ("s_alpha",))
+
+#: Inversion outcome per indicator, in depth terms (see the module docstring).
 Flag = Literal["ok", "low", "high", "flat", "invalid"]
+
+#: What the combined estimate is: a number with an interval, below the curves' resolution,
+#: beyond the curves' end, or nothing (no usable indicator).
+Status = Literal["estimate", "below", "beyond", "none"]
+
+Z90 = 1.6448536269514722
+"""Two-sided 90 % normal quantile (the resolution rule's factor)."""
+LEVEL = 0.90
+"""Coverage of the depth interval."""
+SPREAD_WINDOW = 2
+"""Grid points each side pooled into the spread at a depth (variances averaged)."""
+SLOPE_STEP = 0.10
+"""Half width of the secant giving the curve's slope for the delta method [depth ratio]."""
+FAMILY_CORRELATION_FLOOR = 0.5
+"""Least correlation assumed between two families' depth errors in the combination.
+
+The curves' seeds vary only the counter noise over one fixed window of revolutions; there
+the residual correlation of CF with S_r / S_alpha is only about 0.0-0.2. Across make_bag
+recordings (12 seeds, 20 revolutions, q = 0.6) it is 0.49 / 0.65, and S_r / S_alpha scatter
+40 % more than the curves' spread says. The floor keeps the weakly sloped families from
+pulling the estimate on the strength of a correlation the curves understate."""
+OUTSIDE_SIGMA = 3.0
+"""Sigmas beyond the curve's end past which a value is outside the model."""
 
 
 def _float_vector(values: ArrayLike, name: str) -> NDArray[np.float64]:
@@ -54,16 +127,27 @@ class IndicatorCurves:
 
     Attributes:
         depths: Crack depth ratios q (dimensionless, strictly increasing, normally 0 ... 1).
-        values: One array per indicator of :data:`INDICATOR_KEYS`, same length as depths.
+        values: One array per indicator of :data:`INDICATOR_KEYS`, same length as depths:
+            the mean over the noise seeds.
         metadata: JSON-serialisable description of what the curves were built from (rig
             fingerprint, preset, te_mode, encoder chain, n_avg, seeds, code version ...).
             Normalised through :func:`canonical_json` as stored on disk (tuples become
             lists).
+        spread: Optional, per indicator: the seed-to-seed standard deviation (ddof 1) of
+            the indicator at each depth, i.e. the noise of one measured TSA of as many
+            revolutions as the curves'. None: unknown (no interval).
+        correlation: Optional (5, 5) correlation of the indicators' seed residuals (value
+            minus the depth's mean) pooled over all depths, in :data:`INDICATOR_KEYS`
+            order. None: families are taken as uncorrelated.
+        n_seeds: Seeds behind each mean; 0 = the length of ``metadata["seeds"]``.
     """
 
     depths: NDArray[np.float64]
     values: Mapping[str, NDArray[np.float64]]
     metadata: Mapping[str, object] = field(default_factory=dict)
+    spread: Mapping[str, NDArray[np.float64]] | None = None
+    correlation: NDArray[np.float64] | None = None
+    n_seeds: int = 0
 
     def __post_init__(self) -> None:
         """Validate and freeze the arrays."""
@@ -78,78 +162,347 @@ class IndicatorCurves:
             if arr.shape != depths.shape:
                 raise ValueError(f"values[{key!r}] has {arr.size} points, depths {depths.size}")
             values[key] = arr
+        spread = None
+        if self.spread is not None:
+            if set(self.spread) != set(INDICATOR_KEYS):
+                raise ValueError(f"spread needs exactly the keys {INDICATOR_KEYS}")
+            spread = {}
+            for key in INDICATOR_KEYS:
+                arr = _float_vector(self.spread[key], f"spread[{key!r}]")
+                if arr.shape != depths.shape or np.any(arr < 0):
+                    raise ValueError(f"spread[{key!r}] must be {depths.size} values >= 0")
+                spread[key] = arr
+        corr = None
+        if self.correlation is not None:
+            corr = np.array(self.correlation, dtype=np.float64, copy=True)
+            n = len(INDICATOR_KEYS)
+            if corr.shape != (n, n) or not np.all(np.isfinite(corr)) or np.any(abs(corr) > 1):
+                raise ValueError(f"correlation must be a finite ({n}, {n}) matrix in [-1, 1]")
+            corr.setflags(write=False)
         metadata = json.loads(canonical_json(dict(self.metadata)))
+        n_seeds = int(self.n_seeds)
+        if n_seeds < 0:
+            raise ValueError("n_seeds must be >= 0")
+        if n_seeds == 0 and isinstance(metadata.get("seeds"), list):
+            n_seeds = len(metadata["seeds"])
         object.__setattr__(self, "depths", depths)
         object.__setattr__(self, "values", values)
         object.__setattr__(self, "metadata", metadata)
+        object.__setattr__(self, "spread", spread)
+        object.__setattr__(self, "correlation", corr)
+        object.__setattr__(self, "n_seeds", n_seeds)
 
 
-def final_monotonic_run(values: ArrayLike) -> tuple[int, int]:
-    """Locate the final strictly monotonic run of a curve (section 7, inversion step 1).
+# --------------------------------------------------------------------------- monotone fit
+
+
+def pooled_spread(spread: ArrayLike, window: int = SPREAD_WINDOW) -> NDArray[np.float64]:
+    """Spread pooled over +-``window`` neighbouring depths: sqrt of the mean variance.
+
+    A std over a few seeds is itself noisy (3 seeds: 2 dof); pooling 2 window + 1 depths
+    multiplies the dof, at the price of smearing a step in the spread over a grid step.
+    """
+    s = np.asarray(spread, dtype=np.float64)
+    var = s**2
+    out = np.empty_like(s)
+    for i in range(s.size):
+        lo, hi = max(0, i - window), min(s.size, i + window + 1)
+        out[i] = math.sqrt(float(np.mean(var[lo:hi])))
+    return out
+
+
+def isotonic_increasing(y: ArrayLike, w: ArrayLike) -> list[tuple[int, int, float, float]]:
+    """Weighted isotonic (non-decreasing) regression by pool-adjacent-violators.
 
     Args:
-        values: Indicator values on the depth grid, the last point being q = 1.
+        y: Values in grid order.
+        w: Positive weights.
 
     Returns:
-        (start, direction): the run is values[start:]; direction is +1 (increasing),
-        -1 (decreasing) or 0 when the last segment is flat (then start = len - 1).
+        Blocks ``(start, stop, value, weight)``, values strictly increasing, covering
+        ``y[start:stop]`` in order.
     """
-    v = _float_vector(values, "values")
-    steps = np.sign(np.diff(v))
-    direction = int(steps[-1])
-    if direction == 0:
-        return v.size - 1, 0
-    start = steps.size - 1
-    while start > 0 and steps[start - 1] == direction:
-        start -= 1
-    return start, direction
+    blocks: list[list[float]] = []  # [start, stop, value, weight]
+    for i, (yi, wi) in enumerate(zip(np.asarray(y, float), np.asarray(w, float), strict=True)):
+        blocks.append([i, i + 1, float(yi), float(wi)])
+        while len(blocks) > 1 and blocks[-2][2] >= blocks[-1][2]:
+            b = blocks.pop()
+            a = blocks[-1]
+            wt = a[3] + b[3]
+            a[2] = (a[2] * a[3] + b[2] * b[3]) / wt
+            a[1], a[3] = b[1], wt
+    return [(int(a), int(b), v, wt) for a, b, v, wt in blocks]
 
 
-@lru_cache(maxsize=64)
-def _inverse_interpolant(v_bytes: bytes, q_bytes: bytes) -> PchipInterpolator:
-    """PCHIP of q against indicator value, built once per curve run.
+@dataclass(frozen=True, eq=False)
+class MonotoneCurve:
+    """A monotone fit of one indicator's curve, with its noise (module docstring, 1-2).
 
-    The live monitor inverts the same five curves at every update.
+    Attributes:
+        depths: The curve's depth grid.
+        direction: +1 rising, -1 falling with depth, 0 flat (no fit).
+        knot_q: Knot depths (one per pooled block), increasing.
+        knot_v: Fitted values at the knots (monotone in ``direction``; strictly but for the
+            two knots of a pooled first or last block).
+        sigma: Pooled seed-to-seed spread of one measurement at each grid depth; None when
+            the curves carry no spread.
+        n_seeds: Seeds behind the curve mean (its noise is sigma / sqrt(n_seeds)).
+        dof: Degrees of freedom of ``sigma`` (0 when unknown).
     """
-    return PchipInterpolator(np.frombuffer(v_bytes), np.frombuffer(q_bytes))
+
+    depths: NDArray[np.float64]
+    direction: int
+    knot_q: NDArray[np.float64]
+    knot_v: NDArray[np.float64]
+    sigma: NDArray[np.float64] | None
+    n_seeds: int
+    dof: int
+
+    @property
+    def q_start(self) -> float:
+        """Shallow end of the curve's depth range."""
+        return float(self.depths[0])
+
+    @property
+    def q_end(self) -> float:
+        """Deep end of the curve's depth range (normally 1)."""
+        return float(self.depths[-1])
+
+    def _pchip(self) -> PchipInterpolator | None:
+        if self.knot_q.size < 2:
+            return None
+        return _pchip(self.knot_q.tobytes(), self.knot_v.tobytes())
+
+    def value(self, q: float) -> float:
+        """Fitted indicator value at depth ``q`` (constant beyond the first / last knot)."""
+        p = self._pchip()
+        if p is None:
+            return float(self.knot_v[0])
+        qq = min(max(float(q), float(self.knot_q[0])), float(self.knot_q[-1]))
+        return float(p(qq))
+
+    def slope(self, q: float) -> float:
+        """Secant slope of the fit over [q - h, q + h] within the range (h = SLOPE_STEP)."""
+        a = max(self.q_start, q - SLOPE_STEP)
+        b = min(self.q_end, q + SLOPE_STEP)
+        if b <= a:
+            return 0.0
+        return (self.value(b) - self.value(a)) / (b - a)
+
+    def spread(self, q: float) -> float:
+        """Seed-to-seed spread of one measurement at depth ``q`` (NaN without a spread)."""
+        if self.sigma is None:
+            return math.nan
+        return float(np.interp(q, self.depths, self.sigma))
+
+    def noise(self, q: float) -> float:
+        """Spread of a measurement's distance from the fitted curve at depth ``q``.
+
+        The measurement's own spread widened by the noise of the curve mean:
+        sigma sqrt(1 + 1/n_seeds) (NaN without a spread).
+        """
+        return self.spread(q) * math.sqrt(1.0 + 1.0 / self.n_seeds)
+
+    def slope_bound(self, q: float) -> float:
+        """Lower 95 % confidence bound of |slope| at ``q`` (0 when not significant).
+
+        The secant's two ends carry the curve mean's noise sigma / sqrt(n_seeds), so the
+        slope is uncertain by sqrt(s_a^2 + s_b^2) / (b - a) / sqrt(n_seeds); without a
+        spread, |slope| itself. A curve whose slope the seeds do not pin down (S_r, S_alpha
+        at most depths) thereby cannot claim a small depth spread.
+        """
+        slope = abs(self.slope(q))
+        if self.sigma is None:
+            return slope
+        a = max(self.q_start, q - SLOPE_STEP)
+        b = min(self.q_end, q + SLOPE_STEP)
+        if b <= a:
+            return 0.0
+        err = math.hypot(self.spread(a), self.spread(b)) / (b - a) / math.sqrt(self.n_seeds)
+        return max(slope - Z90 * err, 0.0)
+
+    def invert(self, measured: float) -> tuple[float, int]:
+        """Depth whose fitted value is ``measured``.
+
+        Returns:
+            (q, side): side 0 inside the fit's value range; -1 below its shallow end
+            (q = the first knot); +1 beyond its deep end (q = the curve's end).
+        """
+        d = self.direction
+        s = d * measured
+        s_first, s_last = d * float(self.knot_v[0]), d * float(self.knot_v[-1])
+        if s < s_first:
+            return float(self.knot_q[0]), -1
+        if s > s_last:
+            return self.q_end, 1
+        if s == s_last:
+            return float(self.knot_q[-1]), 0
+        p = self._pchip()
+        assert p is not None  # s_first < s_last needs two knots
+        q_hat = brentq(lambda q: d * (float(p(q)) - measured), float(self.knot_q[0]),
+                       float(self.knot_q[-1]), xtol=1e-15, rtol=8.9e-16)
+        return float(q_hat), 0
+
+    @property
+    def resolution(self) -> float:
+        """Lowest resolvable depth: the rise from q = 0 reaches z90 (sigma(0) + sigma(q)).
+
+        Without a spread, the first knot (where the fit starts to rise). NaN when the rise
+        never reaches it (a flat curve).
+        """
+        return _resolution(self)
 
 
-def invert_curve(depths: ArrayLike, values: ArrayLike, measured: float) -> tuple[float, Flag]:
-    """Depth ratio whose indicator value equals the measured one (section 7, steps 1-3).
+@lru_cache(maxsize=256)
+def _pchip(q_bytes: bytes, v_bytes: bytes) -> PchipInterpolator:
+    """PCHIP through the knots, built once per curve (the monitor inverts at every update)."""
+    return PchipInterpolator(np.frombuffer(q_bytes), np.frombuffer(v_bytes))
 
-    Only the final strictly monotonic run of the curve (the one ending at q = 1) is used.
-    Inside its value range, q_hat is the PCHIP interpolant (scipy PchipInterpolator) of q
-    against indicator value through the run's points. Outside, q_hat is the depth of the run
-    end with the nearest extreme value and the flag says on which side the value fell.
+
+def _resolution(curve: MonotoneCurve) -> float:
+    """See :attr:`MonotoneCurve.resolution`."""
+    if curve.direction == 0:
+        return math.nan
+    first = float(curve.knot_q[0])
+    if curve.sigma is None:
+        return first
+    v0, s0 = curve.value(curve.q_start), curve.noise(curve.q_start)
+    grid = np.linspace(curve.q_start, curve.q_end, 401)
+    for q in grid:
+        rise = curve.direction * (curve.value(float(q)) - v0)
+        if rise > 0 and rise >= Z90 * (s0 + curve.noise(float(q))):
+            return max(float(q), first)
+    return math.nan
+
+
+def monotone_fit(depths: ArrayLike, values: ArrayLike, spread: ArrayLike | None = None,
+                 n_seeds: int = 0) -> MonotoneCurve:
+    """Monotone fit of one indicator curve (module docstring, steps 1-2).
 
     Args:
         depths: Depth grid q, strictly increasing.
-        values: Indicator values on that grid.
-        measured: The measured indicator value.
+        values: Mean indicator values on that grid.
+        spread: Seed-to-seed std of the indicator per depth (None: unknown, unit weights).
+        n_seeds: Seeds behind the mean (for the curve-mean noise and the dof).
 
     Returns:
-        (q_hat, flag); q_hat is NaN for the flags "flat" and "invalid".
+        The :class:`MonotoneCurve`.
     """
     q = _float_vector(depths, "depths")
     v = _float_vector(values, "values")
     if q.shape != v.shape:
         raise ValueError("depths and values must have the same length")
-    if not math.isfinite(measured):
-        return math.nan, "invalid"
-    start, direction = final_monotonic_run(v)
+    s = None if spread is None else _float_vector(spread, "spread")
+    return _fit(q.tobytes(), v.tobytes(), None if s is None else s.tobytes(), int(n_seeds))
+
+
+@lru_cache(maxsize=256)
+def _fit(q_b: bytes, v_b: bytes, s_b: bytes | None, n_seeds: int) -> MonotoneCurve:
+    """:func:`monotone_fit` on bytes, cached: the live monitor fits the same curves often."""
+    q, v = np.frombuffer(q_b), np.frombuffer(v_b)
+    sigma = None
+    dof = 0
+    if s_b is not None:
+        raw = pooled_spread(np.frombuffer(s_b))
+        # No seed spread at all (one seed or noise-free chain): fall back to no spread.
+        if n_seeds >= 2 and np.any(raw > 0):
+            floor = max(float(np.max(raw)) * 1e-3, 1e-300)
+            sigma = np.maximum(raw, floor)
+            sigma.setflags(write=False)
+            dof = (n_seeds - 1) * (2 * SPREAD_WINDOW + 1)
+    w = np.ones_like(v) if sigma is None else n_seeds / sigma**2
+    # Direction from the whole curve: sign of the weighted least-squares slope.
+    qm = np.average(q, weights=w)
+    slope = float(np.sum(w * (q - qm) * (v - np.average(v, weights=w))))
+    direction = int(np.sign(slope))
     if direction == 0:
-        return math.nan, "flat"
-    q_run, v_run = q[start:], v[start:]
-    if direction < 0:
-        q_run, v_run = q_run[::-1], v_run[::-1]
-    # Now v_run is strictly increasing.
-    if measured < v_run[0]:
-        return float(q_run[0]), "low"
-    if measured > v_run[-1]:
-        return float(q_run[-1]), "high"
-    q_hat = float(_inverse_interpolant(v_run.tobytes(), q_run.tobytes())(measured))
-    lo, hi = min(q_run[0], q_run[-1]), max(q_run[0], q_run[-1])
-    return min(max(q_hat, lo), hi), "ok"
+        knots_q, knots_v = q[:1].copy(), v[:1].copy()
+    else:
+        blocks = isotonic_increasing(direction * v, w)
+        if len(blocks) < 2:
+            direction = 0
+        kq: list[float] = []
+        kv: list[float] = []
+        for n, (a, b, val, _) in enumerate(blocks):
+            if n in (0, len(blocks) - 1) and b - a > 1:
+                # The end blocks span to the curve's ends: flat from q[a] to q[b - 1].
+                kq += [float(q[a]), float(q[b - 1])]
+                kv += [direction * val] * 2
+            else:
+                kq.append(float(np.average(q[a:b], weights=w[a:b])))
+                kv.append(direction * val)
+        knots_q, knots_v = np.array(kq), np.array(kv)
+    for arr in (knots_q, knots_v):
+        arr.setflags(write=False)
+    return MonotoneCurve(q, direction, knots_q, knots_v, sigma, max(n_seeds, 1), dof)
+
+
+def invert_curve(depths: ArrayLike, values: ArrayLike, measured: float,
+                 spread: ArrayLike | None = None, n_seeds: int = 0) -> tuple[float, Flag]:
+    """Depth ratio whose fitted indicator value equals the measured one (one indicator).
+
+    Args:
+        depths: Depth grid q, strictly increasing.
+        values: Indicator values on that grid.
+        measured: The measured indicator value.
+        spread: Seed-to-seed spread per depth (None: unknown).
+        n_seeds: Seeds behind the curve.
+
+    Returns:
+        (q_hat, flag): "ok" with the depth; "low" (below the resolution) and "flat" /
+        "invalid" with NaN; "high" with the curve's deep end, a lower bound.
+    """
+    inv = _invert_one(monotone_fit(depths, values, spread, n_seeds), measured)
+    return inv.depth, inv.flag
+
+
+@dataclass(frozen=True)
+class Inversion:
+    """One indicator's inversion (module docstring).
+
+    Attributes:
+        flag: See :data:`Flag`.
+        depth: Reported depth: the estimate when "ok", the curve's end when "high" (a
+            lower bound), NaN otherwise.
+        q: Internal depth (also below the resolution), clamped to the fit's range; NaN for
+            "flat" / "invalid".
+        sigma_q: Delta-method depth spread (NaN without a spread; inf on a flat piece).
+        resolution: The curve's lowest resolvable depth (NaN for a flat curve).
+        excess: How far beyond the curve's deep end the value lies, in spreads (0 inside;
+            inf beyond without a spread).
+    """
+
+    flag: Flag
+    depth: float
+    q: float
+    sigma_q: float
+    resolution: float
+    excess: float
+
+
+def _invert_one(curve: MonotoneCurve, measured: float) -> Inversion:
+    """Invert one fitted curve (module docstring, steps 1-2, 5-6)."""
+    nan = math.nan
+    if not math.isfinite(measured):
+        return Inversion("invalid", nan, nan, nan, curve.resolution, 0.0)
+    res = curve.resolution
+    if curve.direction == 0 or not math.isfinite(res):
+        return Inversion("flat", nan, nan, nan, res, 0.0)
+    q, side = curve.invert(measured)
+    slope = curve.slope_bound(q)
+    noise = curve.noise(q)
+    sigma_q = noise / slope if slope > 0 else math.inf
+    if side > 0:
+        end = curve.noise(curve.q_end)
+        gap = abs(measured - float(curve.knot_v[-1]))
+        excess = gap / end if end > 0 else math.inf
+        return Inversion("high", curve.q_end, q, sigma_q, res, excess)
+    if q < res:
+        return Inversion("low", nan, q, sigma_q, res, 0.0)
+    return Inversion("ok", q, q, sigma_q, res, 0.0)
+
+
+# --------------------------------------------------------------------------- combination
 
 
 def mean_depth(
@@ -177,65 +530,240 @@ def mean_depth(
 
 
 @dataclass(frozen=True)
+class FamilyEstimate:
+    """One family's depth (module docstring, step 3).
+
+    Attributes:
+        keys: The family's indicators.
+        q: Mean internal depth of its usable members (NaN if none).
+        sigma_q: Mean of their depth spreads (perfectly correlated members).
+        resolution: Mean of their resolutions.
+        status: "estimate", "below" (q under the resolution), "beyond" (every member lies
+            more than OUTSIDE_SIGMA beyond the curve's end; when only some do, they are
+            left out of the mean) or "none".
+    """
+
+    keys: tuple[str, ...]
+    q: float
+    sigma_q: float
+    resolution: float
+    status: Status
+
+
+def _family(keys: tuple[str, ...], inv: Mapping[str, Inversion]) -> FamilyEstimate:
+    used = [inv[k] for k in keys if inv[k].flag in ("ok", "low", "high")]
+    if not used:
+        return FamilyEstimate(keys, math.nan, math.nan, math.nan, "none")
+    res = float(np.mean([i.resolution for i in used]))
+    # Members far beyond the curve's end are outside the model: the family is beyond the
+    # curves when all are; otherwise they are left out (a sibling contradicts them).
+    near = [i for i in used if not (i.flag == "high" and not i.excess <= OUTSIDE_SIGMA)]
+    if not near:
+        return FamilyEstimate(keys, used[0].q, math.nan, res, "beyond")
+    q = float(np.mean([i.q for i in near]))
+    sigma = float(np.mean([i.sigma_q for i in near]))
+    status: Status = "below" if q < res else "estimate"
+    return FamilyEstimate(keys, q, sigma, res, status)
+
+
+def family_correlation(curves: IndicatorCurves, families: list[FamilyEstimate],
+                       directions: Mapping[str, int]) -> NDArray[np.float64]:
+    """Correlation of the families' depth errors from the curves' residual correlation.
+
+    A depth error is the value error divided by the slope, so the indicators' residual
+    correlation carries over with the sign of the slopes; between two families it is the
+    mean over their member pairs, and at least :data:`FAMILY_CORRELATION_FLOOR` (also
+    when the curves carry no correlation).
+    """
+    n = len(families)
+    out = np.eye(n)
+    index = {k: i for i, k in enumerate(INDICATOR_KEYS)}
+    for a in range(n):
+        for b in range(a + 1, n):
+            r = FAMILY_CORRELATION_FLOOR
+            if curves.correlation is not None:
+                r = max(r, float(np.mean([
+                    curves.correlation[index[i], index[j]] * directions[i] * directions[j]
+                    for i in families[a].keys for j in families[b].keys])))
+            out[a, b] = out[b, a] = min(r, 0.99)
+    return out
+
+
+def gls_combine(q: ArrayLike, sigma: ArrayLike, corr: ArrayLike) -> tuple[float, float, NDArray]:
+    """Generalised least-squares mean of correlated estimates, weights kept >= 0.
+
+    q_c = w'q with w = C^-1 1 / (1' C^-1 1), var q_c = 1 / (1' C^-1 1), C the covariance
+    from ``sigma`` and ``corr``. A negative weight (an estimate whose information is already
+    in a better, correlated one) drops that estimate and the rest are recombined.
+
+    Returns:
+        (q_c, sigma_c, weights) over all inputs (0 for dropped ones).
+    """
+    q, s = np.asarray(q, float), np.asarray(sigma, float)
+    r = np.asarray(corr, float)
+    keep = list(range(q.size))
+    while True:
+        c = r[np.ix_(keep, keep)] * np.outer(s[keep], s[keep])
+        ci1 = np.linalg.solve(c, np.ones(len(keep)))
+        total = float(ci1.sum())
+        w = ci1 / total
+        if np.all(w >= 0) or len(keep) == 1:
+            weights = np.zeros(q.size)
+            weights[keep] = w
+            return float(w @ q[keep]), math.sqrt(1.0 / total), weights
+        keep.pop(int(np.argmin(w)))
+
+
+@dataclass(frozen=True)
 class DepthEstimate:
     """Crack depth ratio estimates from one set of measured indicators (section 7).
 
     Attributes:
-        depth: Estimate per indicator key (clipped value when out of range, NaN when none).
+        depth: Reported depth per indicator key (see :class:`Inversion`.depth).
         flags: Inversion flag per indicator key (see :data:`Flag`).
-        depth_ratio: Mean of the in-range CF, IF and CLF estimates (NaN if none in range).
-        depth_ratio_all5: Mean of all in-range estimates of the five indicators.
+        depth_ratio: The combined estimate (NaN below resolution, beyond the curves, or
+            with no usable indicator).
+        depth_ratio_all5: Mean of the five indicators' "ok" estimates (Table 2's average).
+        depth_low: Lower end of the 90 % interval (0 below resolution, the curve's end
+            beyond it; NaN without a spread).
+        depth_high: Upper end (the resolution below it; NaN beyond the curves or without
+            a spread).
+        sigma: Standard deviation of ``depth_ratio`` (depth units, NaN when unknown).
+        resolution: Lowest depth the best-resolving family resolves.
+        status: See :data:`Status`.
+        families: The per-family estimates behind the combination.
+        weights: Weight of each family (``families`` order) in ``depth_ratio``.
     """
 
     depth: dict[str, float]
     flags: dict[str, Flag]
     depth_ratio: float
     depth_ratio_all5: float
+    depth_low: float = math.nan
+    depth_high: float = math.nan
+    sigma: float = math.nan
+    resolution: float = math.nan
+    status: Status = "estimate"
+    families: tuple[FamilyEstimate, ...] = ()
+    weights: tuple[float, ...] = ()
+
+    @property
+    def depth_mean_all(self) -> float:
+        """The five-indicator mean (contract name; = ``depth_ratio_all5``)."""
+        return self.depth_ratio_all5
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        """(depth_low, depth_high)."""
+        return self.depth_low, self.depth_high
 
     def to_json_dict(self, extended: bool = False) -> dict[str, object]:
         """JSON object of the ``estimate_depth`` CLI contract (NaN written as null).
 
         Args:
-            extended: Also include ``depth_flags`` and ``depth_ratio_all5``.
+            extended: Also include ``depth_interval``, ``depth_flags``, ``depth_mean_all``
+                (and its older name ``depth_ratio_all5``), ``depth_status`` and
+                ``depth_resolution``.
 
         Returns:
             {"depth": {key: value}, "depth_ratio": value} (+ the extended keys).
         """
 
         def num(x: float) -> float | None:
-            return x if math.isfinite(x) else None
+            return float(x) if math.isfinite(x) else None
 
         out: dict[str, object] = {
             "depth": {k: num(self.depth[k]) for k in INDICATOR_KEYS},
             "depth_ratio": num(self.depth_ratio),
         }
         if extended:
+            out["depth_interval"] = [num(self.depth_low), num(self.depth_high)]
             out["depth_flags"] = {k: self.flags[k] for k in INDICATOR_KEYS}
+            out["depth_mean_all"] = num(self.depth_ratio_all5)
             out["depth_ratio_all5"] = num(self.depth_ratio_all5)
+            out["depth_status"] = self.status
+            out["depth_resolution"] = num(self.resolution)
         return out
 
 
-def estimate_depth(curves: IndicatorCurves, measured: Mapping[str, float]) -> DepthEstimate:
-    """Invert every indicator curve and combine the estimates (section 7, steps 1-4).
+def fitted_curves(curves: IndicatorCurves) -> dict[str, MonotoneCurve]:
+    """The monotone fit of every indicator curve (cached per curve content)."""
+    return {k: monotone_fit(curves.depths, curves.values[k],
+                            None if curves.spread is None else curves.spread[k],
+                            curves.n_seeds) for k in INDICATOR_KEYS}
+
+
+def estimate_depth(curves: IndicatorCurves, measured: Mapping[str, float], *,
+                   extra_sigma: float = 0.0, level: float = LEVEL) -> DepthEstimate:
+    """Invert every indicator curve and combine the families (module docstring, 1-6).
 
     Args:
         curves: Indicator-vs-depth curves built with the same chain as the measurement.
         measured: Measured indicator values by key; a missing key counts as "invalid".
+        extra_sigma: More depth uncertainty added in quadrature to the combined spread
+            (a calibration's parameter uncertainty) [depth ratio].
+        level: Coverage of the interval (0.9 = 90 %).
 
     Returns:
         The :class:`DepthEstimate`.
     """
-    depth: dict[str, float] = {}
-    flags: dict[str, Flag] = {}
-    for key in INDICATOR_KEYS:
-        value = float(measured.get(key, math.nan))
-        depth[key], flags[key] = invert_curve(curves.depths, curves.values[key], value)
-    return DepthEstimate(
-        depth=depth,
-        flags=flags,
-        depth_ratio=mean_depth(depth, flags, RATIO_KEYS),
-        depth_ratio_all5=mean_depth(depth, flags, INDICATOR_KEYS),
-    )
+    if not (math.isfinite(extra_sigma) and extra_sigma >= 0):
+        raise ValueError(f"extra_sigma must be a finite value >= 0, not {extra_sigma!r}")
+    if not 0 < level < 1:
+        raise ValueError(f"level must lie in (0, 1), not {level!r}")
+    fits = fitted_curves(curves)
+    inv = {k: _invert_one(fits[k], float(measured.get(k, math.nan))) for k in INDICATOR_KEYS}
+    depth = {k: inv[k].depth for k in INDICATOR_KEYS}
+    flags: dict[str, Flag] = {k: inv[k].flag for k in INDICATOR_KEYS}
+    all5 = mean_depth(depth, flags, INDICATOR_KEYS)
+    fams = tuple(_family(keys, inv) for keys in FAMILIES)
+    nan = math.nan
+
+    def result(ratio: float, low: float, high: float, sigma: float, res: float,
+               status: Status, weights: tuple[float, ...] = ()) -> DepthEstimate:
+        return DepthEstimate(depth, flags, ratio, all5, low, high, sigma, res, status, fams,
+                             weights)
+
+    usable = [f for f in fams if f.status != "none"]
+    if not usable:
+        return result(nan, nan, nan, nan, nan, "none")
+    ref = min(usable, key=lambda f: f.resolution)  # the best-resolving family
+    q_start = min(fits[k].q_start for k in INDICATOR_KEYS)
+    q_end = max(fits[k].q_end for k in INDICATOR_KEYS)
+    has_spread = curves.spread is not None and all(fits[k].sigma is not None
+                                                   for k in INDICATOR_KEYS)
+    dof = min(fits[k].dof for k in INDICATOR_KEYS)
+    z = float(student_t.ppf(0.5 + level / 2, dof)) if has_spread and dof > 0 else 0.0
+    # The resolution reported: a crack this deep reads above the detection depth with the
+    # interval's confidence (ref.resolution + z sigma_q there).
+    resolution = ref.resolution
+    if has_spread:
+        used = [k for k in ref.keys if inv[k].flag != "invalid"]
+        sig = [fits[k].noise(ref.resolution) / fits[k].slope_bound(ref.resolution)
+               if fits[k].slope_bound(ref.resolution) > 0 else math.inf for k in used]
+        resolution = min(q_end, ref.resolution + math.hypot(z * float(np.mean(sig)),
+                                                            z * extra_sigma))
+    if ref.status == "below":
+        return result(nan, q_start, resolution, nan, resolution, "below")
+    if ref.status == "beyond":
+        return result(nan, q_end, nan, nan, resolution, "beyond")
+    if not has_spread:
+        return result(ref.q, nan, nan, nan, resolution, "estimate")
+    good = [i for i, f in enumerate(fams) if f.status == "estimate"
+            and math.isfinite(f.sigma_q) and f.sigma_q > 0]
+    if not good:
+        return result(ref.q, nan, nan, nan, resolution, "estimate")
+    directions = {k: fits[k].direction for k in INDICATOR_KEYS}
+    corr = family_correlation(curves, [fams[i] for i in good], directions)
+    q_c, sigma_c, w = gls_combine([fams[i].q for i in good], [fams[i].sigma_q for i in good],
+                                  corr)
+    weights = [0.0] * len(fams)
+    for i, wi in zip(good, w, strict=True):
+        weights[i] = float(wi)
+    sigma = math.hypot(sigma_c, extra_sigma)
+    low = max(q_start, q_c - z * sigma)
+    high = min(q_end, q_c + z * sigma)
+    return result(q_c, low, high, sigma, resolution, "estimate", tuple(weights))
 
 
 # --------------------------------------------------------------------------- metadata JSON

@@ -20,7 +20,14 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from gear_msgs_py.batch import EncoderBatch
-from gear_msgs_py.estimate import COLLECTING, CRACK, FAULT, HEALTHY, CrackEstimate
+from gear_msgs_py.estimate import (
+    COLLECTING,
+    CRACK,
+    FAULT,
+    FLAG_NAMES,
+    HEALTHY,
+    CrackEstimate,
+)
 from gear_te_monitor.estimator import RATIO_KEYS, DepthEstimate, IndicatorCurves, estimate_depth
 from gear_te_monitor.indicators import INDICATOR_KEYS, indicators
 from gear_te_monitor.localiser import (
@@ -39,6 +46,8 @@ if TYPE_CHECKING:
 
 LOSS_WINDOW_BATCHES = 200
 """Batches over which pulse loss counts as persistent (about 3.6 s at 1800 per batch)."""
+FLAG_CODES = {name: code for code, name in FLAG_NAMES.items()}
+"""Depth flag name (estimator) to CrackEstimate ``FLAG_*`` code."""
 RATIO_MIN_SPAN_S = 0.5
 """Data needed on each encoder before the speed ratio is checked [s]."""
 RESTART_REVOLUTIONS = 10
@@ -140,12 +149,8 @@ def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
         est.zone_end_deg = math.degrees(float(loc.zone[1]))
         extra = '' if depth is not None else 'depth: curves not ready yet'
         if depth is not None:
-            ratio, bound = combined_depth(depth)
-            est.depth_ratio = ratio
-            for k in INDICATOR_KEYS:
-                setattr(est, 'depth_' + k, float(depth.depth[k]))
-            if bound:
-                extra = f'CF/IF/CLF {bound} the model curves, depth clipped'
+            fill_depth(est, depth)
+            extra = depth_note(depth)
         from gear_msgs_py.diagnosis import summary_line
 
         message = summary_line(est, extra)
@@ -155,24 +160,33 @@ def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
     return Analysis(est, message, tsa_x, x, loc, ind, metrics, depth)
 
 
-def combined_depth(depth: DepthEstimate) -> tuple[float, str]:
-    """The combined depth estimate and whether it lies beyond the curves.
+def fill_depth(est: CrackEstimate, depth: DepthEstimate) -> None:
+    """Copy a depth estimate into the CrackEstimate's depth fields (contract names).
 
-    The paper's estimate is the mean of the in-range crest, impulse and clearance factor
-    estimates (model.md 7). When none is in range, the values lie beyond the simulated
-    curves (noise can push a q = 1 crack just above the curve's end): the mean of their
-    clipped estimates is reported instead, flagged ``above`` or ``below`` for the message.
+    ``depth_ratio`` and the 90 % interval ``depth_low`` / ``depth_high`` (below the
+    resolution: NaN and [0, resolution]; beyond the curves: NaN and [end, NaN]), the
+    per-indicator depths and ``FLAG_*`` codes, and the five-indicator mean.
     """
-    if math.isfinite(depth.depth_ratio):
-        return float(depth.depth_ratio), ''
-    flags = [depth.flags[k] for k in RATIO_KEYS]
-    clipped = [depth.depth[k] for k in RATIO_KEYS
-               if depth.flags[k] in ('low', 'high') and math.isfinite(depth.depth[k])]
-    if not clipped:
-        return math.nan, ''
-    bound = 'above' if all(f == 'high' for f in flags) else \
-        'below' if all(f == 'low' for f in flags) else 'outside'
-    return float(np.mean(clipped)), bound
+    est.depth_ratio = float(depth.depth_ratio)
+    est.depth_low = float(depth.depth_low)
+    est.depth_high = float(depth.depth_high)
+    est.depth_mean_all = float(depth.depth_mean_all)
+    for k in INDICATOR_KEYS:
+        setattr(est, 'depth_' + k, float(depth.depth[k]))
+        setattr(est, 'depth_flag_' + k, FLAG_CODES[depth.flags[k]])
+
+
+def depth_note(depth: DepthEstimate) -> str:
+    """What the message adds to the depth's number and interval ('' if nothing).
+
+    The CF/IF/CLF family at the deep end of the curves (the depth is then a lower bound),
+    or no usable indicator.
+    """
+    if depth.status == 'none':
+        return 'depth: no usable indicator'
+    if depth.status == 'estimate' and all(depth.flags[k] == 'high' for k in RATIO_KEYS):
+        return 'CF/IF/CLF at the deep end of the model curves (depth a lower bound)'
+    return ''
 
 
 @dataclass

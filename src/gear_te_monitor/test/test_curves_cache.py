@@ -11,6 +11,7 @@ from synthetic_curves import synthetic_curves  # noqa: E402  (test dir on sys.pa
 from gear_te_monitor import curves as curves_module
 from gear_te_monitor.curves import (
     DEFAULT_DEPTHS,
+    DEFAULT_SEEDS,
     CurvesSpec,
     DamagedCacheFile,
     cached_curves,
@@ -171,7 +172,7 @@ def test_spec_key_and_path_are_the_default_ones(rig, tmp_path: Path) -> None:
     spec = CurvesSpec(rig, 176, tmp_path, n_avg=10)
     assert spec.key == default_curves_key(rig, 176, 10)
     assert spec.path == curves_cache_path(tmp_path, default_curves_key(rig, 176, 10))
-    assert spec.simulations == 21 * 3
+    assert spec.simulations == 21 * len(DEFAULT_SEEDS) == 21 * 5
     assert CurvesSpec(rig, 176, None).directory == curves_module.default_cache_dir()
 
 
@@ -180,7 +181,7 @@ def test_spec_get_builds_once_then_hits_and_force_rebuilds(rig, tmp_path: Path,
     spec = CurvesSpec(rig, 176, tmp_path, n_avg=10)
     first = spec.get()
     assert first.built and first.path == spec.path and spec.path.is_file()
-    assert fake_build == [(176, tuple(DEFAULT_DEPTHS.tolist()), 10, (101, 202, 303), 15)]
+    assert fake_build == [(176, tuple(DEFAULT_DEPTHS.tolist()), 10, (101, 202, 303, 404, 505), 15)]
     second = spec.get()
     assert not second.built and len(fake_build) == 1
     assert_same_curves(first.curves, second.curves)
@@ -203,3 +204,20 @@ def test_spec_damaged_file_is_reported_with_its_path(rig, tmp_path: Path,
     assert not fake_build
     assert spec.get(force=True).built  # a forced rebuild replaces the damaged file
     assert not spec.get().built
+
+
+def test_spread_and_correlation_round_trip_and_old_files_still_load(tmp_path: Path) -> None:
+    """The seed spread, residual correlation and seed count survive save/load bit-identical;
+    a file without them (written before they were stored) loads with spread None."""
+    base = synthetic_curves()
+    spread = {k: 0.01 + 0.001 * np.arange(base.depths.size) for k in INDICATOR_KEYS}
+    corr = np.full((5, 5), 0.25) + 0.75 * np.eye(5)
+    curves = IndicatorCurves(base.depths, base.values, {"seeds": [1, 2, 3]}, spread, corr)
+    assert curves.n_seeds == 3  # from the metadata's seeds
+    back = load_curves(save_curves(curves, tmp_path / "c.npz"))
+    assert back.n_seeds == 3
+    np.testing.assert_array_equal(back.correlation, corr)
+    for k in INDICATOR_KEYS:
+        np.testing.assert_array_equal(back.spread[k], spread[k])
+    old = load_curves(save_curves(base, tmp_path / "old.npz"))
+    assert old.spread is None and old.correlation is None and old.n_seeds == 0

@@ -38,8 +38,13 @@ def test_values_on_the_curves_at_0_7_give_0_7(curves, curves_cache, tmp_path, ca
     assert set(data['depth']) == set(INDICATOR_KEYS)
     assert data['depth_ratio'] == pytest.approx(0.7, abs=1e-9)
     for k in INDICATOR_KEYS:
+        if k in ('s_r', 's_alpha') and data['depth_flags'][k] == 'low':
+            assert data['depth'][k] is None  # below these weak curves' resolution
+            continue
         assert data['depth_flags'][k] == 'ok'
         assert data['depth'][k] == pytest.approx(0.7, abs=1e-9)  # a knot of the curve
+    low, high = data['depth_interval']
+    assert low < 0.7 < high
     assert 'depth ratio 0.700' in capsys.readouterr().out
 
 

@@ -19,7 +19,6 @@ from gear_te_monitor.estimator import (
     IndicatorCurves,
     canonical_json,
     estimate_depth,
-    final_monotonic_run,
     invert_curve,
     mean_depth,
 )
@@ -90,29 +89,13 @@ def test_cubic_curve_exact_at_nodes_and_converges() -> None:
     assert e41 <= e21 / 4.0
 
 
-def test_final_monotonic_run_after_initial_dip() -> None:
-    """Curve 1.2 - q for q <= 0.2, then 1 + 2 (q - 0.2): only the rising run is used.
-
-    The value 1.1 is met at q = 0.1 on the dip and q = 0.25 on the final run.
-    """
-    v = np.where(Q <= 0.2, 1.2 - Q, 1.0 + 2.0 * (Q - 0.2))
-    start, direction = final_monotonic_run(v)
-    assert (start, direction) == (4, 1)
-    q_hat, flag = invert_curve(Q, v, 1.1)
-    assert flag == "ok" and q_hat == pytest.approx(0.25, abs=1e-12)
-    assert invert_curve(Q, v, 0.99) == (pytest.approx(0.2, abs=1e-15), "low")
-    assert invert_curve(Q, v, 1.0 + 2.0 * 0.8 + 0.01) == (1.0, "high")
-
-
-def test_decreasing_final_run() -> None:
-    """Curve 2.8 + 2 q up to q = 0.1, then 3 - 2 (q - 0.1) down to 1.2 at q = 1."""
-    v = np.where(Q <= 0.1, 2.8 + 2.0 * Q, 3.0 - 2.0 * (Q - 0.1))
-    assert final_monotonic_run(v) == (2, -1)
+def test_decreasing_curve_inverts() -> None:
+    """A falling curve 3 - 2 q: the direction comes from the whole curve."""
+    v = 3.0 - 2.0 * Q
     q_hat, flag = invert_curve(Q, v, 2.0)
-    assert flag == "ok" and q_hat == pytest.approx(0.6, abs=1e-12)
-    # Below the run's range: the run's minimum sits at q = 1; above: its maximum at q = 0.1.
-    assert invert_curve(Q, v, 1.0) == (1.0, "low")
-    assert invert_curve(Q, v, 3.1) == (pytest.approx(0.1, abs=1e-15), "high")
+    assert flag == "ok" and q_hat == pytest.approx(0.5, abs=1e-12)
+    # Beyond the deep end (below the value at q = 1): "high", the end as a bound.
+    assert invert_curve(Q, v, 0.9) == (1.0, "high")
 
 
 def test_run_boundaries_count_as_in_range() -> None:
@@ -121,21 +104,19 @@ def test_run_boundaries_count_as_in_range() -> None:
     assert invert_curve(Q, v, 2.5) == (pytest.approx(1.0, abs=1e-12), "ok")
 
 
-def test_flat_end_and_invalid_value() -> None:
-    v = np.concatenate((np.linspace(1.0, 2.0, 19), [2.0, 2.0]))
-    assert final_monotonic_run(v) == (20, 0)
-    q_hat, flag = invert_curve(Q, v, 1.5)
+def test_flat_curve_and_invalid_value() -> None:
+    q_hat, flag = invert_curve(Q, np.full(Q.size, 1.5), 1.5)
     assert flag == "flat" and math.isnan(q_hat)
     q_hat, flag = invert_curve(Q, 1.0 + Q, math.nan)
     assert flag == "invalid" and math.isnan(q_hat)
 
 
-def test_equal_neighbours_end_a_strict_run() -> None:
-    """A repeated value inside the curve is not strictly monotonic: the run starts after it."""
-    v = np.concatenate(([1.0, 1.1, 1.1], 1.1 + 0.1 * np.arange(1, 19)))
-    assert final_monotonic_run(v) == (2, 1)
-
-
+def test_flat_end_is_pooled_not_a_flat_curve() -> None:
+    """Equal values at the end form one block: the curve below them inverts as before."""
+    v = np.concatenate((np.linspace(1.0, 2.0, 19), [2.0, 2.0]))
+    q_hat, flag = invert_curve(Q, v, 1.5)
+    assert flag == "ok" and q_hat == pytest.approx(0.45, abs=1e-3)
+    assert invert_curve(Q, v, 2.01) == (1.0, "high")
 # --------------------------------------------------------------------------- estimate_depth
 
 
@@ -146,7 +127,7 @@ def test_estimate_depth_combines_in_range_ratio_indicators() -> None:
         "impulse_factor": 1.7 + 1.2 * 0.7,  # q = 0.7
         "clearance_factor": 1.9 + 1.3 * 0.8,  # q = 0.8
         "s_r": 0.13 + 0.05 * 0.7,  # q = 0.9 on the final run
-        "s_alpha": 1.9 - 0.1 * 2.0,  # below the run's range: clipped at q = 1
+        "s_alpha": 1.9 - 0.1 * 2.0,  # beyond the falling curve's deep end (q = 1)
     }
     est = estimate_depth(curves, measured)
     assert isinstance(est, DepthEstimate)
@@ -154,8 +135,12 @@ def test_estimate_depth_combines_in_range_ratio_indicators() -> None:
     for key, q in expected.items():
         assert est.depth[key] == pytest.approx(q, abs=1e-12)
         assert est.flags[key] == "ok"
-    assert est.depth["s_r"] == pytest.approx(0.9, abs=1e-12) and est.flags["s_r"] == "ok"
-    assert (est.depth["s_alpha"], est.flags["s_alpha"]) == (1.0, "low")
+    # S_r dips to q = 0.2, then rises: the fit pools the dip, the rising part is unchanged.
+    assert est.depth["s_r"] == pytest.approx(0.9, abs=1e-9) and est.flags["s_r"] == "ok"
+    # Beyond the deep end: flagged "high", the end of the curve as a lower bound.
+    assert (est.depth["s_alpha"], est.flags["s_alpha"]) == (1.0, "high")
+    # No spread on these curves: no interval.
+    assert math.isnan(est.depth_low) and math.isnan(est.depth_high)
     assert est.depth_ratio == pytest.approx(0.7, abs=1e-12)
     assert est.depth_ratio_all5 == pytest.approx((0.6 + 0.7 + 0.8 + 0.9) / 4, abs=1e-12)
 
@@ -163,6 +148,7 @@ def test_estimate_depth_combines_in_range_ratio_indicators() -> None:
 def test_estimate_depth_none_in_range_gives_nan_and_null_json() -> None:
     curves = synthetic_curves()
     measured = {key: 100.0 for key in INDICATOR_KEYS}
+    measured["s_alpha"] = -100.0  # S_alpha falls with depth: beyond its deep end
     est = estimate_depth(curves, measured)
     assert all(flag == "high" for flag in est.flags.values())
     assert math.isnan(est.depth_ratio) and math.isnan(est.depth_ratio_all5)

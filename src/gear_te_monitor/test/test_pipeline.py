@@ -5,10 +5,20 @@ import numpy as np
 import pytest
 
 from gear_msgs_py.batch import EncoderBatch
-from gear_msgs_py.estimate import COLLECTING, FAULT, HEALTHY
+from gear_msgs_py.estimate import (
+    COLLECTING,
+    FAULT,
+    FLAG_FLAT,
+    FLAG_HIGH,
+    FLAG_INVALID,
+    FLAG_LOW,
+    FLAG_OK,
+    HEALTHY,
+    CrackEstimate,
+)
 from gear_rig.rig import load_rig
 from gear_te_monitor.estimator import DepthEstimate
-from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings, combined_depth
+from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings, depth_note, fill_depth
 
 LINES = 3600
 
@@ -117,11 +127,21 @@ def test_source_restart_restarts_the_average(rig):
     assert pipe.counters()['source_restarts'] == 1
 
 
-def test_combined_depth_beyond_the_curves_is_clipped_and_flagged():
+def test_depth_fields_and_note_from_the_estimate():
     keys = ('crest_factor', 'impulse_factor', 'clearance_factor', 's_r', 's_alpha')
-    est = DepthEstimate(depth={k: 1.0 for k in keys}, flags={k: 'high' for k in keys},
-                        depth_ratio=math.nan, depth_ratio_all5=math.nan)
-    assert combined_depth(est) == (1.0, 'above')
-    ok = DepthEstimate(depth={k: 0.5 for k in keys}, flags={k: 'ok' for k in keys},
-                       depth_ratio=0.5, depth_ratio_all5=0.5)
-    assert combined_depth(ok) == (0.5, '')
+    top = DepthEstimate(depth={k: 1.0 for k in keys}, flags={k: 'high' for k in keys},
+                        depth_ratio=1.0, depth_ratio_all5=math.nan, depth_low=0.97,
+                        depth_high=1.0)
+    assert 'lower bound' in depth_note(top)
+    est = CrackEstimate()
+    fill_depth(est, top)
+    assert (est.depth_ratio, est.depth_low, est.depth_high) == (1.0, 0.97, 1.0)
+    assert est.depth_flag_crest_factor == FLAG_HIGH and est.depth_crest_factor == 1.0
+    flags = dict(zip(keys, ('ok', 'low', 'invalid', 'flat', 'ok'), strict=True))
+    ok = DepthEstimate(depth={k: 0.5 for k in keys}, flags=flags, depth_ratio=0.5,
+                       depth_ratio_all5=0.5, depth_low=0.45, depth_high=0.55)
+    assert depth_note(ok) == ''
+    fill_depth(est, ok)
+    assert [getattr(est, 'depth_flag_' + k) for k in keys] == [
+        FLAG_OK, FLAG_LOW, FLAG_INVALID, FLAG_FLAT, FLAG_OK]
+    assert est.depth_mean_all == 0.5
