@@ -207,8 +207,10 @@ def test_spec_damaged_file_is_reported_with_its_path(rig, tmp_path: Path,
 
 
 def test_spread_and_correlation_round_trip_and_old_files_still_load(tmp_path: Path) -> None:
-    """The seed spread, residual correlation and seed count survive save/load bit-identical;
-    a file without them (written before they were stored) loads with spread None."""
+    """Spread, residual correlation and seed count survive save/load bit-identical.
+
+    A file without them (written before they were stored) loads with spread None.
+    """
     base = synthetic_curves()
     spread = {k: 0.01 + 0.001 * np.arange(base.depths.size) for k in INDICATOR_KEYS}
     corr = np.full((5, 5), 0.25) + 0.75 * np.eye(5)
