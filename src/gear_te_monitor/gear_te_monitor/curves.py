@@ -10,7 +10,9 @@ This module is the one owner of the curves' life outside the inversion
   the five indicators (eqs. 24-28) of the TSA are averaged over several noise seeds. Curves
   built from point samples instead would underestimate the depth (model.md 7, [ref]: 0.75
   came out as 0.736). The indicators of a TSA do not depend on which tooth is cracked (a
-  circular shift of the revolution), so one tooth is simulated.
+  circular shift of the revolution), so one tooth is simulated. Each seed averages another
+  window of revolutions (:data:`SEED_SKIP`), and the curves keep the seeds' spread per depth
+  and the correlation of their residuals: the estimator's 90 % interval is made of them.
 * **Storing.** :func:`save_curves` / :func:`load_curves`: one ``.npz`` file, written
   atomically, read back bit-identical.
 * **Caching.** Curves are cached on disk keyed by everything they depend on

@@ -344,18 +344,23 @@ def indicator_curves_figure(path: Path, curves: IndicatorCurves, measured: dict,
         measured: Measured indicator values by key.
         depth: :class:`gear_te_monitor.estimator.DepthEstimate` of ``measured``.
     """
-    from gear_te_monitor.estimator import final_monotonic_run
+    from gear_te_monitor.estimator import fitted_curves
     from gear_te_monitor.indicators import INDICATOR_KEYS
 
     fig, axes = _figure(12, 7.5, 2, 3)
     panels = list(axes.flat)
+    fits = fitted_curves(curves)
+    fine = np.linspace(float(curves.depths[0]), float(curves.depths[-1]), 201)
     for i, (ax, key) in enumerate(zip(panels, INDICATOR_KEYS)):
         q, v = curves.depths, curves.values[key]
-        start, _ = final_monotonic_run(v)
-        ax.plot(q, v, 'o-', ms=3, lw=1.0, color='tab:blue', label='simulated')
-        if start > 0:
-            ax.plot(q[start:], v[start:], '-', lw=2.5, color='tab:blue', alpha=0.4,
-                    label=f'monotonic run used (q \u2265 {q[start]:.2f})')
+        ax.plot(q, v, 'o', ms=3, color='tab:blue', label='simulated (mean of seeds)')
+        if curves.spread is not None:
+            ax.fill_between(q, v - curves.spread[key], v + curves.spread[key],
+                            color='tab:blue', alpha=0.15, lw=0, label='\u00b1 seed spread')
+        fit = fits[key]
+        if fit.direction != 0:
+            ax.plot(fine, [fit.value(x) for x in fine], '-', lw=1.5, color='tab:blue',
+                    label='monotone fit')
         value, qhat, flag = measured[key], depth.depth[key], depth.flags[key]
         if math.isfinite(value):
             ax.axhline(value, color='tab:red', lw=0.8, ls='--', label=f'measured {value:.4f}')
@@ -374,12 +379,13 @@ def indicator_curves_figure(path: Path, curves: IndicatorCurves, measured: dict,
     rows = [f'{k:<17} {measured[k]:9.4f}   {depth.depth[k]:6.3f}  {depth.flags[k]}'
             for k in INDICATOR_KEYS]
     def fmt(x: float) -> str:
-        return f'{x:.3f}' if math.isfinite(x) else 'none in range'
+        return f'{x:.3f}' if math.isfinite(x) else 'none'
 
     text = '\n'.join([f'{"indicator":<17} {"value":>9}   {"q^":>6}', *rows, '',
-                      f'depth ratio (mean CF, IF, CLF): {fmt(depth.depth_ratio)}',
-                      f'mean of all five: {fmt(depth.depth_ratio_all5)}',
-                      '(means of the in-range "ok" estimates)'])
+                      f'depth ratio: {fmt(depth.depth_ratio)}  '
+                      f'90 % interval {fmt(depth.depth_low)}-{fmt(depth.depth_high)}',
+                      f'({depth.status}; CF/IF/CLF count as one measurement)',
+                      f'mean of the five "ok" estimates: {fmt(depth.depth_ratio_all5)}'])
     summary.text(0.0, 0.95, text, family='monospace', fontsize=9, va='top')
     summary.set_title('estimates (paper Table 2)', fontsize=10)
     fig.suptitle('Indicators against crack depth ratio, simulated through the monitor\'s '
