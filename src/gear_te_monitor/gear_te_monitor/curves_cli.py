@@ -9,7 +9,8 @@ The curves are simulated with gear_sim through the live chain (encoders, TE spee
 N revolutions, band limit; :mod:`gear_te_monitor.curves`) for q = 0, 0.05, ..., 1 and stored
 in the cache the ``monitor`` node and ``diagnose`` read, keyed by everything they depend on.
 A cached set is reused unless ``--force``. Prints the cache file and a table of the curves
-on stdout; ``--json`` writes ``{"depths": [...], "values": {indicator: [...]}}`` plus the
+on stdout; ``--json`` writes ``{"depths": [...], "values": {indicator: [...]}}``, ``spread`` (the
+seed-to-seed std per indicator and depth, or null) plus the
 cache file and the curves' metadata. Exit 0 on success, 2 with one line on stderr on bad
 arguments, an unreadable rig or an unusable cache directory.
 """
@@ -70,6 +71,8 @@ def curves_json(curves: IndicatorCurves, path: str | os.PathLike[str]) -> dict:
     """JSON object of the curves: depths, values per indicator, cache file, metadata."""
     return {'depths': list(curves.depths),
             'values': {k: list(curves.values[k]) for k in INDICATOR_KEYS},
+            'spread': (None if curves.spread is None
+                       else {k: list(curves.spread[k]) for k in INDICATOR_KEYS}),
             'cache_file': str(path), 'metadata': dict(curves.metadata)}
 
 

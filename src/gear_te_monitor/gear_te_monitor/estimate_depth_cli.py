@@ -8,9 +8,12 @@ Usage (contract)::
 
 Inverts the rig's indicator-vs-depth curves (model.md 7; built and cached on first use, with
 a progress bar) for each of the five indicators of eqs. 24-28. JSON: ``depth`` (one entry per
-indicator), ``depth_ratio`` (mean of the in-range CF, IF and CLF estimates), plus
-``depth_flags`` (ok, low, high: outside the curve, clipped), ``depth_ratio_all5``,
-``indicators`` (the given values) and ``curves_cache``. NaN is written as null. The one-line
+indicator), ``depth_ratio`` (the combined estimate, :func:`~gear_te_monitor.estimator.
+estimate_depth`; null below the curves' resolution or beyond them), plus ``depth_interval``
+([low, high], 90 %), ``depth_flags`` (ok, low: below the indicator's resolution, high:
+beyond its curve's end, flat, invalid), ``depth_mean_all`` (= ``depth_ratio_all5``),
+``depth_status``, ``depth_resolution``, ``indicators`` (the given values) and
+``curves_cache``. NaN is written as null. The one-line
 result goes to stdout. Exit 0 on success, 2 with one line on stderr on bad arguments (every
 value must be a finite number), an unreadable rig or an unusable cache.
 """
@@ -73,8 +76,17 @@ def _run(args: argparse.Namespace) -> int:
     per = ', '.join(f'{k} {est.depth[k]:.3f}' + ('' if est.flags[k] == 'ok'
                                                  else f' ({est.flags[k]})')
                     for k in INDICATOR_KEYS)
-    ratio = f'{est.depth_ratio:.3f}' if math.isfinite(est.depth_ratio) else 'none in range'
-    print(f'depth ratio {ratio}; {per}')
+    if math.isfinite(est.depth_ratio):
+        ratio = f'depth ratio {est.depth_ratio:.3f}'
+        if math.isfinite(est.depth_low) and math.isfinite(est.depth_high):
+            ratio += f' ({est.depth_low:.3f}-{est.depth_high:.3f})'
+    elif est.status == 'below':
+        ratio = f'depth below {est.depth_high:.3f}'
+    elif est.status == 'beyond':
+        ratio = f'depth beyond the model curves (>= {est.depth_low:.3f})'
+    else:
+        ratio = 'no depth estimate'
+    print(f'{ratio}; {per}')
     return 0
 
 
