@@ -344,8 +344,8 @@ def build_curves(rig: Rig, max_order: int, depths: Sequence[float] = DEFAULT_DEP
     for i, q in enumerate(depths):
         cache: dict = {}
         for j, seed in enumerate(seeds):
-            x = simulated_tsa(rig, float(q), n_avg, seed, tooth, counter=counter,
-                              response_cache=cache, skip=SEED_SKIP * j)
+            x = simulated_tsa(rig, float(q), n_avg, depth_seed(seed, i), tooth,
+                              counter=counter, response_cache=cache, skip=SEED_SKIP * j)
             ind = indicators(band_limit(x, max_order))
             samples[i, j] = [ind[k] for k in INDICATOR_KEYS]
             done += 1
@@ -362,6 +362,17 @@ def build_curves(rig: Rig, max_order: int, depths: Sequence[float] = DEFAULT_DEP
             'max_order': int(max_order)}
     return IndicatorCurves(depths=depths, values=values, metadata=meta, spread=spread,
                            correlation=correlation, n_seeds=len(seeds))
+
+
+def depth_seed(seed: int, index: int) -> int:
+    """The noise seed of ``seed`` at the ``index``-th depth of a build.
+
+    Each depth draws its own noise: with one noise realisation at every depth the curve's
+    error is a smooth function of q (biasing a whole range of depths alike, by 0.025 with
+    5 seeds), which no fit across depths can remove; independent draws leave wiggles the
+    monotone fit pools and smooths.
+    """
+    return int(np.random.SeedSequence([int(seed), int(index)]).generate_state(1)[0])
 
 
 def residual_correlation(samples: NDArray[np.float64]) -> NDArray[np.float64] | None:

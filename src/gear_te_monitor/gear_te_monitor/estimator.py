@@ -6,7 +6,10 @@ of the same indicators simulated for crack depth ratios q = 0 ... 1 (paper Fig. 
 How a measured value becomes a number a person can trust (model.md 7, "Inversion"):
 
 1. **Monotone fit.** Each indicator's mean curve is replaced by a monotone fit that noise
-   cannot break (:func:`monotone_fit`): the direction is the sign of the weighted
+   cannot break (:func:`monotone_fit`): with a stored spread the mean is first smoothed by
+   a local quadratic over +-:data:`SMOOTH_WINDOW` depths (:func:`local_quadratic`; the
+   curve mean's noise, independent between depths since each depth draws its own seeds,
+   falls to about 0.7 and is tracked through it); the direction is the sign of the weighted
    least-squares slope of the *whole* curve; a weighted isotonic regression (pool adjacent
    violators, weights n_seeds / sigma^2) pools every wiggle with its neighbours; a PCHIP
    through the pooled blocks (one knot per block at its weighted mean depth; the first and
@@ -96,6 +99,9 @@ LEVEL = 0.90
 """Coverage of the depth interval."""
 SPREAD_WINDOW = 2
 """Grid points each side pooled into the spread at a depth (variances averaged)."""
+SMOOTH_WINDOW = 2
+"""Grid points each side of the local quadratic that smooths a curve's mean before the
+isotonic fit (0 = none; only with a stored spread)."""
 SLOPE_STEP = 0.10
 """Half width of the secant giving the curve's slope for the delta method [depth ratio]."""
 FAMILY_CORRELATION_FLOOR = 0.5
@@ -248,6 +254,8 @@ class MonotoneCurve:
             the curves carry no spread.
         n_seeds: Seeds behind the curve mean (its noise is sigma / sqrt(n_seeds)).
         dof: Degrees of freedom of ``sigma`` (0 when unknown).
+        mean_var: Variance of the smoothed curve mean at each grid depth (None: the raw
+            mean's, sigma^2 / n_seeds).
     """
 
     depths: NDArray[np.float64]
@@ -257,6 +265,7 @@ class MonotoneCurve:
     sigma: NDArray[np.float64] | None
     n_seeds: int
     dof: int
+    mean_var: NDArray[np.float64] | None = None
 
     @property
     def q_start(self) -> float:
@@ -301,7 +310,15 @@ class MonotoneCurve:
         The measurement's own spread widened by the noise of the curve mean:
         sigma sqrt(1 + 1/n_seeds) (NaN without a spread).
         """
-        return self.spread(q) * math.sqrt(1.0 + 1.0 / self.n_seeds)
+        return math.sqrt(self.spread(q) ** 2 + self.mean_noise(q) ** 2)
+
+    def mean_noise(self, q: float) -> float:
+        """Standard deviation of the fitted curve's mean at ``q`` (NaN without a spread)."""
+        if self.sigma is None:
+            return math.nan
+        if self.mean_var is None:
+            return self.spread(q) / math.sqrt(self.n_seeds)
+        return math.sqrt(float(np.interp(q, self.depths, self.mean_var)))
 
     def slope_bound(self, q: float) -> float:
         """Lower 95 % confidence bound of |slope| at ``q`` (0 when not significant).
@@ -318,7 +335,7 @@ class MonotoneCurve:
         b = min(self.q_end, q + SLOPE_STEP)
         if b <= a:
             return 0.0
-        err = math.hypot(self.spread(a), self.spread(b)) / (b - a) / math.sqrt(self.n_seeds)
+        err = math.hypot(self.mean_noise(a), self.mean_noise(b)) / (b - a)
         return max(slope - Z90 * err, 0.0)
 
     def invert(self, measured: float) -> tuple[float, int]:
@@ -411,6 +428,13 @@ def _fit(q_b: bytes, v_b: bytes, s_b: bytes | None, n_seeds: int) -> MonotoneCur
             sigma.setflags(write=False)
             dof = (n_seeds - 1) * (2 * SPREAD_WINDOW + 1)
     w = np.ones_like(v) if sigma is None else n_seeds / sigma**2
+    mean_var = None
+    if sigma is not None and SMOOTH_WINDOW > 0 and q.size > 2 * SMOOTH_WINDOW + 1:
+        smoother = local_quadratic(q, SMOOTH_WINDOW)
+        v = smoother @ v
+        mean_var = (smoother**2) @ (sigma**2) / n_seeds
+        mean_var.setflags(write=False)
+        w = 1.0 / mean_var
     # Direction from the whole curve: sign of the weighted least-squares slope.
     qm = np.average(q, weights=w)
     slope = float(np.sum(w * (q - qm) * (v - np.average(v, weights=w))))
@@ -434,7 +458,25 @@ def _fit(q_b: bytes, v_b: bytes, s_b: bytes | None, n_seeds: int) -> MonotoneCur
         knots_q, knots_v = np.array(kq), np.array(kv)
     for arr in (knots_q, knots_v):
         arr.setflags(write=False)
-    return MonotoneCurve(q, direction, knots_q, knots_v, sigma, max(n_seeds, 1), dof)
+    return MonotoneCurve(q, direction, knots_q, knots_v, sigma, max(n_seeds, 1), dof, mean_var)
+
+
+def local_quadratic(q: NDArray[np.float64], half: int) -> NDArray[np.float64]:
+    """Linear smoother (n, n): a least-squares quadratic through 2 half + 1 grid points.
+
+    Each row gives a point's value of the quadratic through the points around it (the
+    window shifted inward at the ends): a Savitzky-Golay filter on a possibly uneven grid.
+    Quadratics pass unchanged, and independent noise of a curve mean falls to about 0.7 of
+    its own (window 5), as if it had twice the seeds.
+    """
+    n, m = q.size, 2 * half + 1
+    out = np.zeros((n, n))
+    for i in range(n):
+        lo = min(max(0, i - half), n - m)
+        x = q[lo:lo + m] - q[i]
+        basis = np.vstack([np.ones(m), x, x**2]).T
+        out[i, lo:lo + m] = np.linalg.pinv(basis)[0]
+    return out
 
 
 def invert_curve(depths: ArrayLike, values: ArrayLike, measured: float,

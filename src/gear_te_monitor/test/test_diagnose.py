@@ -58,7 +58,16 @@ def test_cracked_recording_json_follows_the_contract(cracked):
     assert data['state'] == 'crack'
     assert data['tooth_id'] == 15 and isinstance(data['tooth_id'], int)
     assert set(data['depth']) == set(INDICATOR_KEYS) == set(data['indicators'])
-    assert all(is_number(v) for v in [*data['depth'].values(), *data['indicators'].values()])
+    assert all(is_number(v) for v in data['indicators'].values())
+    # A per-indicator depth is a number, or null where that indicator is below its
+    # resolution / flat (S_r and S_alpha barely move with the crack).
+    assert all(is_number(v) or (v is None and data['depth_flags'][k] in ('low', 'flat'))
+               for k, v in data['depth'].items())
+    assert all(is_number(data['depth'][k]) for k in ('crest_factor', 'impulse_factor',
+                                                     'clearance_factor'))
+    low, high = data['depth_interval']
+    assert low <= data['depth_ratio'] <= high
+    assert set(data['depth_flags']) == set(INDICATOR_KEYS) and is_number(data['depth_mean_all'])
     assert abs(data['depth_ratio'] - 0.8) <= 0.05
     assert data['revolutions'] == 10 and isinstance(data['revolutions'], int)
     assert data['pinion_speed_rpm'] == pytest.approx(1000.0, rel=0.01)

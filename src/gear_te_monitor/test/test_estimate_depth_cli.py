@@ -36,16 +36,21 @@ def test_values_on_the_curves_at_0_7_give_0_7(curves, curves_cache, tmp_path, ca
     assert run(curves_cache, out, values_at(curves, 0.7)) == 0
     data = json.loads(out.read_text())
     assert set(data['depth']) == set(INDICATOR_KEYS)
-    assert data['depth_ratio'] == pytest.approx(0.7, abs=1e-9)
+    # The fit smooths the 5-seed mean (noise about 0.01 in value, 0.008 in depth), so a
+    # value read off the raw mean at a grid depth comes back within 4 of those, not exactly.
+    assert data['depth_ratio'] == pytest.approx(0.7, abs=0.03)
     for k in INDICATOR_KEYS:
-        if k in ('s_r', 's_alpha') and data['depth_flags'][k] == 'low':
+        if k in ('s_r', 's_alpha') and data['depth_flags'][k] in ('low', 'flat'):
             assert data['depth'][k] is None  # below these weak curves' resolution
             continue
         assert data['depth_flags'][k] == 'ok'
-        assert data['depth'][k] == pytest.approx(0.7, abs=1e-9)  # a knot of the curve
+        if k in ('s_r', 's_alpha'):
+            continue  # flat curves: the same value noise is a large depth difference
+        assert data['depth'][k] == pytest.approx(0.7, abs=0.03)
     low, high = data['depth_interval']
     assert low < 0.7 < high
-    assert 'depth ratio 0.700' in capsys.readouterr().out
+    assert f"depth ratio {data['depth_ratio']:.3f} ({low:.3f}-{high:.3f})" in \
+        capsys.readouterr().out
 
 
 def test_between_grid_points(curves, curves_cache, tmp_path):
@@ -69,7 +74,7 @@ def test_value_beyond_the_curve_is_clipped_and_left_out(curves, curves_cache, tm
     # The combined estimate is the mean of the in-range IF and CLF estimates only.
     assert data['depth_ratio'] == pytest.approx(
         (data['depth']['impulse_factor'] + data['depth']['clearance_factor']) / 2)
-    assert data['depth_ratio'] == pytest.approx(0.6, abs=1e-9)
+    assert data['depth_ratio'] == pytest.approx(0.6, abs=0.03)  # smoothed 5-seed mean
 
 
 @pytest.mark.parametrize('change,needle', [

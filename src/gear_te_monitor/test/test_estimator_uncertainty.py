@@ -51,10 +51,23 @@ def linear_curves(sigma: float = 0.02, sa_slope: float = 0.0,
     return IndicatorCurves(Q, values, {"source": "synthetic"}, spread, correlation, N_SEEDS)
 
 
-def delta_sigma(sigma: float, slope: float) -> float:
-    """The delta-method depth spread of a straight curve with a constant spread."""
-    noise = sigma * math.sqrt(1 + 1 / N_SEEDS)
-    slope_err = math.hypot(sigma, sigma) / (2 * SLOPE_STEP) / math.sqrt(N_SEEDS)
+# Variance of a 5-point quadratic (Savitzky-Golay) smoother's output over that of its
+# inputs: sum of the squared weights, (-3, 12, 17, 12, -3)/35 at the centre, (9, 13, 12, 6,
+# -5)/35 one point from the end and (31, 9, -3, -5, 3)/35 at the end (the standard tables).
+SG_CENTRE, SG_NEXT, SG_END = 595 / 1225, 455 / 1225, 1085 / 1225
+SG_FACTOR = np.array([SG_END, SG_NEXT] + [SG_CENTRE] * (Q.size - 4) + [SG_NEXT, SG_END])
+
+
+def mean_sigma(sigma: float, q: float) -> float:
+    """Spread of the smoothed 5-seed curve mean at q (constant input spread sigma)."""
+    return sigma * math.sqrt(float(np.interp(q, Q, SG_FACTOR)) / N_SEEDS)
+
+
+def delta_sigma(sigma: float, slope: float, q: float = 0.6) -> float:
+    """The delta-method depth spread at q of a straight curve with a constant spread."""
+    noise = math.hypot(sigma, mean_sigma(sigma, q))
+    a, b = max(0.0, q - SLOPE_STEP), min(1.0, q + SLOPE_STEP)
+    slope_err = math.hypot(mean_sigma(sigma, a), mean_sigma(sigma, b)) / (b - a)
     return noise / (slope - Z90 * slope_err)
 
 
@@ -177,11 +190,12 @@ def test_gls_drops_negative_weights() -> None:
 
 
 def test_resolution_rule_on_a_straight_curve() -> None:
-    """Rise q vs z90 (sigma(0) + sigma(q)) with sigma constant: q_det = 2 z90 sigma_tot."""
+    """Rise q vs z90 (sigma_tot(0) + sigma_tot(q)) with a constant spread sigma."""
     curves = linear_curves(sigma=0.05)
     fit = monotone_fit(Q, curves.values["crest_factor"], curves.spread["crest_factor"],
                        N_SEEDS)
-    expected = 2 * Z90 * 0.05 * math.sqrt(1 + 1 / N_SEEDS)
+    # sigma_tot = sigma (1 + SG factor / n)^0.5; at q ~ 0.18 the smoother is centred.
+    expected = Z90 * 0.05 * (math.sqrt(1 + SG_END / N_SEEDS) + math.sqrt(1 + SG_CENTRE / N_SEEDS))
     assert expected <= fit.resolution <= expected + 1.0 / 400  # the rule's grid step
 
 
@@ -190,7 +204,7 @@ def test_value_in_the_healthy_spread_is_below_resolution() -> None:
     fit = monotone_fit(Q, curves.values["crest_factor"], curves.spread["crest_factor"],
                        N_SEEDS)
     q_det = fit.resolution
-    reported = q_det + T90 * delta_sigma(0.05, 1.0)
+    reported = q_det + T90 * delta_sigma(0.05, 1.0, q_det)
     for q in (0.0, 0.03, q_det - 0.01):
         est = estimate_depth(curves, cf_values(q))
         assert est.status == "below" and math.isnan(est.depth_ratio)
