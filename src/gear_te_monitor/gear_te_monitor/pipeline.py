@@ -123,7 +123,8 @@ class Analysis:
 def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
             settings: MonitorSettings, curves: IndicatorCurves | None, revolutions: int,
             speed_rpm: float, stamp_s: float = 0.0, metrics: dict | None = None,
-            depth_note: str = 'curves not ready yet', power_w: float = math.nan) -> Analysis:
+            missing_depth: str = 'curves not ready yet',
+            power_w: float = math.nan) -> Analysis:
     """Diagnose one TSA of TE speed [m/s] (sample i at pinion angle (i + 1/2) 2 pi / M).
 
     Args:
@@ -138,7 +139,7 @@ def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
         metrics: Gear condition metrics to report instead of computing them (they are
             reported beside the paper's indicators, never used for the estimate, so the
             live monitor refreshes them less often); None computes them.
-        depth_note: Why there is no depth when ``curves`` is None (the message says
+        missing_depth: Why there is no depth when ``curves`` is None (the message says
             ``depth: <note>``).
         power_w: Load of the curves' operating point [W] (``CrackEstimate.power_w``).
     """
@@ -163,7 +164,7 @@ def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
         est.tooth_id = int(loc.tooth_id)
         est.zone_start_deg = math.degrees(float(loc.zone[0]))
         est.zone_end_deg = math.degrees(float(loc.zone[1]))
-        extra = '' if depth is not None else f'depth: {depth_note}'
+        extra = '' if depth is not None else f'depth: {missing_depth}'
         if depth is not None:
             fill_depth(est, depth)
             extra = depth_note(depth)
@@ -449,7 +450,7 @@ class MonitorPipeline:
         curves, curves_op, note = self.depth_curves()
         power = curves_op.power_w if curves_op is not None else self.power_w
         a = analyse(self.accumulator.mean, self.n_teeth, self.zones, self.settings,
-                    curves, n, self.speed_rpm, stamp_s, metrics=reuse, depth_note=note,
+                    curves, n, self.speed_rpm, stamp_s, metrics=reuse, missing_depth=note,
                     power_w=power)
         if reuse is None:
             self._metrics, self._metrics_age = a.metrics, 0
