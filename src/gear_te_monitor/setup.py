@@ -27,5 +27,6 @@ setup(
         "diagnose = gear_te_monitor.diagnose:main",
         "curves = gear_te_monitor.curves_cli:main",
         "estimate_depth = gear_te_monitor.estimate_depth_cli:main",
+        "calibrate = gear_te_monitor.calibrate_cli:main",
     ]},
 )

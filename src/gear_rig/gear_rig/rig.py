@@ -31,6 +31,7 @@ from typing import Any
 
 import yaml
 
+from gear_rig.calibration import Calibration, parse_calibration
 from gear_rig.geometry import Geometry
 from gear_rig.schema import (
     PRESETS,
@@ -44,6 +45,7 @@ from gear_rig.schema import (
 
 __all__ = [
     "PRESETS",
+    "Calibration",
     "Encoder",
     "GearBody",
     "Material",
@@ -201,6 +203,9 @@ class Rig:
         operation: Operating point.
         model: Modelling options.
         encoder: Encoder description.
+        calibration: The calibration against a healthy recording
+            (:class:`gear_rig.calibration.Calibration`), None for a rig file without one.
+            It enters the fingerprint (calibrated curves get their own cache key).
         source: File the rig came from, or ``'<dict>'``; excluded from equality and from
             the fingerprint.
     """
@@ -214,14 +219,24 @@ class Rig:
     operation: Operation
     model: ModelOptions
     encoder: Encoder
+    calibration: Calibration | None = None
     source: str = field(default="<dict>", compare=False)
 
     def to_dict(self) -> dict[str, Any]:
         """The rig in the YAML schema (degrees in ``_deg`` keys), with every model key explicit.
 
         ``rig_from_dict(rig.to_dict()) == rig``. Degrees are rounded to 10 decimals so that
-        values typed in degrees come back exactly.
+        values typed in degrees come back exactly. A calibrated rig's ``calibration``
+        section names its baseline file by its resolved path, so the YAML stays loadable
+        wherever it is written.
         """
+        d = self._plain_dict()
+        if self.calibration is not None:
+            d["calibration"] = self.calibration.to_dict()
+        return d
+
+    def _plain_dict(self) -> dict[str, Any]:
+        """:meth:`to_dict` without the calibration section."""
         t, m, op, mo, enc = self.tooth, self.material, self.operation, self.model, self.encoder
         return {
             "gearbox_name": self.gearbox_name,
@@ -265,13 +280,17 @@ class Rig:
 
     @cached_property
     def _fingerprint(self) -> str:
-        text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"), allow_nan=False)
+        d = self._plain_dict()
+        if self.calibration is not None:
+            d["calibration"] = self.calibration.fingerprint_dict()
+        text = json.dumps(d, sort_keys=True, separators=(",", ":"), allow_nan=False)
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
     def fingerprint(self) -> str:
         """sha256 hex digest of the canonical JSON of :meth:`to_dict` (for cache keys).
 
-        Independent of the source path and of key order; changes with any value.
+        Independent of the source path and of key order; changes with any value, the
+        calibration section included (by its baseline's content hash, not its location).
         """
         return self._fingerprint
 
@@ -392,4 +411,11 @@ def rig_from_dict(d: Mapping[str, Any], source: str = "<dict>") -> Rig:
               gear=GearBody(**v["gear"]), operation=Operation(**v["operation"]),
               model=ModelOptions(**v["model"]), encoder=Encoder(**v["encoder"]), source=src)
     check_consistency(rig)
+    if d.get("calibration") is not None:
+        cal = parse_calibration(d["calibration"], src, lines=rig.encoder.lines,
+                                pinion_teeth=rig.pinion.teeth, gear_teeth=rig.gear.teeth)
+        rig = Rig(**{f: getattr(rig, f) for f in ("gearbox_name", "rig_id", "tooth",
+                                                   "material", "pinion", "gear",
+                                                   "operation", "model", "encoder")},
+                  calibration=cal, source=src)
     return rig

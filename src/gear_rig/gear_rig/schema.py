@@ -201,7 +201,8 @@ _ENCODER = {
 }
 _ENCODER_DEFAULTS: dict[str, Any] = {"graduation_error": 0.0}
 _SECTIONS = ("tooth", "material", "pinion", "gear", "operation", "model", "encoder")
-_TOP = ("gearbox_name", "rig_id", *_SECTIONS)
+_TOP = ("gearbox_name", "rig_id", *_SECTIONS, "calibration")
+"""Top-level keys; ``calibration`` is optional (gear_rig.calibration validates it)."""
 
 
 def require_number(value: Any, where: str) -> float:

@@ -326,6 +326,100 @@ def build_curves(rig: Rig, max_order: int, depths: Sequence[float] = DEFAULT_DEP
     return IndicatorCurves(depths=depths, values=values, metadata=meta)
 
 
+def healthy_reference(rig: Rig, max_order: int | None = None) -> np.ndarray:
+    """The healthy TSA [m/s] a calibrated rig's curves start from (depth 0).
+
+    At the calibration's operating point it is the measured baseline itself. A rig moved to
+    another speed or load (``rig.with_values``) transports it with the model: baseline +
+    model(0, rig's point) - model(0, calibration's point), i.e. what the model does not
+    explain (graduation error, run-out, noise) is kept as measured, in the angle domain, and
+    the model supplies how the mesh response changes with the operating point.
+
+    Args:
+        rig: A rig with ``rig.calibration`` set.
+        max_order: Unused (the TSA is returned unlimited; the caller band-limits).
+
+    Raises:
+        ValueError: The rig has no calibration.
+    """
+    from gear_sim.encoder import CounterSettings
+
+    cal = rig.calibration
+    if cal is None:
+        raise ValueError(f'{rig.source}: the rig has no calibration section')
+    base = np.asarray(cal.baseline_tsa, dtype=np.float64)
+    op = rig.operation
+    if (abs(op.pinion_speed_rpm / cal.pinion_speed_rpm - 1.0) <= CALIBRATED_OP_RTOL
+            and abs(op.power / cal.power - 1.0) <= CALIBRATED_OP_RTOL):
+        return base.copy()
+    at_cal = rig.with_values({'operation.pinion_speed_rpm': cal.pinion_speed_rpm,
+                              'operation.power': cal.power})
+    ideal = CounterSettings.ideal()
+    return base + simulated_tsa(rig, 0.0, 1, 0, counter=ideal) \
+        - simulated_tsa(at_cal, 0.0, 1, 0, counter=ideal)
+
+
+CALIBRATED_OP_RTOL = 1e-3
+"""A rig within this relative distance of its calibration's speed and load uses the
+measured baseline as it is (0.1 % of 1000 rpm moves the mesh response far less than the
+healthy TSA's noise floor)."""
+
+
+def build_calibrated_curves(rig: Rig, max_order: int, depths: Sequence[float] = DEFAULT_DEPTHS,
+                            n_avg: int = DEFAULT_AVERAGED, seeds: Sequence[int] = DEFAULT_SEEDS,
+                            tooth: int = DEFAULT_TOOTH, progress: Progress | None = None,
+                            counter: CounterSettings | None = None) -> IndicatorCurves:
+    """Curves that carry the rig's own healthy signal (calibrated rigs; README "Calibration").
+
+    For each depth q the indicators (eqs. 24-28) are those of
+
+        x(q) = x_healthy + [model(q) - model(0)],
+
+    x_healthy the measured healthy TSA (:func:`healthy_reference`) and model(q) the TSA of
+    the noise-free chain (ideal encoders through the same TE speed and TSA code,
+    :func:`simulated_tsa`) at the calibrated parameters, band-limited as the monitor does.
+    So the rig's measured healthy state maps to depth 0 exactly, whatever the model lacks,
+    and the model supplies only the crack-induced change, which is what the calibration
+    made it right for. The counter noise is in x_healthy already; the model's change is
+    taken noise-free so it is not counted twice.
+
+    Args:
+        rig: A calibrated rig (``rig.calibration`` set).
+        max_order: Band limit of the chain in shaft orders.
+        depths: Crack depth ratios, increasing, ending at 1.
+        n_avg: Revolutions of the monitor's TSA (recorded in the metadata; the baseline
+            holds ``rig.calibration.baseline_revolutions``).
+        seeds: Unused (no noise is simulated); recorded in the metadata.
+        tooth: Cracked tooth of the simulated change.
+        progress: ``progress(done, total)`` after each depth.
+        counter: Unused (the change is simulated with ideal encoders).
+    """
+    from gear_sim.encoder import CounterSettings
+
+    cal = rig.calibration
+    if cal is None:
+        raise ValueError(f'{rig.source}: build_calibrated_curves needs a calibrated rig')
+    depths = np.asarray(depths, dtype=np.float64)
+    healthy = healthy_reference(rig)
+    ideal = CounterSettings.ideal()
+    model0 = simulated_tsa(rig, 0.0, 1, 0, tooth, counter=ideal)
+    values = {k: np.zeros(depths.size) for k in INDICATOR_KEYS}
+    for i, q in enumerate(depths):
+        delta = 0.0 if q <= 0 else simulated_tsa(rig, float(q), 1, 0, tooth,
+                                                 counter=ideal) - model0
+        ind = indicators(band_limit(healthy + delta, max_order))
+        for k in INDICATOR_KEYS:
+            values[k][i] = ind[k]
+        if progress:
+            progress(i + 1, depths.size)
+    meta = {'rig_id': rig.rig_id, 'gearbox_name': rig.gearbox_name, 'n_avg': int(n_avg),
+            'seeds': [int(s) for s in seeds], 'tooth': int(tooth),
+            'te_mode': rig.model.te_mode, 'preset': rig.model.preset, 'chain': CHAIN_VERSION,
+            'max_order': int(max_order), 'method': 'calibrated-baseline',
+            'calibration_status': cal.status, 'baseline_sha256': cal.baseline_sha256}
+    return IndicatorCurves(depths=depths, values=values, metadata=meta)
+
+
 # --------------------------------------------------------------------------- one cache entry
 
 
@@ -396,7 +490,12 @@ class CurvesSpec:
 
     @property
     def simulations(self) -> int:
-        """Simulations a build runs: depths times seeds (the progress total)."""
+        """Simulations a build runs: depths times seeds (the progress total).
+
+        One per depth for a calibrated rig (:func:`build_calibrated_curves`).
+        """
+        if self.rig.calibration is not None:
+            return len(self.depths)
         return len(self.depths) * len(self.seeds)
 
     def load(self) -> IndicatorCurves | None:
@@ -417,8 +516,9 @@ class CurvesSpec:
         Raises:
             OSError: The cache directory cannot be created or written.
         """
-        built = build_curves(self.rig, self.max_order, self.depths, self.n_avg, self.seeds,
-                             self.tooth, progress)
+        build = build_calibrated_curves if self.rig.calibration is not None else build_curves
+        built = build(self.rig, self.max_order, self.depths, self.n_avg, self.seeds,
+                      self.tooth, progress)
         return load_curves(save_cached_curves(built, self.directory, self.key))
 
     def get(self, progress: Progress | None = None, force: bool = False) -> CachedCurves:

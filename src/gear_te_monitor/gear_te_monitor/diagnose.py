@@ -206,6 +206,9 @@ def diagnosis_json(run: Replay, rig: Rig, settings: MonitorSettings,
             'peak_mm_s': 1e3 * loc.peak, 'baseline_mm_s': 1e3 * loc.baseline,
             'spread_mm_s': 1e3 * loc.spread,
         }
+    cal = rig.calibration
+    out['calibration'] = {'status': 'none' if cal is None else cal.status,
+                          'residual': None if cal is None else cal.residual}
     out['metrics'] = dict(a.metrics)
     out['counters'] = run.pipeline.counters()
     if recording_info is not None:

@@ -20,7 +20,16 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from gear_msgs_py.batch import EncoderBatch
-from gear_msgs_py.estimate import COLLECTING, CRACK, FAULT, HEALTHY, CrackEstimate
+from gear_msgs_py.estimate import (
+    CALIBRATION_NONE,
+    CALIBRATION_OK,
+    CALIBRATION_POOR,
+    COLLECTING,
+    CRACK,
+    FAULT,
+    HEALTHY,
+    CrackEstimate,
+)
 from gear_te_monitor.estimator import RATIO_KEYS, DepthEstimate, IndicatorCurves, estimate_depth
 from gear_te_monitor.indicators import INDICATOR_KEYS, indicators
 from gear_te_monitor.localiser import (
@@ -328,7 +337,13 @@ class MonitorPipeline:
         }
 
     def evaluate(self, stamp_s: float = 0.0) -> Analysis:
-        """The diagnosis now: FAULT, COLLECTING, or the analysis of the current TSA."""
+        """The diagnosis now: FAULT, COLLECTING, or the analysis of the current TSA.
+
+        The estimate carries the rig's calibration state (:func:`with_calibration`).
+        """
+        return with_calibration(self._evaluate(stamp_s), self.rig)
+
+    def _evaluate(self, stamp_s: float) -> Analysis:
         self._since_update = 0
         n, need = self.accumulator.count, self.settings.revolutions
         reason = self.fault_reason()
@@ -348,6 +363,31 @@ class MonitorPipeline:
         if reuse is None:
             self._metrics, self._metrics_age = a.metrics, 0
         return a
+
+
+POOR_CALIBRATION_FLAG = 'calibration poor: depth uncertain'
+"""Added to the message of a crack diagnosed with a poorly calibrated rig."""
+
+
+def calibration_code(rig: Rig) -> int:
+    """CALIBRATION_NONE / OK / POOR of a rig (``rig.calibration.status``)."""
+    cal = getattr(rig, 'calibration', None)
+    if cal is None:
+        return CALIBRATION_NONE
+    return CALIBRATION_OK if cal.status == 'ok' else CALIBRATION_POOR
+
+
+def with_calibration(a: Analysis, rig: Rig) -> Analysis:
+    """``a`` with ``estimate.calibration`` set from the rig.
+
+    A poor calibration flags the message of a crack (:data:`POOR_CALIBRATION_FLAG`), so it
+    never passes for ok.
+    """
+    a.estimate.calibration = calibration_code(rig)
+    if a.estimate.calibration == CALIBRATION_POOR and a.estimate.state == CRACK \
+            and POOR_CALIBRATION_FLAG not in a.message:
+        a.message = f'{a.message}; {POOR_CALIBRATION_FLAG}'
+    return a
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,715 @@
+"""Calibration of the rig model from a healthy recording (issue 9; ROS-free).
+
+A rig engineer starts every endurance test with a healthy gear. Its TSA is the rig's own
+healthy signal: everything the model file gets wrong (damping, the mesh error e(t), masses,
+the load) and everything the model lacks (encoder graduation error, run-out, the counter's
+noise floor) is in it. This module
+
+1. turns a healthy recording into its TSA and operating point through the monitor's own
+   chain (:class:`gear_te_monitor.pipeline.MonitorPipeline`, :func:`healthy_baseline`),
+   refusing recordings that are cracked, too short, at a speed outside the accepted range or
+   faulty (:class:`CalibrationError`, one line);
+2. fits the model's unknowns to that TSA (:func:`fit_rig`): the mesh and bearing damping
+   ratios zeta_m, zeta_b, the mesh error amplitude e0 and phase phi_e, the pinion mass, the
+   gear inertia and the load (power), for each TE signal model (``te_mode`` mesh/kinematic x
+   ``coupling`` normal/paper), keeping the one with the smallest residual;
+3. reports the result as the ``calibration:`` section of a rig file
+   (:func:`calibration_section`), which :mod:`gear_rig.rig` reads back as
+   ``Rig.calibration``.
+
+The fitted signal
+-----------------
+The measured TSA x (3600 samples, m/s) is compared in the shaft-order domain, orders
+1..``max_order`` (the monitor's band limit, default 4 N1; DC is dropped: the counter's ppm
+offset shifts it, and neither the crack's signature nor the localiser depends on it).
+The model signal is the noise-free steady state (:func:`gear_sim.dynamics.steady_state`,
+``Response.te_speed``) passed through the chain's own filter: eq. 20 measures the mean TE
+speed over each pinion interval, i.e. a one-sample box average whose centre lies half a
+sample later, ``X_k -> X_k exp(i pi k/M) sinc(k/M)``. What this fast form still misses of the
+real chain (the gear term interpolated at the pinion midpoints, eq. 20) is corrected by
+defect correction: after a fast fit, the exact noise-free chain
+(:func:`gear_te_monitor.curves.simulated_tsa` with ideal encoders) is run once at the optimum,
+its difference to the fast form is added as a fixed term, and the fit is repeated.
+
+Residual and status
+-------------------
+``residual`` = ||X_fit - X_meas|| / ||X_meas|| over orders 1..max_order (the relative rms
+misfit of the band-limited TSA, Parseval). A perfect model still leaves the counter noise of
+an n-revolution TSA; that ``noise_floor`` is estimated by simulating the rig's counter at the
+fitted model over the same number of revolutions (two seeds, rms). The fit is ``ok`` when
+``residual <= POOR_FACTOR * noise_floor`` (and ``<= POOR_MIN`` whatever the floor); above it
+the healthy signal holds something the model family cannot explain (a graduation error, a
+profile error, a different structure) and the status is ``poor``. POOR_FACTOR = 2: with a
+right model the residual is the noise floor itself (measured 0.9-1.1 x on the five
+perturbed rigs of issue 9), so twice the floor leaves room for its seed-to-seed spread while
+a misfit as large as the noise is already flagged.
+
+Priors
+------
+Seven unknowns against the few mesh harmonics of a healthy TSA are not all identifiable
+(e.g. a lighter pinion and a higher load can give nearly the same healthy response). Each
+positive unknown therefore has a weak prior around the base rig file's value (log-normal:
+one sigma a factor e for the damping ratios and e0, a factor 1.35 for masses, inertia and
+load), weighted by the measured noise of one residual component (from the orders that are
+not mesh harmonics). Where the data decide, the prior is negligible; along a direction the
+data cannot see, the fit stays near the rig file instead of wandering to a far, equally
+good, wrong rig, and the reported uncertainty is the prior's width.
+
+Uncertainty
+-----------
+Gauss-Newton at the optimum: cov = s^2 (J^T J)^-1 with J the Jacobian of the residual vector
+in the fitted coordinates (log of the positive parameters, phi_e in rad; the prior rows
+included) and s^2 = ||r||^2 / (m - n) the variance of the data residual; a pseudo-inverse
+keeps any direction neither data nor prior constrain finite. Uncertainties are converted to
+the rig file's units (sigma_value = value * sigma_log for log coordinates).
+
+SI units inside; degrees and rpm only in the rig file's keys.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field, replace
+import hashlib
+import math
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from gear_msgs_py.batch import EncoderBatch
+    from gear_rig.rig import Rig
+    from gear_sim.equations import ModelParameters
+
+__all__ = [
+    'CANDIDATE_MODELS',
+    'FIT_PARAMETERS',
+    'POOR_FACTOR',
+    'POOR_MIN',
+    'SPEED_RANGE_RPM',
+    'CalibrationError',
+    'CalibrationResult',
+    'FitParameter',
+    'HealthyBaseline',
+    'calibration_section',
+    'chain_filter',
+    'content_sha256',
+    'fit_rig',
+    'healthy_baseline',
+    'model_tsa',
+    'tsa_sha256',
+]
+
+POOR_FACTOR = 2.0
+"""Status ``poor`` when the residual exceeds this multiple of the healthy noise floor."""
+POOR_MIN = 0.01
+"""The residual is never called poor below this (a 1 % misfit does not move an indicator)."""
+SPEED_RANGE_RPM = (200.0, 20000.0)
+"""Pinion speeds a calibration accepts [rpm]: the simulator's upper bound
+(``gear_sim.scenario.MAX_SPEED_RPM``) and 200 rpm, below which the model's explicit RK4
+steady state (7200 steps a revolution) goes unstable on the Table 1 rig (measured: 150 rpm
+fails, 200 rpm works), so neither a fit nor curves could be simulated there. A rig that is
+unstable at a speed inside this range is refused as well (:func:`fit_rig`)."""
+CANDIDATE_MODELS: tuple[tuple[str, str], ...] = (
+    ('mesh', 'normal'), ('mesh', 'paper'), ('kinematic', 'normal'), ('kinematic', 'paper'))
+"""(te_mode, coupling) pairs tried; the smallest residual wins."""
+NOISE_SEEDS = (7_001, 7_002)
+"""Counter-noise seeds of the noise-floor simulation (never those of recordings or curves)."""
+
+
+class CalibrationError(ValueError):
+    """A recording cannot be calibrated from; the message is one line."""
+
+
+# --------------------------------------------------------------------------- parameters
+
+
+@dataclass(frozen=True)
+class FitParameter:
+    """One fitted unknown of the model.
+
+    Attributes:
+        key: Dotted rig key (``model.mesh_damping_ratio``; angles by their ``_deg`` key).
+        log: Fitted as log(value) (positive quantities); else linearly (the phase, in rad).
+        lower: Lower bound relative to the base value (log, unless ``absolute``) or absolute
+            [rad] (linear).
+        upper: Upper bound, same convention.
+        absolute: The bounds of a log parameter are absolute values, not relative ones.
+        prior: Width of the prior around the base rig's value in fit units (log: 0.3 is a
+            factor 1.35 for one sigma); None = no prior.
+    """
+
+    key: str
+    log: bool = True
+    lower: float = 0.01
+    upper: float = 100.0
+    absolute: bool = False
+    prior: float | None = None
+
+
+FIT_PARAMETERS: tuple[FitParameter, ...] = (
+    # Damping ratios between 0.3 % and 400 %: beyond 4 the explicit RK4 step of the
+    # steady state (S = 7200 per revolution) is no longer stable.
+    FitParameter('model.mesh_damping_ratio', lower=0.003, upper=4.0, absolute=True,
+                 prior=1.0),
+    FitParameter('model.bearing_damping_ratio', lower=0.003, upper=4.0, absolute=True,
+                 prior=1.0),
+    FitParameter('model.mesh_error_amplitude', lower=1e-8, upper=1e-3, absolute=True,
+                 prior=1.0),
+    FitParameter('model.mesh_error_phase_deg', log=False, lower=-4 * math.pi,
+                 upper=4 * math.pi),
+    FitParameter('pinion.mass', lower=0.25, upper=4.0, prior=0.3),
+    FitParameter('gear.inertia', lower=0.25, upper=4.0, prior=0.3),
+    FitParameter('operation.power', lower=0.1, upper=10.0, prior=0.3),
+)
+"""The unknowns fitted by default (the issue's minimum set plus mass, inertia and load)."""
+
+
+def _base_values(rig: Rig) -> dict[str, float]:
+    """The rig's value of every fitted key, in fit units (phase in rad)."""
+    mo = rig.model
+    return {'model.mesh_damping_ratio': mo.mesh_damping_ratio,
+            'model.bearing_damping_ratio': mo.bearing_damping_ratio,
+            'model.mesh_error_amplitude': mo.mesh_error_amplitude,
+            'model.mesh_error_phase_deg': mo.mesh_error_phase,
+            'pinion.mass': rig.pinion.mass, 'gear.inertia': rig.gear.inertia,
+            'operation.power': rig.operation.power}
+
+
+def _apply(p: ModelParameters, values: dict[str, float]) -> ModelParameters:
+    """``p`` with the fitted values (fit units) replaced."""
+    kw: dict[str, float] = {}
+    for key, v in values.items():
+        if key == 'model.mesh_damping_ratio':
+            kw['zeta_m'] = v
+        elif key == 'model.bearing_damping_ratio':
+            kw['zeta_b'] = v
+        elif key == 'model.mesh_error_amplitude':
+            kw['e0'] = v
+        elif key == 'model.mesh_error_phase_deg':
+            kw['phi_e'] = v
+        elif key == 'pinion.mass':
+            kw['m_p'] = v
+        elif key == 'gear.inertia':
+            kw['i_g'] = v
+        elif key == 'operation.power':
+            kw['torque_p'] = v / p.omega_p
+        else:
+            raise KeyError(key)
+    return replace(p, **kw)
+
+
+def _rig_values(values: dict[str, float]) -> dict[str, float]:
+    """Fit-unit values as ``rig.with_values`` keys (phase wrapped to (-180, 180] deg)."""
+    out = dict(values)
+    if 'model.mesh_error_phase_deg' in out:
+        deg = math.degrees(out['model.mesh_error_phase_deg'])
+        out['model.mesh_error_phase_deg'] = (deg + 180.0) % 360.0 - 180.0 \
+            if (deg + 180.0) % 360.0 != 0.0 else 180.0
+    return out
+
+
+# --------------------------------------------------------------------------- signals
+
+
+def chain_filter(x: NDArray[np.float64], max_order: int,
+                 lines: int) -> NDArray[np.complex128]:
+    """Orders 1..max_order of a point-sampled revolution as the eq.-20 chain measures it.
+
+    The chain reports the mean TE speed over each pinion interval [i, i+1] of an encoder of
+    ``lines`` lines (sample i of the TSA sits at (i + 1/2) 2 pi / lines), so each order k of
+    the point samples is multiplied by exp(i pi k / lines) sinc(k / lines).
+
+    Args:
+        x: Point samples of one revolution at theta_i = i 2 pi / x.size.
+        max_order: Highest shaft order kept.
+        lines: Encoder lines (the TSA's samples per revolution).
+
+    Returns:
+        The complex Fourier coefficients (rfft / size) at orders 1..max_order.
+    """
+    k = np.arange(1, max_order + 1)
+    spec = np.fft.rfft(x)[1:max_order + 1] / x.size
+    return spec * np.exp(1j * np.pi * k / lines) * np.sinc(k / lines)
+
+
+def orders(x: NDArray[np.float64], max_order: int) -> NDArray[np.complex128]:
+    """Orders 1..max_order of a measured (chain) revolution (rfft / size)."""
+    arr = np.asarray(x, dtype=np.float64)
+    return np.fft.rfft(arr)[1:max_order + 1] / arr.size
+
+
+FIT_STEPS = 3600
+"""RK4 steps per revolution of the fast model (half the curves' 7200: twice as fast; the
+step error, 2e-3 to 7e-3 relative, is removed by the defect correction)."""
+
+
+def model_tsa(p: ModelParameters, km: NDArray[np.float64], max_order: int,
+              te_mode: str, lines: int) -> NDArray[np.complex128]:
+    """The noise-free healthy TSA of the model, as orders 1..max_order of the chain.
+
+    Args:
+        p: Model parameters (coupling inside).
+        km: Healthy K_m on the solver's grid of ``FIT_STEPS`` steps
+            (``gear_sim.equations.km_grid(..., FIT_STEPS)``).
+        max_order: Highest order.
+        te_mode: ``mesh`` or ``kinematic``.
+        lines: Encoder lines.
+
+    Raises:
+        FloatingPointError: The model has no stable steady state for ``p``.
+    """
+    from gear_sim.dynamics import steady_state
+
+    steps = km.size // 2
+    try:
+        with np.errstate(all='raise'):
+            r = steady_state(params=replace(p, te_mode=te_mode), km=km, steps_per_rev=steps,
+                             store_every=1)
+            te = r.te_speed(te_mode)
+    except (np.linalg.LinAlgError, FloatingPointError, ValueError) as exc:
+        raise FloatingPointError(str(exc)) from exc
+    return chain_filter(te, max_order, lines)
+
+
+def _to_real(z: NDArray[np.complex128]) -> NDArray[np.float64]:
+    return np.concatenate([z.real, z.imag])
+
+
+# --------------------------------------------------------------------------- healthy TSA
+
+
+@dataclass(frozen=True)
+class HealthyBaseline:
+    """The healthy recording as the monitor's chain sees it.
+
+    Attributes:
+        tsa: TSA of the TE speed over every complete revolution [m/s] (M samples).
+        revolutions: Revolutions averaged into it.
+        pinion_speed_rpm: Mean measured pinion speed [rpm].
+        speed_spread: Relative rms spread of the per-revolution speed [-].
+        counters: The pipeline's input counters.
+    """
+
+    tsa: NDArray[np.float64]
+    revolutions: int
+    pinion_speed_rpm: float
+    speed_spread: float
+    counters: dict = field(default_factory=dict)
+
+
+def healthy_baseline(batches: Iterable[EncoderBatch | tuple[str, EncoderBatch]], rig: Rig,
+                     revolutions: int = 10, max_order: int | None = None) -> HealthyBaseline:
+    """Feed a healthy recording through :class:`MonitorPipeline` and check it is healthy.
+
+    The pipeline averages ``revolutions`` (the monitor's average) and diagnoses the last of
+    them as the monitor would; every complete revolution is kept for the baseline TSA.
+
+    Args:
+        batches: The recording's batches (or ``(encoder_id, batch)`` pairs).
+        rig: The base rig (teeth, lines, contact zones).
+        revolutions: The monitor's average; fewer complete revolutions are refused.
+        max_order: Band limit of the chain; None = 4 N1.
+
+    Raises:
+        CalibrationError: input fault, too short, crack zone found, speed outside
+            :data:`SPEED_RANGE_RPM`.
+    """
+    from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
+    from gear_te_monitor.tsa import tsa
+
+    settings = MonitorSettings(revolutions=revolutions, indicator_max_order=max_order)
+    pipe = MonitorPipeline(rig, settings)
+    revs: list = []
+    restarts = pipe.source_restarts
+    for item in batches:
+        batch = item[1] if isinstance(item, tuple) else item
+        got = pipe.feed(batch)
+        if pipe.source_restarts != restarts:
+            restarts, revs = pipe.source_restarts, []
+        if got:
+            revs.extend(got)
+            pipe.fault_reason()
+    analysis = pipe.evaluate()
+    state = analysis.estimate.state_name
+    if state == 'fault':
+        raise CalibrationError(f'not a usable recording: {analysis.message}')
+    if state == 'collecting' or len(revs) < revolutions:
+        raise CalibrationError(
+            f'recording too short: {len(revs)} complete revolutions, at least {revolutions} '
+            '(the monitor\'s average) needed')
+    if state == 'crack':
+        e = analysis.estimate
+        raise CalibrationError(
+            f'not a healthy recording: crack zone at {e.zone_start_deg:.0f}-'
+            f'{e.zone_end_deg:.0f} deg (tooth {e.tooth_id})')
+    speeds = np.array([r.mean_speed_rad_s for r in revs]) * 60.0 / (2.0 * math.pi)
+    speed = float(np.mean(speeds))
+    lo, hi = SPEED_RANGE_RPM
+    if not lo <= speed <= hi or not _model_runs(rig, speed):
+        raise CalibrationError(f'pinion speed {speed:.1f} rpm is outside the calibration '
+                               f'range {lo:g}-{hi:g} rpm')
+    x = tsa(np.stack([r.te_speed for r in revs]))
+    if not np.all(np.isfinite(x)):
+        raise CalibrationError('the healthy TSA has missing samples (pulse loss in every '
+                               'revolution at the same angle)')
+    return HealthyBaseline(np.asarray(x, dtype=np.float64), len(revs), speed,
+                           float(np.std(speeds) / speed), pipe.counters())
+
+
+def _model_runs(rig: Rig, speed_rpm: float) -> bool:
+    """True when the rig's steady state can be solved at ``speed_rpm``."""
+    from gear_sim.dynamics import steady_state
+
+    try:
+        with np.errstate(all='ignore'):
+            x = steady_state(rig.with_values({'operation.pinion_speed_rpm': speed_rpm}))
+        return bool(np.all(np.isfinite(x.te_speed())))
+    except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+        return False
+
+
+# --------------------------------------------------------------------------- the fit
+
+
+@dataclass
+class CalibrationResult:
+    """What :func:`fit_rig` found.
+
+    Attributes:
+        rig: The calibrated rig (fitted values, chosen te_mode/coupling, measured speed), no
+            calibration section yet.
+        values: Fitted values by rig key, in the rig file's units (phase in deg).
+        uncertainties: One-sigma uncertainties, same keys and units.
+        residual: Relative rms misfit of the band-limited TSA [-].
+        noise_floor: Relative rms the counter noise alone leaves [-].
+        threshold: Residual above which the status is ``poor``.
+        status: ``ok`` or ``poor``.
+        te_mode: Chosen TE signal model.
+        coupling: Chosen coupling.
+        candidates: Residual of every (te_mode, coupling) tried.
+        warning: Why the fit is poor ('' when ok).
+        evaluations: Model evaluations of the fit.
+    """
+
+    rig: Rig
+    values: dict[str, float]
+    uncertainties: dict[str, float]
+    residual: float
+    noise_floor: float
+    threshold: float
+    status: str
+    te_mode: str
+    coupling: str
+    candidates: dict[str, float]
+    warning: str = ''
+    evaluations: int = 0
+
+
+def _linear_error_start(meas: NDArray[np.complex128], p: ModelParameters,
+                        km: NDArray[np.float64], max_order: int, te_mode: str,
+                        lines: int, corr: NDArray[np.complex128]) -> tuple[float, float]:
+    """e0 and phi_e [m, rad] that fit best with the other parameters held (linear LSQ).
+
+    The steady state is linear in the forcing and e(t) = e0 sin(w t + phi) = a sin(w t) +
+    b cos(w t), so the TSA is X0 + a Xs + b Xc: three solves, one linear fit. It starts the
+    nonlinear fit in the right basin of the periodic phase.
+    """
+    x0 = model_tsa(replace(p, e0=0.0), km, max_order, te_mode, lines)
+    xs = model_tsa(replace(p, e0=1e-5, phi_e=0.0), km, max_order, te_mode, lines) - x0
+    xc = model_tsa(replace(p, e0=1e-5, phi_e=0.5 * math.pi), km, max_order, te_mode,
+                   lines) - x0
+    a_mat = np.column_stack([_to_real(xs), _to_real(xc)])
+    (a, b), *_ = np.linalg.lstsq(a_mat, _to_real(meas - x0 - corr), rcond=None)
+    e0 = 1e-5 * math.hypot(a, b)
+    return max(e0, 1e-9), math.atan2(b, a)
+
+
+def _fit_one(meas: NDArray[np.complex128], p0: ModelParameters, km: NDArray[np.float64],
+             max_order: int, te_mode: str, lines: int, params: Sequence[FitParameter],
+             base: dict[str, float], start: dict[str, float],
+             correction: NDArray[np.complex128] | None
+             ) -> tuple[dict[str, float], NDArray[np.float64], NDArray[np.float64], int]:
+    """Least squares of one model; returns (values, residual vector, Jacobian, evaluations)."""
+    from scipy.optimize import least_squares
+
+    scale = float(np.linalg.norm(meas))
+    corr = np.zeros_like(meas) if correction is None else correction
+    failed = np.full(2 * meas.size, 10.0 / math.sqrt(2 * meas.size))
+
+    def to_values(u: NDArray[np.float64]) -> dict[str, float]:
+        return {fp.key: (base[fp.key] * math.exp(ui) if fp.log and not fp.absolute
+                         else math.exp(ui) if fp.log else float(ui))
+                for fp, ui in zip(params, u)}
+
+    def to_u(values: dict[str, float]) -> NDArray[np.float64]:
+        return np.array([math.log(values[fp.key] / base[fp.key])
+                         if fp.log and not fp.absolute else
+                         math.log(values[fp.key]) if fp.log else values[fp.key]
+                         for fp in params])
+
+    # The prior (module docstring, "Priors"): rows sigma_c (u - u_base) / prior, sigma_c the
+    # noise of one residual component, measured at the orders that are not mesh harmonics.
+    k = np.arange(1, max_order + 1)
+    noise = _to_real(meas[k % p0.n1 != 0]) / scale
+    sigma_c = float(np.sqrt(np.mean(noise ** 2))) if noise.size else 0.0
+    u_base = to_u(base)
+    w_prior = np.array([sigma_c / fp.prior if fp.prior else 0.0 for fp in params])
+    failed = np.concatenate([failed, np.zeros(len(params))])
+
+    def resid(u: NDArray[np.float64]) -> NDArray[np.float64]:
+        try:
+            z = model_tsa(_apply(p0, to_values(u)), km, max_order, te_mode, lines) + corr
+        except FloatingPointError:
+            return failed
+        return np.concatenate([_to_real(z - meas) / scale, w_prior * (u - u_base)])
+
+    start = dict(start)
+    keys = {fp.key for fp in params}
+    if correction is None and {'model.mesh_error_amplitude',
+                               'model.mesh_error_phase_deg'} <= keys:
+        e0, phi = _linear_error_start(meas, _apply(p0, start), km, max_order, te_mode,
+                                      lines, corr)
+        start['model.mesh_error_amplitude'] = e0
+        start['model.mesh_error_phase_deg'] = phi
+    lo = np.array([math.log(fp.lower) if fp.log else fp.lower for fp in params])
+    hi = np.array([math.log(fp.upper) if fp.log else fp.upper for fp in params])
+    u0 = np.clip(to_u(start), lo + 1e-9, hi - 1e-9)
+    sol = least_squares(resid, u0, bounds=(lo, hi), diff_step=1e-4, xtol=1e-6,
+                        ftol=1e-8, max_nfev=100)
+    evals = int(sol.nfev) + int(sol.njev or 0) * len(params)
+    return to_values(sol.x), sol.fun[:-len(params)], sol.jac, evals
+
+
+def _covariance(r: NDArray[np.float64], jac: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Gauss-Newton covariance s^2 (J^T J)^+ with s^2 = ||r||^2 / (m - n).
+
+    ``r`` is the data part of the residual (m components); ``jac`` has the prior rows too.
+    """
+    m, n = r.size, jac.shape[1]
+    s2 = float(r @ r) / max(m - n, 1)
+    return s2 * np.linalg.pinv(jac.T @ jac, rcond=1e-12)
+
+
+def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
+            params: Sequence[FitParameter] = FIT_PARAMETERS,
+            models: Sequence[tuple[str, str]] = CANDIDATE_MODELS,
+            progress: Callable[[str], None] | None = None) -> CalibrationResult:
+    """Fit the model's unknowns to a healthy TSA (see the module docstring).
+
+    Args:
+        baseline: The healthy recording's TSA and speed (:func:`healthy_baseline`).
+        rig: The base rig (start values; geometry, material, stiffnesses kept).
+        max_order: Highest shaft order fitted; None = 4 N1 (the monitor's band limit).
+        params: Unknowns fitted.
+        models: (te_mode, coupling) candidates.
+        progress: Called with a short text after each stage.
+
+    Returns:
+        The :class:`CalibrationResult`.
+    """
+    from gear_sim.encoder import CounterSettings
+    from gear_sim.equations import ModelParameters, km_grid, stiffness_function
+    from gear_te_monitor.curves import simulated_tsa
+
+    n1 = rig.pinion.teeth
+    order = 4 * n1 if max_order is None else int(max_order)
+    at_speed = rig.with_values({'operation.pinion_speed_rpm': baseline.pinion_speed_rpm})
+    meas = orders(baseline.tsa, order)
+    km = km_grid(stiffness_function(at_speed, None, None), FIT_STEPS)
+    lines = rig.encoder.lines
+    base = _base_values(at_speed)
+    evals = 0
+    fits: dict[tuple[str, str], tuple[dict[str, float], float]] = {}
+    for te_mode, coupling in models:
+        p0 = replace(ModelParameters.from_rig(at_speed), coupling=coupling)
+        values, r, _, n = _fit_one(meas, p0, km, order, te_mode, lines, params, base,
+                                   base, None)
+        evals += n
+        fits[(te_mode, coupling)] = (values, float(np.linalg.norm(r)))
+        if progress:
+            progress(f'{te_mode}/{coupling}: residual {np.linalg.norm(r):.4f}')
+    (te_mode, coupling), (values, _) = min(fits.items(), key=lambda kv: kv[1][1])
+    p0 = replace(ModelParameters.from_rig(at_speed), coupling=coupling)
+    fitted = at_speed
+    r = jac = None
+    # Defect correction with the exact noise-free chain (module docstring), twice.
+    for _ in range(2):
+        fitted = at_speed.with_values({**_rig_values(values), 'model.te_mode': te_mode,
+                                       'model.coupling': coupling})
+        exact = orders(simulated_tsa(fitted, 0.0, 1, 0, counter=CounterSettings.ideal()),
+                       order)
+        fast = model_tsa(_apply(p0, values), km, order, te_mode, lines)
+        values, r, jac, n = _fit_one(meas, p0, km, order, te_mode, lines, params, base,
+                                     values, exact - fast)
+        evals += n
+    assert r is not None and jac is not None
+    fitted = at_speed.with_values({**_rig_values(values), 'model.te_mode': te_mode,
+                                   'model.coupling': coupling})
+    residual = float(np.linalg.norm(r))
+    cov = _covariance(r, jac)
+    sig = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    shown = _rig_values(values)
+    unc: dict[str, float] = {}
+    for fp, s in zip(params, sig):
+        unc[fp.key] = float(values[fp.key] * s) if fp.log else float(math.degrees(s))
+    # Noise floor: the rig's counter on the fitted model over the same revolutions.
+    # The counter alone: a graduation error in the base rig is not noise, so it is left out.
+    counter_only = fitted.with_values({'encoder.graduation_error': 0.0})
+    exact = simulated_tsa(counter_only, 0.0, 1, 0, counter=CounterSettings.ideal())
+    floors = []
+    # The simulated stream can start between index pulses and lose a revolution: simulate
+    # two fewer and scale the rms as 1/sqrt(revolutions) (averaging white counter noise).
+    n_sim = max(baseline.revolutions - 2, 1)
+    for seed in NOISE_SEEDS:
+        noisy = simulated_tsa(counter_only, 0.0, n_sim, seed)
+        floors.append(np.linalg.norm(orders(noisy - exact, order)) / np.linalg.norm(meas)
+                      * math.sqrt(n_sim / baseline.revolutions))
+    noise = float(np.sqrt(np.mean(np.square(floors))))
+    threshold = max(POOR_FACTOR * noise, POOR_MIN)
+    status = 'ok' if residual <= threshold else 'poor'
+    warning = ''
+    if status == 'poor':
+        warning = _what_did_not_fit(r, meas, n1, order, residual, noise)
+    if progress:
+        progress(f'chosen {te_mode}/{coupling}: residual {residual:.4f}, noise floor '
+                 f'{noise:.4f}')
+    return CalibrationResult(
+        rig=fitted, values={k: float(v) for k, v in shown.items()}, uncertainties=unc,
+        residual=residual, noise_floor=noise, threshold=threshold, status=status,
+        te_mode=te_mode, coupling=coupling,
+        candidates={f'{m}/{c}': res for (m, c), (_, res) in fits.items()},
+        warning=warning, evaluations=evals)
+
+
+def _what_did_not_fit(r: NDArray[np.float64], meas: NDArray[np.complex128], n1: int,
+                      order: int, residual: float, noise: float) -> str:
+    """One line: where the misfit lies (mesh harmonics or pinion-synchronous orders)."""
+    half = r.size // 2
+    z = r[:half] + 1j * r[half:]
+    k = np.arange(1, order + 1)
+    mesh = float(np.linalg.norm(z[k % n1 == 0]))
+    other = float(np.linalg.norm(z[k % n1 != 0]))
+    where = ('at the mesh harmonics (the model\'s mesh response: te_mode, coupling, '
+             'damping, e(t) or the structure)' if mesh >= other else
+             'at orders that are not mesh harmonics (pinion-synchronous content the model '
+             'lacks: encoder graduation error, run-out, a tooth-to-tooth profile error)')
+    return (f'calibration poor: residual {residual:.3f} > {POOR_FACTOR:g} x noise floor '
+            f'{noise:.3f}; the misfit lies {where}')
+
+
+# --------------------------------------------------------------------------- outputs
+
+
+def tsa_sha256(x: NDArray[np.float64]) -> str:
+    """sha256 of a TSA's float64 little-endian bytes (the baseline's content hash)."""
+    return hashlib.sha256(np.ascontiguousarray(x, dtype='<f8').tobytes()).hexdigest()
+
+
+def content_sha256(path: str | os.PathLike[str]) -> str:
+    """sha256 of a recording's content: a file's bytes, or a directory's files in order.
+
+    For a directory (a rosbag2 bag) every regular file below it is hashed with its relative
+    path, in sorted order, so the hash names the content, not the location.
+    """
+    p = Path(path)
+    h = hashlib.sha256()
+    files = [p] if p.is_file() else sorted(f for f in p.rglob('*') if f.is_file())
+    for f in files:
+        if p.is_dir():
+            h.update(str(f.relative_to(p)).encode('utf-8') + b'\0')
+        with open(f, 'rb') as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b''):
+                h.update(chunk)
+    return h.hexdigest()
+
+
+def calibration_section(result: CalibrationResult, baseline: HealthyBaseline,
+                        baseline_file: str, recording_name: str, recording_sha: str,
+                        base_source: str = '') -> dict[str, Any]:
+    """The ``calibration:`` section of the rig file (also the JSON report's top level).
+
+    Args:
+        result: The fit.
+        baseline: The healthy TSA behind it.
+        baseline_file: The baseline file's name, relative to the rig file.
+        recording_name: Name of the healthy recording.
+        recording_sha: :func:`content_sha256` of it.
+        base_source: The base rig file.
+    """
+    op = result.rig.operation
+    return {
+        'status': result.status,
+        'residual': round(result.residual, 6),
+        'noise_floor': round(result.noise_floor, 6),
+        'threshold': round(result.threshold, 6),
+        'te_mode': result.te_mode,
+        'coupling': result.coupling,
+        'parameters': {k: {'value': float(result.values[k]),
+                           'uncertainty': float(result.uncertainties[k])}
+                       for k in result.values},
+        'operating_point': {'pinion_speed_rpm': float(op.pinion_speed_rpm),
+                            'power': float(op.power)},
+        'recording': {'name': recording_name, 'sha256': recording_sha},
+        'baseline': {'file': baseline_file, 'sha256': tsa_sha256(baseline.tsa),
+                     'revolutions': int(baseline.revolutions)},
+        'base_rig': base_source or '<default>',
+        'warning': result.warning,
+    }
+
+
+def baseline_path_for(out_yaml: str | os.PathLike[str]) -> Path:
+    """The baseline file written beside a calibrated rig file.
+
+    ``CAL.yaml`` -> ``CAL.baseline.npz``.
+    """
+    from gear_rig.calibration import BASELINE_SUFFIX
+
+    p = Path(out_yaml)
+    return p.with_name(p.stem + BASELINE_SUFFIX)
+
+
+def write_calibrated_rig(out_yaml: str | os.PathLike[str], result: CalibrationResult,
+                         baseline: HealthyBaseline, recording: str | os.PathLike[str],
+                         base_source: str = '') -> tuple[Path, Path, dict[str, Any]]:
+    """Write the calibrated rig file and its baseline beside it; check it loads back.
+
+    The YAML is the fitted rig (every key explicit, :meth:`Rig.to_dict`) plus the
+    ``calibration:`` section, whose ``baseline.file`` is the baseline's name relative to the
+    YAML, so the pair can be moved together.
+
+    Returns:
+        (yaml path, baseline path, the calibration section).
+
+    Raises:
+        gear_rig.rig.RigError: The written file does not load back (a bug, not bad input).
+    """
+    import yaml
+
+    from gear_rig.calibration import write_baseline
+    from gear_rig.rig import load_rig
+
+    out = Path(out_yaml)
+    bl_path = baseline_path_for(out)
+    rig = result.rig
+    write_baseline(bl_path, baseline.tsa, lines=rig.encoder.lines,
+                   pinion_teeth=rig.pinion.teeth, gear_teeth=rig.gear.teeth,
+                   pinion_speed_rpm=rig.operation.pinion_speed_rpm, power=rig.operation.power,
+                   revolutions=baseline.revolutions)
+    rec = Path(recording)
+    section = calibration_section(result, baseline, bl_path.name, rec.name,
+                                  content_sha256(rec), base_source)
+    doc = rig.to_dict()
+    doc['calibration'] = section
+    header = (f'# Calibrated rig: {rig.gearbox_name} fitted by `calibrate` to the healthy '
+              f'recording {rec.name}.\n# Status {result.status}, residual '
+              f'{result.residual:.4f} (noise floor {result.noise_floor:.4f}). The baseline '
+              f'TSA is {bl_path.name}, beside this file.\n')
+    tmp = out.with_name(f'.{out.name}.tmp')
+    tmp.write_text(header + yaml.safe_dump(doc, sort_keys=False, default_flow_style=False),
+                   encoding='utf-8')
+    os.replace(tmp, out)
+    load_rig(out)
+    return out, bl_path, section
