@@ -92,7 +92,8 @@ class Calibration:
         power: Load of that operating point [W].
         recording_name: The healthy recording.
         recording_sha256: Its content hash.
-        baseline_file: The baseline file as written in the rig file.
+        baseline_file: The baseline file as written in the rig file (not compared: the
+            location is not the content).
         baseline_sha256: sha256 of the baseline TSA's float64 bytes.
         baseline_revolutions: Revolutions averaged into the baseline.
         base_rig: The rig file the fit started from.
@@ -112,9 +113,9 @@ class Calibration:
     power: float
     recording_name: str
     recording_sha256: str
-    baseline_file: str
-    baseline_sha256: str
-    baseline_revolutions: int
+    baseline_file: str = field(compare=False)
+    baseline_sha256: str = ""
+    baseline_revolutions: int = 0
     base_rig: str = ""
     warning: str = ""
     baseline_path: str = field(default="", compare=False)

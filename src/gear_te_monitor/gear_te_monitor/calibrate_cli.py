@@ -8,10 +8,11 @@ Usage (contract)::
 The recording (anything :func:`gear_io.sources.open_recording` reads) goes through the
 monitor's chain (:func:`gear_te_monitor.calibration.healthy_baseline`); the model's
 unknowns are fitted to its TSA (:func:`gear_te_monitor.calibration.fit_rig`), and
-``CAL.yaml`` is written: a complete rig file that every ``--rig`` flag and ``rig``
-parameter accepts, with a ``calibration:`` section, and beside it ``CAL.baseline.npz``, the
-measured healthy TSA it refers to. ``--json`` writes a report whose top-level keys are those
-of the section (plus ``rig_file``, ``baseline_path``, ``candidates``, ``timing_s``).
+``CAL.yaml`` is written (:mod:`gear_te_monitor.calibration_file`): a complete rig file that
+every ``--rig`` flag and ``rig`` parameter accepts, with a ``calibration:`` section, and
+beside it ``CAL.baseline.npz``, the measured healthy TSA it refers to. ``--json`` writes a
+report whose top-level keys are those of the section (plus ``rig_file``, ``baseline_path``,
+``candidates``, ``evaluations``, ``speed_spread``, ``timing_s``).
 
 Exit status: 0 written (also for ``status: poor``, which adds one ``warning`` line on
 stderr saying what did not fit); 2 with one line on stderr for bad arguments, an unreadable
@@ -61,13 +62,8 @@ def build_parser() -> Parser:
 def _run(args: argparse.Namespace) -> int:
     from gear_io.sources import RecordingError, open_recording
     from gear_rig.rig import RigError
-    from gear_te_monitor.calibration import (
-        CalibrationError,
-        baseline_path_for,
-        fit_rig,
-        healthy_baseline,
-        write_calibrated_rig,
-    )
+    from gear_te_monitor.calibration import CalibrationError, fit_rig, healthy_baseline
+    from gear_te_monitor.calibration_file import baseline_path_for, write_calibrated_rig
 
     t0 = time.perf_counter()
     rec_path = Path(args.recording).expanduser()
