@@ -22,14 +22,15 @@ The fitted signal
 The measured TSA x (3600 samples, m/s) is compared in the shaft-order domain, orders
 1..``max_order`` (the monitor's band limit, default 4 N1; DC is dropped: the counter's ppm
 offset shifts it, and neither the crack's signature nor the localiser depends on it).
-The model signal is the noise-free steady state (:func:`gear_sim.dynamics.steady_state`,
-``Response.te_speed``) passed through the chain's own filter: eq. 20 measures the mean TE
-speed over each pinion interval, i.e. a one-sample box average whose centre lies half a
-sample later, ``X_k -> X_k exp(i pi k/M) sinc(k/M)``. What this fast form still misses of the
-real chain (the gear term interpolated at the pinion midpoints, eq. 20) is corrected by
-defect correction: after a fast fit, the exact noise-free chain
-(:func:`gear_te_monitor.curves.simulated_tsa` with ideal encoders) is run once at the optimum,
-its difference to the fast form is added as a fixed term, and the fit is repeated.
+The model signal is the noise-free steady state (:func:`gear_sim.dynamics.steady_state`)
+measured as the chain measures it (:func:`chain_tsa`: edge times where the encoder angles
+reach their lines, pinion interval means, gear knots interpolated at the pinion midpoints,
+eq. 20), vectorised over one revolution: 25-30 ms an evaluation, within 0.1 % of the full
+encoder simulation. (A plain filter of ``Response.te_speed`` misses the sample-time shift
+by the static angle deviation, 3 % of the signal.) What remains is removed by defect
+correction: after the fit, the exact noise-free chain (:func:`gear_te_monitor.curves.
+simulated_tsa` with ideal encoders) is run once at the optimum, its difference to the fast
+form is added as a fixed term, and the fit is repeated from there.
 
 Residual and status
 -------------------
@@ -37,7 +38,7 @@ Residual and status
 misfit of the band-limited TSA, Parseval). A perfect model still leaves the counter noise of
 an n-revolution TSA; that ``noise_floor`` is estimated by simulating the rig's counter at the
 fitted model over the same number of revolutions (two seeds, rms). The fit is ``ok`` when
-``residual <= POOR_FACTOR * noise_floor`` (and ``<= POOR_MIN`` whatever the floor); above it
+``residual <= max(POOR_FACTOR * noise_floor, POOR_MIN)``; above it
 the healthy signal holds something the model family cannot explain (a graduation error, a
 profile error, a different structure) and the status is ``poor``. POOR_FACTOR = 2: with a
 right model the residual is the noise floor itself (measured 0.9-1.1 x on the five
@@ -90,7 +91,7 @@ __all__ = [
     'CalibrationResult',
     'FitParameter',
     'HealthyBaseline',
-    'chain_filter',
+    'chain_tsa',
     'fit_rig',
     'healthy_baseline',
     'model_tsa',
@@ -98,8 +99,10 @@ __all__ = [
 
 POOR_FACTOR = 2.0
 """Status ``poor`` when the residual exceeds this multiple of the healthy noise floor."""
-POOR_MIN = 0.01
-"""The residual is never called poor below this (a 1 % misfit does not move an indicator)."""
+POOR_MIN = 1e-4
+"""The residual is never called poor below this (a misfit of 1e-4 of the signal is far
+below any indicator's resolution). Not more: a lightly damped kinematic rig's TSA is so
+large that its counter noise floor is 2e-4, and a 0.6 % misfit there already ruins depths."""
 SPEED_RANGE_RPM = (200.0, 20000.0)
 """Pinion speeds a calibration accepts [rpm]: the simulator's upper bound
 (``gear_sim.scenario.MAX_SPEED_RPM``) and 200 rpm, below which the model's explicit RK4
@@ -208,36 +211,67 @@ def _rig_values(values: dict[str, float]) -> dict[str, float]:
 # --------------------------------------------------------------------------- signals
 
 
-def chain_filter(x: NDArray[np.float64], max_order: int,
-                 lines: int) -> NDArray[np.complex128]:
-    """Orders 1..max_order of a point-sampled revolution as the eq.-20 chain measures it.
-
-    The chain reports the mean TE speed over each pinion interval [i, i+1] of an encoder of
-    ``lines`` lines (sample i of the TSA sits at (i + 1/2) 2 pi / lines), so each order k of
-    the point samples is multiplied by exp(i pi k / lines) sinc(k / lines).
-
-    Args:
-        x: Point samples of one revolution at theta_i = i 2 pi / x.size.
-        max_order: Highest shaft order kept.
-        lines: Encoder lines (the TSA's samples per revolution).
-
-    Returns:
-        The complex Fourier coefficients (rfft / size) at orders 1..max_order.
-    """
-    k = np.arange(1, max_order + 1)
-    spec = np.fft.rfft(x)[1:max_order + 1] / x.size
-    return spec * np.exp(1j * np.pi * k / lines) * np.sinc(k / lines)
-
-
 def orders(x: NDArray[np.float64], max_order: int) -> NDArray[np.complex128]:
     """Orders 1..max_order of a measured (chain) revolution (rfft / size)."""
     arr = np.asarray(x, dtype=np.float64)
     return np.fft.rfft(arr)[1:max_order + 1] / arr.size
 
 
-FIT_STEPS = 3600
-"""RK4 steps per revolution of the fast model (half the curves' 7200: twice as fast; the
-step error, 2e-3 to 7e-3 relative, is removed by the defect correction)."""
+FIT_STEPS = 7200
+"""RK4 steps per revolution of the fast model, as the curves' steady state (7200)."""
+
+
+def _periodic(t: NDArray[np.float64], grid: NDArray[np.float64], values: NDArray[np.float64],
+              period: float) -> NDArray[np.float64]:
+    """Linear interpolation of a ``period``-periodic signal sampled on ``grid`` (from 0)."""
+    g = np.append(grid, period)
+    v = np.append(values, values[0])
+    return np.interp(np.mod(t, period), g, v)
+
+
+def _edge_times(phi: NDArray[np.float64], omega: float, grid: NDArray[np.float64],
+                dev: NDArray[np.float64], period: float) -> NDArray[np.float64]:
+    """Times at which omega t + dev(t) reaches the angles ``phi`` (fixed point, 4 passes)."""
+    t = phi / omega
+    for _ in range(4):
+        t = (phi - _periodic(t, grid, dev, period)) / omega
+    return t
+
+
+def chain_tsa(response: object, lines: int, te_mode: str) -> NDArray[np.float64]:
+    """The eq.-20 TE speed of one steady revolution as the encoders and chain measure it.
+
+    The chain's own arithmetic on noise-free edges, vectorised for one revolution: pinion
+    edges where the encoder angle Omega_p t + dev_p(t) reaches k 2 pi / lines, the pinion
+    term R_p Delta theta / Delta t_1; gear edges likewise, gear knots Delta theta / Delta t_2
+    at their time midpoints, interpolated linearly at the pinion interval midpoints (eq. 20,
+    ``te_core``/``te_gear``). The static and dynamic angle deviations thus shift and modulate
+    the sample times exactly as in the encoders (a mean pinion deviation of 5e-4 rad alone
+    turns the mesh harmonic's phase by 1.2 deg, a 3 % misfit, if it is ignored).
+
+    Args:
+        response: A one-revolution :class:`gear_sim.dynamics.Response` (steady state).
+        lines: Encoder lines of both shafts.
+        te_mode: ``mesh`` or ``kinematic`` (what the encoders replay).
+
+    Returns:
+        TE speed [m/s] at the ``lines`` pinion intervals of the revolution (sample i at
+        pinion angle (i + 1/2) 2 pi / lines).
+    """
+    ea = response.encoder_angles(te_mode)  # type: ignore[attr-defined]
+    prm = response.params  # type: ignore[attr-defined]
+    dth = 2.0 * math.pi / lines
+    period = ea.period
+    tp = _edge_times(np.arange(lines + 1) * dth, ea.omega_p, ea.t, ea.dev_p, period)
+    dt1 = np.diff(tp)
+    tm = tp[:-1] + 0.5 * dt1
+    lo = (ea.omega_g * tm[0] + ea.dev_g.min()) / dth - 3.0
+    hi = (ea.omega_g * tm[-1] + ea.dev_g.max()) / dth + 3.0
+    tg = _edge_times(np.arange(math.floor(lo), math.ceil(hi) + 1) * dth, ea.omega_g, ea.t,
+                     ea.dev_g, period)
+    dt2 = np.diff(tg)
+    wg = np.interp(tm, tg[:-1] + 0.5 * dt2, dth / dt2)
+    return prm.r_p * dth / dt1 - prm.r_g * wg
 
 
 def model_tsa(p: ModelParameters, km: NDArray[np.float64], max_order: int,
@@ -262,10 +296,10 @@ def model_tsa(p: ModelParameters, km: NDArray[np.float64], max_order: int,
         with np.errstate(all='raise'):
             r = steady_state(params=replace(p, te_mode=te_mode), km=km, steps_per_rev=steps,
                              store_every=1)
-            te = r.te_speed(te_mode)
+            te = chain_tsa(r, lines, te_mode)
     except (np.linalg.LinAlgError, FloatingPointError, ValueError) as exc:
         raise FloatingPointError(str(exc)) from exc
-    return chain_filter(te, max_order, lines)
+    return orders(te, max_order)
 
 
 def _to_real(z: NDArray[np.complex128]) -> NDArray[np.float64]:
@@ -404,21 +438,35 @@ class CalibrationResult:
 
 def _linear_error_start(meas: NDArray[np.complex128], p: ModelParameters,
                         km: NDArray[np.float64], max_order: int, te_mode: str,
-                        lines: int, corr: NDArray[np.complex128]) -> tuple[float, float]:
+                        lines: int, corr: NDArray[np.complex128]
+                        ) -> tuple[float, float, float]:
     """e0 and phi_e [m, rad] that fit best with the other parameters held (linear LSQ).
 
     The steady state is linear in the forcing and e(t) = e0 sin(w t + phi) = a sin(w t) +
     b cos(w t), so the TSA is X0 + a Xs + b Xc: three solves, one linear fit. It starts the
     nonlinear fit in the right basin of the periodic phase.
+
+    Returns:
+        (e0, phi_e, the misfit norm left), the misfit inf when the model is unstable.
     """
-    x0 = model_tsa(replace(p, e0=0.0), km, max_order, te_mode, lines)
-    xs = model_tsa(replace(p, e0=1e-5, phi_e=0.0), km, max_order, te_mode, lines) - x0
-    xc = model_tsa(replace(p, e0=1e-5, phi_e=0.5 * math.pi), km, max_order, te_mode,
-                   lines) - x0
+    try:
+        x0 = model_tsa(replace(p, e0=0.0), km, max_order, te_mode, lines)
+        xs = model_tsa(replace(p, e0=1e-5, phi_e=0.0), km, max_order, te_mode, lines) - x0
+        xc = model_tsa(replace(p, e0=1e-5, phi_e=0.5 * math.pi), km, max_order, te_mode,
+                       lines) - x0
+    except FloatingPointError:
+        return p.e0, p.phi_e, math.inf
     a_mat = np.column_stack([_to_real(xs), _to_real(xc)])
-    (a, b), *_ = np.linalg.lstsq(a_mat, _to_real(meas - x0 - corr), rcond=None)
+    rhs = _to_real(meas - x0 - corr)
+    (a, b), *_ = np.linalg.lstsq(a_mat, rhs, rcond=None)
     e0 = 1e-5 * math.hypot(a, b)
-    return max(e0, 1e-9), math.atan2(b, a)
+    misfit = float(np.linalg.norm(rhs - a_mat @ np.array([a, b])))
+    return max(e0, 1e-9), math.atan2(b, a), misfit
+
+
+DAMPING_STARTS = (0.05, 0.2, 1.0)
+"""Damping ratios tried (both ratios, every pair, besides the start) before the nonlinear fit:
+a lightly damped rig (zeta 0.07) and the paper's zeta = 1 lie in different basins."""
 
 
 def _fit_one(meas: NDArray[np.complex128], p0: ModelParameters, km: NDArray[np.float64],
@@ -464,10 +512,25 @@ def _fit_one(meas: NDArray[np.complex128], p0: ModelParameters, km: NDArray[np.f
     keys = {fp.key for fp in params}
     if correction is None and {'model.mesh_error_amplitude',
                                'model.mesh_error_phase_deg'} <= keys:
-        e0, phi = _linear_error_start(meas, _apply(p0, start), km, max_order, te_mode,
-                                      lines, corr)
-        start['model.mesh_error_amplitude'] = e0
-        start['model.mesh_error_phase_deg'] = phi
+        # Coarse start: the damping pairs of DAMPING_STARTS (with e(t) solved linearly at
+        # each), the best misfit wins.
+        damping = [k for k in ('model.mesh_damping_ratio', 'model.bearing_damping_ratio')
+                   if k in keys]
+        trials = [dict(start)]
+        for zm in DAMPING_STARTS:
+            for zb in DAMPING_STARTS:
+                t = dict(start)
+                t.update(dict(zip(damping, (zm, zb))))
+                if t not in trials:
+                    trials.append(t)
+        best = math.inf
+        for t in trials:
+            e0, phi, misfit = _linear_error_start(meas, _apply(p0, t), km, max_order,
+                                                  te_mode, lines, corr)
+            if misfit < best:
+                best = misfit
+                start = dict(t, **{'model.mesh_error_amplitude': e0,
+                                   'model.mesh_error_phase_deg': phi})
     lo = np.array([math.log(fp.lower) if fp.log else fp.lower for fp in params])
     hi = np.array([math.log(fp.upper) if fp.log else fp.upper for fp in params])
     u0 = np.clip(to_u(start), lo + 1e-9, hi - 1e-9)
@@ -529,8 +592,9 @@ def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
     p0 = replace(ModelParameters.from_rig(at_speed), coupling=coupling)
     fitted = at_speed
     r = jac = None
-    # Defect correction with the exact noise-free chain (module docstring), twice.
-    for _ in range(2):
+    # Defect correction with the exact noise-free chain (module docstring): one pass, the
+    # fast chain is within 0.1 % of it.
+    for _ in range(1):
         fitted = at_speed.with_values({**_rig_values(values), 'model.te_mode': te_mode,
                                        'model.coupling': coupling})
         exact = orders(simulated_tsa(fitted, 0.0, 1, 0, counter=CounterSettings.ideal()),
