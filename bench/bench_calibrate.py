@@ -11,7 +11,7 @@ never the calibration seed) are diagnosed through the monitor's chain with the n
 file (its curves) and with the calibrated one (its baseline-carrying curves). Printed: mean
 error (bias) and seed-to-seed standard deviation of the combined depth, before and after.
 
-Run: ``source scripts/env.sh && python bench/bench_calibrate.py [--seeds N]`` (needs
+Run: ``source scripts/env.sh && python bench/bench_calibrate.py [--seeds N] [--extra]`` (needs
 ``make build``; curves are cached in a temporary directory, so the nominal curves are built
 once per run).
 """
@@ -40,6 +40,10 @@ PERTURBED = {
     'mesh error x2': {'model.mesh_error_amplitude': 2.0e-5},
     'gear inertia -20 %': {'gear.inertia': 5.808e-3 * 0.8},
 }
+EXTRA = {
+    '`paper` coupling': {'model.coupling': 'paper'},
+    '`physical` preset': {'model.preset': 'physical'},
+}
 DEPTHS = (0.4, 0.8)
 CAL_SEED = 11
 TARGET_S = 60.0
@@ -54,6 +58,8 @@ def main() -> None:
     """Print the before/after table and the calibrate wall times."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--seeds', type=int, default=4, help='test seeds per depth (default 4)')
+    ap.add_argument('--extra', action='store_true',
+                    help='also the `paper` coupling and the `physical` preset')
     args = ap.parse_args()
     base = load_rig()
     settings = MonitorSettings()
@@ -62,9 +68,10 @@ def main() -> None:
     cache = work / 'cache'
     nominal = CurvesSpec(base, order, cache).get().curves
     rows, times = [], []
-    for name, values in PERTURBED.items():
+    rigs = dict(PERTURBED, **(EXTRA if args.extra else {}))
+    for name, values in rigs.items():
         true = base.with_values(values)
-        d = work / name.replace(' ', '_').replace('%', 'pc')
+        d = work / name.replace(' ', '_').replace('%', 'pc').replace('`', '')
         d.mkdir()
         healthy = d / 'healthy'
         write_bag(healthy, _stream(true, 0.0, CAL_SEED))

@@ -13,7 +13,7 @@ PACKAGES = ('gear_msgs', 'gear_msgs_py', 'gear_runtime', 'gear_rig', 'gear_io', 
 CONTRACT_EXECUTABLES = {
     'gear_sim': ('sim', 'make_bag'),
     'gear_encoder_bridge': ('replay', 'live'),
-    'gear_te_monitor': ('monitor', 'diagnose', 'curves', 'estimate_depth'),
+    'gear_te_monitor': ('monitor', 'diagnose', 'curves', 'estimate_depth', 'calibrate'),
 }
 
 pytestmark = pytest.mark.skipif(not INSTALL.is_dir(), reason='no install tree (run make build)')

@@ -464,6 +464,10 @@ def _linear_error_start(meas: NDArray[np.complex128], p: ModelParameters,
     return max(e0, 1e-9), math.atan2(b, a), misfit
 
 
+SCREEN_NFEV = 12
+"""Function evaluations of a candidate's screening fit."""
+SCREEN_RATIO = 2.0
+"""Candidates whose screening residual is within this factor of the best are fitted fully."""
 DAMPING_STARTS = (0.05, 0.2, 1.0)
 """Damping ratios tried (both ratios, every pair, besides the start) before the nonlinear fit:
 a lightly damped rig (zeta 0.07) and the paper's zeta = 1 lie in different basins."""
@@ -472,9 +476,13 @@ a lightly damped rig (zeta 0.07) and the paper's zeta = 1 lie in different basin
 def _fit_one(meas: NDArray[np.complex128], p0: ModelParameters, km: NDArray[np.float64],
              max_order: int, te_mode: str, lines: int, params: Sequence[FitParameter],
              base: dict[str, float], start: dict[str, float],
-             correction: NDArray[np.complex128] | None
+             correction: NDArray[np.complex128] | None, max_nfev: int = 100
              ) -> tuple[dict[str, float], NDArray[np.float64], NDArray[np.float64], int]:
-    """Least squares of one model; returns (values, residual vector, Jacobian, evaluations)."""
+    """Least squares of one model; returns (values, residual vector, Jacobian, evaluations).
+
+    ``correction`` None starts from the damping grid (first fit of a candidate); an array
+    (zeros included) is the defect-correction term and the fit starts at ``start``.
+    """
     from scipy.optimize import least_squares
 
     scale = float(np.linalg.norm(meas))
@@ -535,7 +543,7 @@ def _fit_one(meas: NDArray[np.complex128], p0: ModelParameters, km: NDArray[np.f
     hi = np.array([math.log(fp.upper) if fp.log else fp.upper for fp in params])
     u0 = np.clip(to_u(start), lo + 1e-9, hi - 1e-9)
     sol = least_squares(resid, u0, bounds=(lo, hi), diff_step=1e-4, xtol=1e-6,
-                        ftol=1e-8, max_nfev=100)
+                        ftol=1e-8, max_nfev=max_nfev)
     evals = int(sol.nfev) + int(sol.njev or 0) * len(params)
     return to_values(sol.x), sol.fun[:-len(params)], sol.jac, evals
 
@@ -580,14 +588,24 @@ def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
     base = _base_values(at_speed)
     evals = 0
     fits: dict[tuple[str, str], tuple[dict[str, float], float]] = {}
+    # Screening: every candidate from its damping grid, a short fit; then the full fit of
+    # those within SCREEN_RATIO of the best (a wrong TE model stays far off: 0.11 vs 0.016).
     for te_mode, coupling in models:
         p0 = replace(ModelParameters.from_rig(at_speed), coupling=coupling)
         values, r, _, n = _fit_one(meas, p0, km, order, te_mode, lines, params, base,
-                                   base, None)
+                                   base, None, max_nfev=SCREEN_NFEV)
         evals += n
         fits[(te_mode, coupling)] = (values, float(np.linalg.norm(r)))
+    best = min(res for _, res in fits.values())
+    for (te_mode, coupling), (values, res) in list(fits.items()):
+        if res <= SCREEN_RATIO * best:
+            p0 = replace(ModelParameters.from_rig(at_speed), coupling=coupling)
+            values, r, _, n = _fit_one(meas, p0, km, order, te_mode, lines, params, base,
+                                       values, np.zeros_like(meas))
+            evals += n
+            fits[(te_mode, coupling)] = (values, float(np.linalg.norm(r)))
         if progress:
-            progress(f'{te_mode}/{coupling}: residual {np.linalg.norm(r):.4f}')
+            progress(f'{te_mode}/{coupling}: residual {fits[(te_mode, coupling)][1]:.4f}')
     (te_mode, coupling), (values, _) = min(fits.items(), key=lambda kv: kv[1][1])
     p0 = replace(ModelParameters.from_rig(at_speed), coupling=coupling)
     fitted = at_speed
