@@ -41,7 +41,7 @@ fitted model over the same number of revolutions (two seeds, rms). The fit is ``
 ``residual <= max(POOR_FACTOR * noise_floor, POOR_MIN)``; above it
 the healthy signal holds something the model family cannot explain (a graduation error, a
 profile error, a different structure) and the status is ``poor``. POOR_FACTOR = 2: with a
-right model the residual is the noise floor itself (measured 0.9-1.1 x on the five
+right model the residual is the noise floor itself (measured 0.65-1.05 x on the seven
 perturbed rigs of issue 9), so twice the floor leaves room for its seed-to-seed spread while
 a misfit as large as the noise is already flagged.
 
