@@ -68,7 +68,7 @@ CHAIN_VERSION = 'chain-2'  # 2: seeds average over different windows of revoluti
 
 #: Version of the curve-building code. Bump it whenever a change would alter the curves, so
 #: that cached curves built by older code are not reused (it enters every cache file name).
-CURVES_CODE_VERSION = "2"  # 2: seed spread and correlation stored
+CURVES_CODE_VERSION = "3"  # 2: seed spread and correlation stored; 3: also for calibrated rigs
 
 #: Layout version of the .npz file written by :func:`save_curves`.
 _FILE_FORMAT = 1
@@ -451,7 +451,13 @@ def build_calibrated_curves(rig: Rig, max_order: int, depths: Sequence[float] = 
     So the rig's measured healthy state maps to depth 0 exactly, whatever the model lacks,
     and the model supplies only the crack-induced change, which is what the calibration
     made it right for. The counter noise is in x_healthy already; the model's change is
-    taken noise-free so it is not counted twice.
+    taken noise-free so it is not counted twice in the curve itself.
+
+    The curves' seed spread (what the estimator's 90 % interval is made of) is that of the
+    monitor's own measurement: for each seed, the counter noise of an ``n_avg``-revolution
+    TSA at the calibrated parameters (the noisy chain minus the noise-free one at the same
+    depth) is added to x(q), and the spread and residual correlation of the indicators over
+    the seeds are stored with the curves (values stay those of x(q)).
 
     Args:
         rig: A calibrated rig (``rig.calibration`` set).
@@ -459,10 +465,11 @@ def build_calibrated_curves(rig: Rig, max_order: int, depths: Sequence[float] = 
         depths: Crack depth ratios, increasing, ending at 1.
         n_avg: Revolutions of the monitor's TSA (recorded in the metadata; the baseline
             holds ``rig.calibration.baseline_revolutions``).
-        seeds: Unused (no noise is simulated); recorded in the metadata.
+        seeds: Counter-noise seeds of the spread (at least two for an interval).
         tooth: Cracked tooth of the simulated change.
         progress: ``progress(done, total)`` after each depth.
-        counter: Unused (the change is simulated with ideal encoders).
+        counter: Counter settings of the noise; default the rig's (the change itself is
+            simulated with ideal encoders).
     """
     from gear_sim.encoder import CounterSettings
 
@@ -472,22 +479,37 @@ def build_calibrated_curves(rig: Rig, max_order: int, depths: Sequence[float] = 
     depths = np.asarray(depths, dtype=np.float64)
     healthy = healthy_reference(rig)
     ideal = CounterSettings.ideal()
-    model0 = simulated_tsa(rig, 0.0, 1, 0, tooth, counter=ideal)
+    seeds = [int(x) for x in seeds]
+    cache: dict = {}
+    model0 = simulated_tsa(rig, 0.0, 1, 0, tooth, counter=ideal, response_cache=cache)
     values = {k: np.zeros(depths.size) for k in INDICATOR_KEYS}
+    samples = np.zeros((depths.size, len(seeds), len(INDICATOR_KEYS)))
+    total = depths.size * (1 + len(seeds))
     for i, q in enumerate(depths):
-        delta = 0.0 if q <= 0 else simulated_tsa(rig, float(q), 1, 0, tooth,
-                                                 counter=ideal) - model0
-        ind = indicators(band_limit(healthy + delta, max_order))
+        clean = model0 if q <= 0 else simulated_tsa(rig, float(q), 1, 0, tooth, counter=ideal,
+                                                    response_cache=cache)
+        x = healthy + (clean - model0)
+        ind = indicators(band_limit(x, max_order))
         for k in INDICATOR_KEYS:
             values[k][i] = ind[k]
+        for j, seed in enumerate(seeds):
+            noisy = simulated_tsa(rig, float(q), n_avg, depth_seed(seed, i), tooth,
+                                  counter=counter, response_cache=cache, skip=SEED_SKIP * j)
+            ind = indicators(band_limit(x + (noisy - clean), max_order))
+            samples[i, j] = [ind[k] for k in INDICATOR_KEYS]
         if progress:
-            progress(i + 1, depths.size)
+            progress((i + 1) * (1 + len(seeds)), total)
+    spread = correlation = None
+    if len(seeds) >= 2:
+        spread = {k: samples[:, :, n].std(axis=1, ddof=1) for n, k in enumerate(INDICATOR_KEYS)}
+        correlation = residual_correlation(samples)
     meta = {'rig_id': rig.rig_id, 'gearbox_name': rig.gearbox_name, 'n_avg': int(n_avg),
             'seeds': [int(s) for s in seeds], 'tooth': int(tooth),
             'te_mode': rig.model.te_mode, 'preset': rig.model.preset, 'chain': CHAIN_VERSION,
             'max_order': int(max_order), 'method': 'calibrated-baseline',
             'calibration_status': cal.status, 'baseline_sha256': cal.baseline_sha256}
-    return IndicatorCurves(depths=depths, values=values, metadata=meta)
+    return IndicatorCurves(depths=depths, values=values, metadata=meta, spread=spread,
+                           correlation=correlation, n_seeds=len(seeds))
 
 
 # --------------------------------------------------------------------------- one cache entry
@@ -562,10 +584,11 @@ class CurvesSpec:
     def simulations(self) -> int:
         """Simulations a build runs: depths times seeds (the progress total).
 
-        One per depth for a calibrated rig (:func:`build_calibrated_curves`).
+        A calibrated rig (:func:`build_calibrated_curves`) adds the noise-free change per
+        depth.
         """
         if self.rig.calibration is not None:
-            return len(self.depths)
+            return len(self.depths) * (1 + len(self.seeds))
         return len(self.depths) * len(self.seeds)
 
     def load(self) -> IndicatorCurves | None:
