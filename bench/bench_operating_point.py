@@ -139,9 +139,13 @@ def depth_errors(root: Path, cache: Path, seeds: int) -> None:
             all_after += after
 
             def stats(e: list) -> str:
+                n_none = sum(1 for x in e if not math.isfinite(x))
                 e = [x for x in e if math.isfinite(x)]
+                if not e:  # every estimate below the curves' resolution (depth NaN)
+                    return f'{"no depth":>11} {"":6} {"":6}' + f' ({n_none} none)'
                 sd = statistics.stdev(e) if len(e) > 1 else math.nan
-                return f'{np.mean(e):+11.3f} {sd:6.3f} {np.max(np.abs(e)):6.3f}'
+                none = f' ({n_none} none)' if n_none else ''
+                return f'{np.mean(e):+11.3f} {sd:6.3f} {np.max(np.abs(e)):6.3f}{none}'
 
             print(f'   {speed:5.0f} {depth:4.1f}  {stats(before)}   {stats(after)[1:]}  '
                   f'{hits}/{seeds}')
