@@ -56,6 +56,15 @@ def installed_executable(pkg: str, exe: str) -> Path:
     return REPO / 'install' / pkg / 'lib' / pkg / exe
 
 
+@pytest.fixture(scope='session')
+def executable():
+    """:func:`installed_executable` as a fixture, for tests that cannot import this module.
+
+    (``from conftest import ...`` finds whichever ``conftest.py`` comes first on sys.path.)
+    """
+    return installed_executable
+
+
 class Processes:
     """Starts child processes and stops all of them at teardown."""
 

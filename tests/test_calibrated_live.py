@@ -16,14 +16,13 @@ import pytest
 
 pytest.importorskip('gear_msgs.msg', reason='gear_msgs is not built (run make build)')
 
-from conftest import installed_executable  # noqa: E402
 from gear_msgs_py.diagnosis import WARN  # noqa: E402
 
 TRUE_DEPTH = 0.8
 
 
 @pytest.fixture(scope='module')
-def calibrated(tmp_path_factory):
+def calibrated(tmp_path_factory, executable):
     """(perturbed rig file, calibrated rig file) made by make_bag and the calibrate CLI."""
     from gear_rig.rig import load_rig
 
@@ -37,7 +36,7 @@ def calibrated(tmp_path_factory):
                     '0', '--revolutions', '20', '--seed', '11', '--rig', str(rig_file)],
                    check=True, capture_output=True, timeout=300)
     cal = root / 'cal.yaml'
-    r = subprocess.run([str(installed_executable('gear_te_monitor', 'calibrate')), str(healthy),
+    r = subprocess.run([str(executable('gear_te_monitor', 'calibrate')), str(healthy),
                         '--out', str(cal)], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     return rig_file, cal
