@@ -70,32 +70,30 @@ def finite_float(text: str) -> float:
     return value
 
 
-def power_arg(text: str) -> float:
-    """Argparse type: a transmitted power [W] the curves can be simulated at."""
-    from gear_te_monitor.operating_point import power_problem
-
+def _operating_number(text: str, problem: Callable[[float], str | None]) -> float:
+    """A number that ``problem`` accepts (it returns None or the reason it is refused)."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
-    problem = power_problem(value)
-    if problem:
-        raise argparse.ArgumentTypeError(problem)
+    reason = problem(value)
+    if reason:
+        raise argparse.ArgumentTypeError(reason)
     return value
+
+
+def power_arg(text: str) -> float:
+    """Argparse type: a transmitted power [W] the curves can be simulated at."""
+    from gear_te_monitor.operating_point import power_problem
+
+    return _operating_number(text, power_problem)
 
 
 def speed_arg(text: str) -> float:
     """Argparse type: a pinion speed [rpm] the curves can be simulated at."""
     from gear_te_monitor.operating_point import speed_problem
 
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
-    problem = speed_problem(value)
-    if problem:
-        raise argparse.ArgumentTypeError(problem)
-    return value
+    return _operating_number(text, speed_problem)
 
 
 def add_operating_point_arguments(parser: argparse.ArgumentParser, speed: bool = True) -> None:

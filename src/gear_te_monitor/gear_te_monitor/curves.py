@@ -354,16 +354,35 @@ def build_curves(rig: Rig, max_order: int, depths: Sequence[float] = DEFAULT_DEP
             if progress:
                 progress(done, total)
     values = {k: samples[:, :, n].mean(axis=1) for n, k in enumerate(INDICATOR_KEYS)}
-    spread = correlation = None
-    if len(seeds) >= 2:
-        spread = {k: samples[:, :, n].std(axis=1, ddof=1) for n, k in enumerate(INDICATOR_KEYS)}
-        correlation = residual_correlation(samples)
-    meta = {'rig_id': rig.rig_id, 'gearbox_name': rig.gearbox_name, 'n_avg': int(n_avg),
+    spread, correlation = seed_statistics(samples)
+    meta = curves_metadata(rig, n_avg, seeds, tooth, max_order)
+    return IndicatorCurves(depths=depths, values=values, metadata=meta, spread=spread,
+                           correlation=correlation, n_seeds=len(seeds))
+
+
+def seed_statistics(samples: NDArray[np.float64]
+                    ) -> tuple[dict[str, NDArray[np.float64]] | None, NDArray[np.float64] | None]:
+    """Seed-to-seed spread (std, ddof 1) per indicator and depth, and the residual correlation.
+
+    Args:
+        samples: (depths, seeds, indicators) indicator values.
+
+    Returns:
+        (spread, correlation); both None with fewer than two seeds.
+    """
+    if samples.shape[1] < 2:
+        return None, None
+    spread = {k: samples[:, :, n].std(axis=1, ddof=1) for n, k in enumerate(INDICATOR_KEYS)}
+    return spread, residual_correlation(samples)
+
+
+def curves_metadata(rig: Rig, n_avg: int, seeds: Sequence[int], tooth: int,
+                    max_order: int) -> dict[str, object]:
+    """What a set of curves records about how it was built (``IndicatorCurves.metadata``)."""
+    return {'rig_id': rig.rig_id, 'gearbox_name': rig.gearbox_name, 'n_avg': int(n_avg),
             'seeds': [int(s) for s in seeds], 'tooth': int(tooth),
             'te_mode': rig.model.te_mode, 'preset': rig.model.preset, 'chain': CHAIN_VERSION,
             'max_order': int(max_order)}
-    return IndicatorCurves(depths=depths, values=values, metadata=meta, spread=spread,
-                           correlation=correlation, n_seeds=len(seeds))
 
 
 def depth_seed(seed: int, index: int) -> int:
@@ -499,15 +518,10 @@ def build_calibrated_curves(rig: Rig, max_order: int, depths: Sequence[float] = 
             samples[i, j] = [ind[k] for k in INDICATOR_KEYS]
         if progress:
             progress((i + 1) * (1 + len(seeds)), total)
-    spread = correlation = None
-    if len(seeds) >= 2:
-        spread = {k: samples[:, :, n].std(axis=1, ddof=1) for n, k in enumerate(INDICATOR_KEYS)}
-        correlation = residual_correlation(samples)
-    meta = {'rig_id': rig.rig_id, 'gearbox_name': rig.gearbox_name, 'n_avg': int(n_avg),
-            'seeds': [int(s) for s in seeds], 'tooth': int(tooth),
-            'te_mode': rig.model.te_mode, 'preset': rig.model.preset, 'chain': CHAIN_VERSION,
-            'max_order': int(max_order), 'method': 'calibrated-baseline',
-            'calibration_status': cal.status, 'baseline_sha256': cal.baseline_sha256}
+    spread, correlation = seed_statistics(samples)
+    meta = dict(curves_metadata(rig, n_avg, seeds, tooth, max_order),
+                method='calibrated-baseline', calibration_status=cal.status,
+                baseline_sha256=cal.baseline_sha256)
     return IndicatorCurves(depths=depths, values=values, metadata=meta, spread=spread,
                            correlation=correlation, n_seeds=len(seeds))
 
