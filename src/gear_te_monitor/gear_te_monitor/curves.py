@@ -30,6 +30,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 import hashlib
 import json
+import math
 import os
 from pathlib import Path
 import tempfile
@@ -68,7 +69,7 @@ CHAIN_VERSION = 'chain-2'  # 2: seeds average over different windows of revoluti
 
 #: Version of the curve-building code. Bump it whenever a change would alter the curves, so
 #: that cached curves built by older code are not reused (it enters every cache file name).
-CURVES_CODE_VERSION = "3"  # 2: seed spread and correlation stored; 3: also for calibrated rigs
+CURVES_CODE_VERSION = "4"  # 2: seed spread and correlation; 3: also calibrated; 4: + parameter spread
 
 #: Layout version of the .npz file written by :func:`save_curves`.
 _FILE_FORMAT = 1
@@ -360,6 +361,64 @@ def build_curves(rig: Rig, max_order: int, depths: Sequence[float] = DEFAULT_DEP
                            correlation=correlation, n_seeds=len(seeds))
 
 
+#: Depths at which the calibration's parameter uncertainty is propagated (interpolated between).
+PARAMETER_SPREAD_DEPTHS = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+
+
+def parameter_spread(rig: Rig, healthy: NDArray[np.float64], depths: NDArray[np.float64],
+                     max_order: int, tooth: int = DEFAULT_TOOTH,
+                     response_cache: dict | None = None) -> dict[str, NDArray[np.float64]]:
+    """How far each indicator's calibrated curve moves within the fit's one-sigma uncertainty.
+
+    For each fitted parameter p (value v_p, uncertainty s_p; ``rig.calibration.parameters``)
+    the crack-induced change is simulated again at v_p + s_p (noise-free chain), and the
+    indicator shift against the calibrated curve, d_k,p(q), is summed in quadrature over the
+    parameters: sigma_k(q) = sqrt(sum_p d_k,p(q)^2) (first-order propagation, parameters
+    taken as independent). At q = 0 it is zero: the measured healthy state is depth 0 for
+    any parameter value. Computed at :data:`PARAMETER_SPREAD_DEPTHS` and interpolated
+    linearly to ``depths``, which keeps the cost to a few dozen simulations.
+
+    Args:
+        rig: A calibrated rig.
+        healthy: The measured healthy TSA at the rig's operating point [m/s].
+        depths: The curves' depth grid.
+        max_order: Band limit of the chain in shaft orders.
+        tooth: Cracked tooth of the simulated change.
+        response_cache: Steady-state responses shared with the caller's build.
+
+    Returns:
+        Indicator -> sigma at each of ``depths`` (same units as the indicator).
+    """
+    from gear_sim.encoder import CounterSettings
+
+    cal = rig.calibration
+    grid = np.asarray(PARAMETER_SPREAD_DEPTHS)
+    zero = {k: np.zeros(depths.size) for k in INDICATOR_KEYS}
+    if cal is None:
+        return zero
+    ideal = CounterSettings.ideal()
+    cache = response_cache if response_cache is not None else {}
+
+    def curve(r: Rig) -> NDArray[np.float64]:
+        m0 = simulated_tsa(r, 0.0, 1, 0, tooth, counter=ideal, response_cache=cache)
+        out = np.zeros((grid.size, len(INDICATOR_KEYS)))
+        for i, q in enumerate(grid):
+            mq = m0 if q <= 0 else simulated_tsa(r, float(q), 1, 0, tooth, counter=ideal,
+                                                 response_cache=cache)
+            ind = indicators(band_limit(healthy + (mq - m0), max_order))
+            out[i] = [ind[k] for k in INDICATOR_KEYS]
+        return out
+
+    base = curve(rig)
+    var = np.zeros_like(base)
+    for fp in cal.parameters:
+        if not (math.isfinite(fp.uncertainty) and fp.uncertainty > 0):
+            continue
+        var += (curve(rig.with_values({fp.key: fp.value + fp.uncertainty})) - base) ** 2
+    sigma = np.sqrt(var)
+    return {k: np.interp(depths, grid, sigma[:, n]) for n, k in enumerate(INDICATOR_KEYS)}
+
+
 def seed_statistics(samples: NDArray[np.float64]
                     ) -> tuple[dict[str, NDArray[np.float64]] | None, NDArray[np.float64] | None]:
     """Seed-to-seed spread (std, ddof 1) per indicator and depth, and the residual correlation.
@@ -476,7 +535,9 @@ def build_calibrated_curves(rig: Rig, max_order: int, depths: Sequence[float] = 
     monitor's own measurement: for each seed, the counter noise of an ``n_avg``-revolution
     TSA at the calibrated parameters (the noisy chain minus the noise-free one at the same
     depth) is added to x(q), and the spread and residual correlation of the indicators over
-    the seeds are stored with the curves (values stay those of x(q)).
+    the seeds are stored with the curves (values stay those of x(q)). The calibration's
+    parameter uncertainty is added to that spread in quadrature
+    (:func:`parameter_spread`), so the interval covers both.
 
     Args:
         rig: A calibrated rig (``rig.calibration`` set).
@@ -519,6 +580,9 @@ def build_calibrated_curves(rig: Rig, max_order: int, depths: Sequence[float] = 
         if progress:
             progress((i + 1) * (1 + len(seeds)), total)
     spread, correlation = seed_statistics(samples)
+    if spread is not None:
+        param = parameter_spread(rig, healthy, depths, max_order, tooth, cache)
+        spread = {k: np.hypot(spread[k], param[k]) for k in INDICATOR_KEYS}
     meta = dict(curves_metadata(rig, n_avg, seeds, tooth, max_order),
                 method='calibrated-baseline', calibration_status=cal.status,
                 baseline_sha256=cal.baseline_sha256)

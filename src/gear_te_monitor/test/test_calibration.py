@@ -92,6 +92,35 @@ def test_calibrated_depth(calibrated, depth, work, cli, curves_cache):
     assert d['calibration']['residual'] is not None
 
 
+def test_parameter_uncertainty_widens_the_curves_spread(calibrated):
+    """The fit's uncertainty enters the calibrated curves' spread, zero at the healthy end.
+
+    At q = 0 the measured baseline is depth 0 whatever the parameters (x = x_healthy), so
+    the propagated spread must vanish there; with a crack the fitted damping, mass and mesh
+    error change the simulated crack response, so it must not vanish everywhere; and with
+    every uncertainty set to zero it must be exactly zero.
+    """
+    import dataclasses
+
+    import numpy as np
+
+    from gear_te_monitor.curves import DEFAULT_DEPTHS, parameter_spread
+    from gear_te_monitor.pipeline import MonitorSettings
+
+    _, _, out, _ = calibrated
+    rig = load_rig(out)
+    cal = rig.calibration
+    order = MonitorSettings().max_order(rig.pinion.teeth)
+    sigma = parameter_spread(rig, cal.baseline_tsa, DEFAULT_DEPTHS, order)
+    cf = sigma['crest_factor']
+    assert cf[0] == 0.0 and np.all(cf >= 0.0) and cf.max() > 0.0
+    exact = dataclasses.replace(cal, parameters=tuple(
+        dataclasses.replace(fp, uncertainty=0.0) for fp in cal.parameters))
+    none = parameter_spread(dataclasses.replace(rig, calibration=exact), cal.baseline_tsa,
+                            DEFAULT_DEPTHS, order)
+    assert all(np.all(v == 0.0) for v in none.values())
+
+
 def test_graduation_error_is_poor(work, cli):
     """A 1e-5 rad graduation error gives status poor, its residual and one warning line.
 
