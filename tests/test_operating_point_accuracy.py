@@ -7,6 +7,8 @@ simulated at that operating point, the final TSA is analysed. Tolerances: the is
 |depth - truth| <= 0.05 and the exact tooth. The full 3 x 3 grid over several seeds, with the
 "before" figures, is ``bench/bench_operating_point.py``.
 """
+import math
+
 import pytest
 
 from gear_io.sources import open_recording
@@ -21,6 +23,11 @@ from gear_te_monitor.pipeline import MonitorSettings
 SETTINGS = MonitorSettings()
 SEED = 11
 SAMPLE = [(600.0, 0.6), (1000.0, 0.6), (1500.0, 0.6), (600.0, 0.8), (1500.0, 0.4)]
+#: At 1500 rpm the curves are nearly flat below q = 0.4 (CF 1.621 -> 1.655), so a 10-revolution
+#: TSA resolves 0.4 only sometimes (bench/bench_operating_point.py: most seeds report "depth
+#: below R"); there a missing depth with a resolution above the truth is the right answer, a
+#: number must still be within 0.05.
+RESOLUTION_LIMITED = {(1500.0, 0.4)}
 
 
 @pytest.fixture(scope='module')
@@ -67,4 +74,8 @@ def test_depth_at_the_recordings_speed_within_0_05(rig, curves_at, recording, sp
     assert est.pinion_speed_rpm == pytest.approx(speed, rel=1e-3)
     assert est.power_w == rig.operation.power
     assert est.state == CRACK and est.tooth_id == 15, run.analysis.message
+    if (speed, depth) in RESOLUTION_LIMITED and math.isnan(est.depth_ratio):
+        # No number is an honest answer here: the truth must lie below the resolution given.
+        assert est.depth_high >= depth, run.analysis.message
+        return
     assert abs(est.depth_ratio - depth) <= 0.05, run.analysis.message
