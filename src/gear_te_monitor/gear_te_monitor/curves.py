@@ -69,7 +69,8 @@ CHAIN_VERSION = 'chain-2'  # 2: seeds average over different windows of revoluti
 
 #: Version of the curve-building code. Bump it whenever a change would alter the curves, so
 #: that cached curves built by older code are not reused (it enters every cache file name).
-CURVES_CODE_VERSION = "4"  # 2: seed spread and correlation; 3: also calibrated; 4: + parameter spread
+# 2: seed spread and correlation; 3: also for calibrated rigs; 4: plus the parameter spread.
+CURVES_CODE_VERSION = "4"
 
 #: Layout version of the .npz file written by :func:`save_curves`.
 _FILE_FORMAT = 1
