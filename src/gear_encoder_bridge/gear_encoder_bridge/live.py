@@ -13,6 +13,16 @@ index, and returns the batches to publish. Nothing is silently dropped or altere
   gets a pulse twice.
 * A device restart (sequence and pulse index both back to 0, after more than one frame)
   restarts the tracking of that encoder and is counted.
+* Resynchronisation: one CRC-valid frame with an absurd sequence or pulse index (say
+  sequence +2^31-1, or pulse index 2^62) would otherwise lock its encoder out, every later
+  frame being ``stale`` or ``overlap``. When :data:`RESYNC_FRAMES` frames of one encoder in a
+  row are rejected so and continue each other (sequence +1, pulse index contiguous), the
+  tracker follows them from the last of the run on: it is published, the event is counted
+  once in ``resyncs``, and the frames of the run before it stay counted as rejected. If the
+  run continues the stream from before the last accepted jump (the jump was that absurd
+  frame, accepted because it looked like a loss), the loss that jump counted is taken back:
+  the lost-frame and lost-pulse totals never keep an absurd jump (between the absurd frame
+  and the resynchronisation they show it).
 
 Every notable event is also queued as a log line (:meth:`FrameTracker.pop_events`).
 """
@@ -25,6 +35,9 @@ from gear_io.frame import MAX_COUNTS, MAX_FRAME_BYTES, Frame, FrameError, FrameS
 from gear_msgs_py.batch import EncoderBatch
 
 SEQ_MOD = 2**32
+RESYNC_FRAMES = 3
+"""Frames in a row, rejected as stale or overlap and continuing each other, after which the
+tracker follows them (module docstring)."""
 MAX_EVENTS = 1000
 """Event lines kept for the log between two :meth:`FrameTracker.pop_events` calls."""
 
@@ -37,6 +50,12 @@ class EncoderTrack:
     next_index: int
     frames: int = 0
     pulses: int = 0
+    jump: tuple[int, int, int, int] | None = None
+    """Last accepted jump, while no frame was accepted after it: (next sequence and next
+    index before it, frames and pulses it counted as lost)."""
+    run: tuple[int, int, int, int, int] | None = None
+    """Rejected frames continuing each other: (their next sequence and next index, how many,
+    sequence and pulse index of the first of them)."""
 
 
 @dataclass
@@ -48,6 +67,7 @@ class LiveCounters:
     lost_frames: int = 0
     lost_pulses: int = 0
     restarts: int = 0
+    resyncs: int = 0
     garbage_bytes: int = 0
     rejected: Counter = field(default_factory=Counter)
 
@@ -57,7 +77,8 @@ class LiveCounters:
         return (f'{self.frames} frames, {self.pulses} pulses; lost {self.lost_frames} frames, '
                 f'{self.lost_pulses} pulses; rejected: {rej}'
                 + (f'; {self.garbage_bytes} garbage bytes' if self.garbage_bytes else '')
-                + (f'; {self.restarts} device restarts' if self.restarts else ''))
+                + (f'; {self.restarts} device restarts' if self.restarts else '')
+                + (f'; {self.resyncs} resynchronisations' if self.resyncs else ''))
 
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
@@ -68,28 +89,34 @@ def link_health(now: LiveCounters, before: LiveCounters, period_s: float
     """Level, one-line message and numbers of the device link over the last period.
 
     ERROR when frames were rejected (or garbage bytes skipped) in the period, WARN when frames
-    or pulses were lost, STALE when no frame arrived, OK otherwise; the numbers are totals.
+    or pulses were lost or the tracker resynchronised, STALE when no frame arrived, OK
+    otherwise; the numbers are totals. A loss taken back by a resynchronisation (module
+    docstring) is no negative loss.
     """
     rejected = sum(now.rejected.values()) - sum(before.rejected.values())
     garbage = now.garbage_bytes - before.garbage_bytes
     frames = now.frames - before.frames
-    lost_f, lost_p = now.lost_frames - before.lost_frames, now.lost_pulses - before.lost_pulses
+    lost_f = max(0, now.lost_frames - before.lost_frames)
+    lost_p = max(0, now.lost_pulses - before.lost_pulses)
+    resyncs = now.resyncs - before.resyncs
     new = now.rejected - before.rejected
     why = ', '.join(f'{k} {v}' for k, v in sorted(new.items()))
     served = f'{frames} frames served in the last {period_s:.1f} s'
+    resynced = f'resynchronised {resyncs} times; ' if resyncs else ''
     if rejected or garbage:
         level = ERROR
         msg = (f'{rejected} bad frames rejected' + (f' ({why})' if why else '')
-               + (f', {garbage} garbage bytes' if garbage else '') + f'; {served}')
-    elif lost_f or lost_p:
-        level, msg = WARN, f'lost {lost_f} frames, {lost_p} pulses; {served}'
+               + (f', {garbage} garbage bytes' if garbage else '') + f'; {resynced}{served}')
+    elif lost_f or lost_p or resyncs:
+        level, msg = WARN, f'lost {lost_f} frames, {lost_p} pulses; {resynced}{served}'
     elif frames == 0:
         level, msg = STALE, f'no frames in the last {period_s:.1f} s'
     else:
         level, msg = OK, served
     values = {'frames': now.frames, 'pulses': now.pulses, 'lost_frames': now.lost_frames,
               'lost_pulses': now.lost_pulses, 'rejected_frames': sum(now.rejected.values()),
-              'garbage_bytes': now.garbage_bytes, 'device_restarts': now.restarts}
+              'garbage_bytes': now.garbage_bytes, 'device_restarts': now.restarts,
+              'resyncs': now.resyncs}
     values.update({f'rejected_{k}': v for k, v in sorted(now.rejected.items())})
     return level, msg, values
 
@@ -162,22 +189,30 @@ class FrameTracker:
             track = self.tracks[eid] = EncoderTrack(frame.sequence, frame.first_pulse_index)
         ahead = (frame.sequence - track.next_sequence) % SEQ_MOD
         if ahead >= SEQ_MOD // 2:
-            self._reject(FrameError('stale', f'{eid} sequence {frame.sequence}, expected '
-                                             f'{track.next_sequence} or later'))
-            return None
-        if frame.first_pulse_index < track.next_index:
-            self._reject(FrameError('overlap', f'{eid} pulses from {frame.first_pulse_index}, '
-                                               f'{track.next_index} already published'))
-            return None
-        if ahead:
-            self.counters.lost_frames += ahead
-        lost = frame.first_pulse_index - track.next_index
-        if lost:
-            self.counters.lost_pulses += lost
-        if ahead or lost:
-            self._event(f'{eid}: {ahead} frame(s) lost (sequence {track.next_sequence} -> '
-                        f'{frame.sequence}), {lost} pulses lost (index {track.next_index} -> '
-                        f'{frame.first_pulse_index})')
+            err = FrameError('stale', f'{eid} sequence {frame.sequence}, expected '
+                                      f'{track.next_sequence} or later')
+        elif frame.first_pulse_index < track.next_index:
+            err = FrameError('overlap', f'{eid} pulses from {frame.first_pulse_index}, '
+                                        f'{track.next_index} already published')
+        else:
+            err = None
+        if err is not None:
+            if not self._resync(track, frame):
+                self._reject(err)
+                return None
+        else:
+            track.run = None
+            track.jump = None
+            if ahead:
+                self.counters.lost_frames += ahead
+            lost = frame.first_pulse_index - track.next_index
+            if lost:
+                self.counters.lost_pulses += lost
+            if ahead or lost:
+                track.jump = (track.next_sequence, track.next_index, ahead, lost)
+                self._event(f'{eid}: {ahead} frame(s) lost (sequence {track.next_sequence} '
+                            f'-> {frame.sequence}), {lost} pulses lost (index '
+                            f'{track.next_index} -> {frame.first_pulse_index})')
         track.next_sequence = (frame.sequence + 1) % SEQ_MOD
         track.next_index = frame.end_pulse_index
         track.frames += 1
@@ -189,6 +224,39 @@ class FrameTracker:
             first_pulse_index=frame.first_pulse_index, stamp_s=frame.stamp_s,
             intervals=frame.intervals_s,
             frame_id=f'{eid}_encoder')
+
+    def _resync(self, track: EncoderTrack, frame: Frame) -> bool:
+        """Note a frame rejected as stale or overlap; True if it completes a resync run.
+
+        The run is :data:`RESYNC_FRAMES` such frames in a row continuing each other (module
+        docstring). On True the caller accepts ``frame`` as the new continuation of its
+        encoder; the jump counted before the lockout is taken back if the run continues the
+        stream from before it.
+        """
+        seq, first = frame.sequence, frame.first_pulse_index
+        run = track.run
+        if run is not None and run[:2] == (seq, first):
+            n, run_seq, run_first = run[2] + 1, run[3], run[4]
+        else:
+            n, run_seq, run_first = 1, seq, first
+        track.run = ((seq + 1) % SEQ_MOD, frame.end_pulse_index, n, run_seq, run_first)
+        if n < RESYNC_FRAMES:
+            return False
+        undone = ''
+        if track.jump is not None:
+            seq0, idx0, lost_f, lost_p = track.jump
+            if (run_seq - seq0) % SEQ_MOD < SEQ_MOD // 2 and run_first >= idx0:
+                self.counters.lost_frames -= lost_f
+                self.counters.lost_pulses -= lost_p
+                undone = (f'; the jump before ({lost_f} frames, {lost_p} pulses) was one '
+                          f'absurd frame, not counted as loss')
+        self.counters.resyncs += 1
+        self._event(f'{frame.encoder_id}: resynchronised on {n} consistent frames (sequence '
+                    f'{track.next_sequence} -> {seq}, pulse index {track.next_index} -> '
+                    f'{first}){undone}')
+        track.run = None
+        track.jump = None
+        return True
 
     # ------------------------------------------------------------------ reporting
     def pop_events(self) -> list[str]:

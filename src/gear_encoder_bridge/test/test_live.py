@@ -167,3 +167,48 @@ def test_link_health_levels():
     level, msg, values = link_health(bad, before, 1.0)
     assert level == ERROR and msg.startswith('4 bad frames rejected (crc 3, magic 1)')
     assert values['rejected_frames'] == 4 and values['rejected_crc'] == 3
+
+
+@pytest.mark.parametrize('absurd', ['sequence', 'pulse_index', 'first_frame'])
+def test_absurd_frame_resynchronises_after_a_few_consistent_frames(frames, absurd):
+    from gear_encoder_bridge.live import RESYNC_FRAMES
+
+    pinion = [tf.frame for tf in frames if tf.frame.encoder_id == 'pinion']
+    f = pinion[1]
+    if absurd == 'sequence':
+        bad = Frame('pinion', f.sequence + 2**31 - 1, CLOCK, f.first_pulse_index,
+                    f.first_edge_ticks, f.counts)
+    else:
+        bad = Frame('pinion', f.sequence, CLOCK, 2**62, f.first_edge_ticks, f.counts)
+    good = pinion[:1] + [bad] + pinion[2:] if absurd != 'first_frame' else [bad] + pinion[1:]
+    tr = FrameTracker()
+    out = [[b.first_pulse_index for b in tr.datagram(pack_frame(x))] for x in good]
+    k = 2 if absurd != 'first_frame' else 1      # frames before the run of consistent ones
+    # the run of RESYNC_FRAMES rejected frames ends in a published one, and every later
+    # frame is published again
+    assert out[k:k + RESYNC_FRAMES - 1] == [[]] * (RESYNC_FRAMES - 1)
+    assert [x[0] for x in out[k + RESYNC_FRAMES - 1:]] == [
+        x.first_pulse_index for x in good[k + RESYNC_FRAMES - 1:]]
+    c = tr.counters
+    assert c.resyncs == 1 and c.restarts == 0
+    assert c.lost_frames == 0 and c.lost_pulses == 0      # the absurd jump is no loss
+    assert sum(c.rejected.values()) == RESYNC_FRAMES - 1
+    assert 'resynchronisations' in c.line() and '2147483647' not in c.line()
+    events = tr.pop_events()
+    assert sum('resynchronised on 3 consistent frames' in e for e in events) == 1, events
+    # after the resync, a real loss is counted as ever
+    nxt = good[-1]
+    later = Frame('pinion', nxt.sequence + 2, CLOCK, nxt.end_pulse_index + 7, 0, nxt.counts)
+    assert len(tr.datagram(pack_frame(later))) == 1
+    assert (c.lost_frames, c.lost_pulses, c.resyncs) == (1, 7, 1)
+
+
+def test_resync_needs_consistent_frames_repeats_do_not_resync(frames):
+    pinion = [tf.frame for tf in frames if tf.frame.encoder_id == 'pinion']
+    tr = FrameTracker()
+    for x in pinion[:3]:
+        tr.datagram(pack_frame(x))
+    for _ in range(5):                                # the same old frame again and again
+        assert tr.datagram(pack_frame(pinion[1])) == []
+    assert tr.counters.resyncs == 0 and tr.counters.rejected['stale'] == 5
+    assert len(tr.datagram(pack_frame(pinion[3]))) == 1

@@ -209,3 +209,36 @@ def test_emulator_cli_from_npz_into_live(processes, ros_node, tmp_path):
     assert processes.stop(proc)[0] == 0
     assert len(rx.got) == len(expected)
     check_content(rx.got, expected)
+
+
+def test_udp_absurd_frame_does_not_lock_the_encoder_out(processes, ros_node, frames):
+    from gear_encoder_bridge.live import RESYNC_FRAMES
+    from gear_io.emulator import TimedFrame
+    from gear_io.frame import Frame
+
+    # the third pinion frame carries sequence +2^31-1 (CRC-valid): before the fix every later
+    # pinion frame was rejected as stale until the device restarted
+    pinion = [i for i, tf in enumerate(frames) if tf.frame.encoder_id == 'pinion']
+    k = pinion[2]
+    f = frames[k].frame
+    bad = Frame('pinion', f.sequence + 2**31 - 1, CLOCK, f.first_pulse_index,
+                f.first_edge_ticks, f.counts)
+    sent = frames[:k] + [TimedFrame(frames[k].due_s, bad)] + frames[k + 1:]
+    port = free_udp_port()
+    rx = Receiver(ros_node)
+    proc = processes.node('gear_encoder_bridge', 'live', '--ros-args', '-p', f'port:={port}')
+    rx.wait_for_publisher(proc)
+    stream_udp(sent, port, rate=50.0)
+    expected = len(sent) - (RESYNC_FRAMES - 1)
+    rx.wait(expected)
+    rc, _, err = processes.stop(proc)
+    assert rc == 0, err
+    assert len(rx.got) == expected
+    got = [b.first_pulse_index for b in rx.got if b.encoder_id == 'pinion']
+    later = [frames[i].frame.first_pulse_index for i in pinion[2 + RESYNC_FRAMES:]]
+    assert later and got[-len(later):] == later          # pinion batches flow again
+    check_content([b for b in rx.got if b.first_pulse_index in later], frames)
+    final = [x for x in err.splitlines() if 'final:' in x]
+    assert final and 'lost 0 frames, 0 pulses' in final[0], err
+    assert '1 resynchronisations' in final[0] and '2147483647' not in final[0]
+    assert err.count('resynchronised on') == 1, err
