@@ -12,6 +12,10 @@ both encoders (edge times are floored to ticks, so the counts never drift from t
 times), cut into frames of ``--frame-counts`` and sent when their last edge has happened
 (``--rate`` times faster; 0 = without pause).
 
+``--loop`` repeats the recording endlessly and seamlessly (:func:`looped_frames`): cut to
+whole pinion revolutions, timer ticks and pulse indices running on, the gear marking each
+seam by a one-pulse gap.
+
 For tests of the receiver: ``--drop-every N`` skips every N-th frame (a sequence and pulse
 gap), ``--garbage-every N`` sends a bad datagram after every N frames (cycling through random
 bytes, a bad CRC, an oversized frame, an unknown encoder, a bad version, a truncated frame).
@@ -184,26 +188,77 @@ def stream_udp(frames: Iterable[TimedFrame], port: int, host: str = '127.0.0.1',
     return stats
 
 
-def _looped(frames: list[TimedFrame]) -> Iterator[TimedFrame]:
-    """Repeat a frame list endlessly, the device counting on (indices, ticks, sequences)."""
-    if not frames:
-        return
-    ends = {}
-    for tf in frames:
-        f = tf.frame
-        ends[f.encoder_id] = (f.end_pulse_index, f.sequence + 1,
-                              f.first_edge_ticks + int(f.counts.sum(dtype=np.uint64)))
-    clock = frames[0].frame.clock_hz
-    span_ticks = max(t for _, _, t in ends.values())
+def looped_frames(streams: dict[str, np.ndarray], clock_hz: int = DEFAULT_CLOCK_HZ,
+                  frame_counts: int = 3600, pulses_per_rev: int = 3600
+                  ) -> Iterator[TimedFrame]:
+    """Frames of interval arrays [s] repeated endlessly, seamless at every loop seam.
+
+    The device counts on across seams (pulse indices, timer ticks, sequences), and both
+    encoders stay on one time base, as ``replay``'s loop planning does for bags
+    (:mod:`gear_encoder_bridge.playback`):
+
+    * The reference encoder (the pinion, else the only one) keeps the largest whole number
+      of revolutions of its intervals, ``S_ref`` pulses; the loop period ``T`` is the ticks
+      they take. Loop ``n`` adds ``n * S_ref`` to its indices and ``n * T`` to its ticks, so
+      its edges keep their shaft angle and its timer ticks run on without a jump.
+    * The other encoder keeps its edges that fall within ``T`` of its first edge, ``S``
+      of them, and loop ``n`` adds ``n * S`` to its indices and ``n * T`` to its ticks. Its
+      interval straddling the seam is no recorded interval and is not sent: a one-pulse
+      gap at each seam (the frames' sequence stays contiguous), on which a receiver
+      re-anchors that encoder's timing to the frame's ticks.
+
+    Args:
+        streams: ``pinion`` and/or ``gear`` intervals [s].
+        clock_hz: Timer clock [Hz].
+        frame_counts: Counts per frame (the last frame of a loop may be shorter).
+        pulses_per_rev: Encoder lines, for the whole revolutions of the reference.
+
+    Returns:
+        An endless iterator of frames in completion order.
+
+    Raises:
+        EmulatorError: With one line, if the reference holds less than one revolution or
+            the other encoder less than one interval within the period.
+    """
+    if pulses_per_rev < 1:
+        raise EmulatorError(f'pulses per revolution {pulses_per_rev} must be >= 1')
+    ticks = {eid: ticks_from_intervals(streams[eid], clock_hz)
+             for eid in ('pinion', 'gear') if eid in streams and len(streams[eid])}
+    if not ticks:
+        return iter(())
+    ref = 'pinion' if 'pinion' in ticks else next(iter(ticks))
+    whole = (ticks[ref].size - 1) // pulses_per_rev * pulses_per_rev
+    if whole == 0:
+        raise EmulatorError(f'--loop needs at least one {ref} revolution ({pulses_per_rev} '
+                            f'pulses); the recording has {ticks[ref].size - 1}')
+    period = int(ticks[ref][whole]) - int(ticks[ref][0])
+    loops = []
+    for eid, tk in ticks.items():
+        if eid == ref:
+            edges, step = tk[:whole + 1], whole
+        else:
+            step = int(np.searchsorted(tk, tk[0] + np.uint64(period), side='left'))
+            if step < 2:
+                raise EmulatorError(f'--loop: the {eid} encoder has no interval within the '
+                                    f'loop period of {whole // pulses_per_rev} {ref} '
+                                    f'revolutions')
+            edges = tk[:step]       # the interval from edge step-1 to the seam is not sent
+        loops.append(_repeat(frames_from_ticks(eid, edges, clock_hz, frame_counts), step,
+                             period))
+    return heapq.merge(*loops, key=lambda f: f.due_s)
+
+
+def _repeat(frames: list[TimedFrame], index_step: int, period_ticks: int
+            ) -> Iterator[TimedFrame]:
+    """One encoder's frames of one loop, repeated: loop ``n`` shifted by ``n`` steps."""
     n = 0
     while True:
         for tf in frames:
             f = tf.frame
-            idx, seq, _ = ends[f.encoder_id]
-            shifted = Frame(f.encoder_id, (f.sequence + n * seq) % 2**32, f.clock_hz,
-                            f.first_pulse_index + n * idx, f.first_edge_ticks + n * span_ticks,
-                            f.counts)
-            yield TimedFrame(tf.due_s + n * span_ticks / clock, shifted)
+            shifted = Frame(f.encoder_id, (f.sequence + n * len(frames)) % 2**32, f.clock_hz,
+                            f.first_pulse_index + n * index_step,
+                            f.first_edge_ticks + n * period_ticks, f.counts)
+            yield TimedFrame(tf.due_s + n * period_ticks / f.clock_hz, shifted)
         n += 1
 
 
@@ -256,10 +311,17 @@ def _npz_frames(args: argparse.Namespace) -> Iterable[TimedFrame]:
         raise EmulatorError(str(err)) from None
     if rec.info.kind != 'npz':
         raise EmulatorError(f'{args.from_npz}: --from-npz needs an .npz file')
-    streams = {e: np.concatenate([b.intervals for eid, b in rec if eid == e])
-               for e in rec.info.encoder_topics}
-    frames = frames_from_streams(streams, args.clock_hz, args.frame_counts)
-    return _looped(frames) if args.loop else frames
+    lines = {}
+    parts: dict[str, list[np.ndarray]] = {e: [] for e in rec.info.encoder_topics}
+    for eid, b in rec:
+        parts.setdefault(eid, []).append(b.intervals)
+        lines[eid] = b.pulses_per_rev
+    streams = {e: np.concatenate(v) for e, v in parts.items() if v}
+    if args.loop:
+        ref = 'pinion' if 'pinion' in lines else next(iter(lines), None)
+        return looped_frames(streams, args.clock_hz, args.frame_counts,
+                             lines.get(ref, 3600))
+    return frames_from_streams(streams, args.clock_hz, args.frame_counts)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
