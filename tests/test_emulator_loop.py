@@ -14,6 +14,7 @@ import pytest
 from gear_encoder_bridge.live import FrameTracker
 from gear_io.emulator import EmulatorError, looped_frames
 from gear_io.emulator import main as emulator
+from gear_io.frame import pack_frame
 from gear_msgs_py.estimate import COLLECTING, CRACK
 from gear_rig.rig import load_rig
 from gear_sim.encoder import EncoderStream
@@ -110,3 +111,24 @@ def test_loop_needs_one_whole_revolution(streams, tmp_path, capsys):
     assert emulator(['--port', '9', '--from-npz', str(npz), '--loop', '--rate', '0']) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and 'at least one pinion revolution' in err[0], err
+
+
+def test_loop_gap_when_the_gear_recording_ends_early(streams):
+    # the gear recording stops about 100 intervals before the pinion's last whole
+    # revolution: its seam gap holds about that many pulses, not one
+    from gear_io.emulator import ticks_from_intervals
+
+    p = ticks_from_intervals(streams['pinion'], CLOCK)
+    g = ticks_from_intervals(streams['gear'], CLOCK)
+    seam = int(p[LOOP_REVS * LINES])
+    n_in = int(np.searchsorted(g, seam))
+    short = {'pinion': streams['pinion'], 'gear': streams['gear'][:n_in - 100]}
+    tracker = FrameTracker(LINES)
+    gear = []
+    frames = looped_frames(short, CLOCK, 1800, LINES)
+    for _ in range(60):
+        gear += [b for b in tracker.datagram(pack_frame(next(frames).frame))
+                 if b.encoder_id == 'gear']
+    gaps = [cur.first_pulse_index - prev.end_pulse_index for prev, cur in zip(gear, gear[1:])]
+    big = [x for x in gaps if x]
+    assert big and all(99 <= x <= 102 for x in big), big

@@ -205,7 +205,9 @@ def looped_frames(streams: dict[str, np.ndarray], clock_hz: int = DEFAULT_CLOCK_
       of them, and loop ``n`` adds ``n * S`` to its indices and ``n * T`` to its ticks. Its
       interval straddling the seam is no recorded interval and is not sent: a one-pulse
       gap at each seam (the frames' sequence stays contiguous), on which a receiver
-      re-anchors that encoder's timing to the frame's ticks.
+      re-anchors that encoder's timing to the frame's ticks. If its recording ends before
+      the seam, the gap holds the pulses the rest of the period takes at its median
+      interval.
 
     Args:
         streams: ``pinion`` and/or ``gear`` intervals [s].
@@ -243,6 +245,10 @@ def looped_frames(streams: dict[str, np.ndarray], clock_hz: int = DEFAULT_CLOCK_
                                     f'loop period of {whole // pulses_per_rev} {ref} '
                                     f'revolutions')
             edges = tk[:step]       # the interval from edge step-1 to the seam is not sent
+            if step == tk.size:     # recording ends before the seam: pulses it misses
+                rest = int(tk[0]) + period - int(tk[-1])
+                typical = float(np.median(np.diff(tk)))
+                step = tk.size - 1 + max(1, round(rest / typical))
         loops.append(_repeat(frames_from_ticks(eid, edges, clock_hz, frame_counts), step,
                              period))
     return heapq.merge(*loops, key=lambda f: f.due_s)
