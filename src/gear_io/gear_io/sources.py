@@ -40,7 +40,9 @@ pass only to name the bad rows.
 from __future__ import annotations
 
 from collections.abc import Iterable
+import os
 from pathlib import Path
+import stat
 
 from gear_io.bag_reader import McapRecording, Rosbag2Recording
 from gear_io.daq_reader import CsvRecording, NpzRecording
@@ -93,7 +95,10 @@ def open_recording(path: str | Path, *, topics: Iterable[str] | None = None,
     if p.is_dir():
         if not (p / 'metadata.yaml').is_file():
             raise fail(p, 'not a rosbag2 directory (no metadata.yaml)')
+        for name in _storage_files(p):
+            _require_regular(p / name)
         return Rosbag2Recording(p, topics)
+    _require_regular(p)
     suffix = p.suffix.lower()
     if suffix == '.mcap':
         return McapRecording(p, topics)
@@ -103,3 +108,38 @@ def open_recording(path: str | Path, *, topics: Iterable[str] | None = None,
         return NpzRecording(p, batch_size, pulses_per_rev)
     raise fail(p, 'unknown recording type (expected a rosbag2 directory, .mcap, .csv or '
                    '.npz)')
+
+
+def _require_regular(p: Path) -> None:
+    """Refuse a path that exists but is no regular file (a FIFO, socket or device).
+
+    Opening a FIFO blocks until someone writes to it, and a device may never end; a
+    recording is a file.
+
+    Raises:
+        RecordingError: ``p`` exists and is not a regular file (after symlinks).
+    """
+    try:
+        mode = os.stat(p).st_mode
+    except FileNotFoundError:
+        return  # the reader names the missing file
+    except OSError as exc:
+        raise fail(p, f'cannot read it ({exc.strerror or type(exc).__name__})') from None
+    if not stat.S_ISREG(mode):
+        raise fail(p, 'not a regular file (a FIFO, socket or device is not a recording)')
+
+
+def _storage_files(bag: Path) -> list[str]:
+    """The ``relative_file_paths`` of a rosbag2 ``metadata.yaml``; [] if it cannot say.
+
+    Only a pre-check: a metadata file that does not parse is reported by the bag reader.
+    """
+    import yaml
+
+    meta = bag / 'metadata.yaml'
+    _require_regular(meta)
+    try:
+        info = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information']
+        return [str(f) for f in info['relative_file_paths']]
+    except Exception:  # noqa: BLE001 - any malformed metadata: the reader names it
+        return []

@@ -261,3 +261,46 @@ def test_foreign_definition_rejected(tmp_path, batches):
         w.finish()
     with pytest.raises(RecordingError, match='definition differs from gear_msgs'):
         open_recording(path)
+
+
+def _open_in_child(path, py_env):
+    """open_recording(path) in a child process (a blocking open must fail the test, not hang).
+
+    Returns the child's completed process; the timeout only bounds a defect (a FIFO open
+    blocks forever), it is not a timing assertion.
+    """
+    import subprocess
+
+    code = ('import sys\n'
+            'from gear_io.sources import RecordingError, open_recording\n'
+            'try:\n'
+            '    open_recording(sys.argv[1])\n'
+            'except RecordingError as exc:\n'
+            '    sys.exit(str(exc))\n')
+    return subprocess.run([sys.executable, '-c', code, str(path)], capture_output=True,
+                          text=True, env=py_env, timeout=120)
+
+
+@pytest.mark.parametrize('name', ['fifo.csv', 'fifo.npz', 'fifo.mcap'])
+def test_fifo_is_refused_not_opened(tmp_path, py_env, name):
+    import os
+
+    fifo = tmp_path / name
+    os.mkfifo(fifo)
+    r = _open_in_child(fifo, py_env)
+    assert r.returncode == 1
+    assert r.stderr.strip() == f'{fifo}: not a regular file (a FIFO, socket or device is not a '\
+                               'recording)'
+
+
+def test_fifo_as_storage_file_of_a_bag_is_refused(tmp_path, py_env, batches):
+    import os
+
+    bag = tmp_path / 'bag'
+    write_rosbag2(bag, in_log_order(batches), 'mcap')
+    (storage,) = bag.glob('*.mcap')
+    storage.unlink()
+    os.mkfifo(storage)
+    r = _open_in_child(bag, py_env)
+    assert r.returncode == 1
+    assert 'not a regular file' in r.stderr and len(r.stderr.strip().splitlines()) == 1

@@ -208,12 +208,21 @@ def missing(path, _bags):
     return path / 'does-not-exist'
 
 
+def fifo_csv(path, _bags):
+    import os
+
+    path = path.with_suffix('.csv')
+    os.mkfifo(path)  # opening it for reading would block until a writer comes
+    return path
+
+
 @pytest.mark.parametrize('make,needle', [
     (missing, 'no such file or directory'),
     (truncated_mcap, 'truncated'),
     (truncated_bag, 'corrupt'),
     (garbage_mcap, 'not an mcap file'),
     (garbage_file, 'unknown recording type'),
+    (fifo_csv, 'not a regular file'),
     (string_only_bag, 'no gear_msgs/msg/EncoderIntervals topics'),
     (pinion_only_bag, 'no gear encoder data'),
 ], ids=lambda v: v.__name__ if callable(v) else '')
