@@ -6,13 +6,18 @@ Usage (contract)::
              [--storage mcap|sqlite3] [--seed K] [--rig FILE] [--force]
 
 Crack depth 0 records a healthy gear. Exit 0 on success, 2 on bad arguments or an unusable
-rig with one line on stderr. An existing OUT is never overwritten without ``--force``.
+rig with one line on stderr. An existing OUT is never overwritten without ``--force``, and
+``--force`` replaces only a recording make_bag wrote (``metadata.yaml`` and its storage files,
+nothing else); the new recording appears only when complete (SIGINT and SIGTERM remove the
+partial one and leave an old OUT as it was).
 """
 from __future__ import annotations
 
 import argparse
 from collections.abc import Iterator, Sequence
+import signal
 import sys
+from types import FrameType
 from typing import NoReturn
 
 import numpy as np
@@ -48,18 +53,38 @@ def build_parser() -> argparse.ArgumentParser:
                    help='period of the speed fluctuation [s]')
     p.add_argument('--drop-pulses', type=float, default=0.0, metavar='FRACTION',
                    help='lose this fraction of pulses at random (index gaps), e.g. 0.001')
-    p.add_argument('--force', action='store_true', help='replace an existing OUT')
+    p.add_argument('--force', action='store_true',
+                   help='replace an existing OUT that make_bag wrote')
     return p
 
 
+class _Terminated(BaseException):
+    """SIGTERM arrived: unwinds like KeyboardInterrupt so the partial recording is removed."""
+
+
+def _on_sigterm(signum: int, frame: FrameType | None) -> None:
+    """SIGTERM handler: raise :class:`_Terminated` in the main thread."""
+    raise _Terminated
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point; returns the exit code."""
+    """Entry point; returns the exit code (130 after SIGINT, 143 after SIGTERM)."""
     args = build_parser().parse_args(argv)
+    try:
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread: leave SIGTERM alone
+        previous = None
     try:
         return _run(args)
     except KeyboardInterrupt:
         print('make_bag: interrupted; the partial recording was removed', file=sys.stderr)
         return 130
+    except _Terminated:
+        print('make_bag: terminated; the partial recording was removed', file=sys.stderr)
+        return 143
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 def _run(args: argparse.Namespace) -> int:

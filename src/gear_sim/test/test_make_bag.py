@@ -125,3 +125,125 @@ def test_dropped_pulses_leave_index_gaps(tmp_path):
     assert 0 < lost < 40  # 10.8 expected, Poisson
     gaps = sum(c.first_pulse_index - b.end_pulse_index for b, c in zip(msgs[:-1], msgs[1:]))
     assert gaps + (3 * 3600 - msgs[-1].end_pulse_index) == lost
+
+
+def tree(path):
+    """Every path under ``path`` with its bytes (files) or None (directories)."""
+    return {str(p.relative_to(path)): (p.read_bytes() if p.is_file() else None)
+            for p in sorted(Path(path).rglob('*'))}
+
+
+def one_error_line(capsys):
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('make_bag: '), err
+    return err[0]
+
+
+def test_force_refuses_a_folder_with_other_files(tmp_path, capsys):
+    home = tmp_path / 'home'
+    (home / '.ssh').mkdir(parents=True)
+    (home / 'notes.txt').write_text('mine')
+    (home / '.ssh' / 'id_ed25519').write_text('key')
+    before = tree(home)
+    assert run(home, '--revolutions', 1, '--force') == 2
+    assert 'is not a recording make_bag wrote' in one_error_line(capsys)
+    assert tree(home) == before
+
+
+def test_force_refuses_a_bag_with_a_file_beside_it(tmp_path, capsys):
+    out = tmp_path / 'b'
+    assert run(out, '--revolutions', 1) == 0
+    (out / 'README.txt').write_text('my notes on this run')
+    capsys.readouterr()
+    before = tree(out)
+    assert run(out, '--revolutions', 2, '--force') == 2
+    line = one_error_line(capsys)
+    assert 'is not a recording make_bag wrote' in line and 'README.txt' in line
+    assert tree(out) == before
+
+
+@pytest.mark.parametrize('kind', ['file', 'symlink', 'empty dir', 'foreign bag'])
+def test_force_refuses_what_make_bag_did_not_write(tmp_path, capsys, kind):
+    out = tmp_path / 'out'
+    if kind == 'file':
+        out.write_text('a user file')
+    elif kind == 'symlink':
+        assert run(tmp_path / 'real', '--revolutions', 1) == 0
+        out.symlink_to(tmp_path / 'real')
+    elif kind == 'empty dir':
+        out.mkdir()
+    else:
+        assert run(out, '--revolutions', 1) == 0
+        meta = out / 'metadata.yaml'
+        meta.write_text(meta.read_text().replace('/gear/encoder/gear', '/camera/image'))
+    capsys.readouterr()
+    before = tree(tmp_path)
+    assert run(out, '--revolutions', 1, '--force') == 2
+    assert 'is not a recording make_bag wrote' in one_error_line(capsys)
+    assert tree(tmp_path) == before
+
+
+def test_force_replaces_a_sqlite3_bag_with_mcap(tmp_path):
+    out = tmp_path / 'b'
+    assert run(out, '--revolutions', 1, '--storage', 'sqlite3') == 0
+    assert run(out, '--revolutions', 2, '--force') == 0
+    assert sorted(p.name for p in out.iterdir()) == ['b.mcap', 'metadata.yaml']
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['b']
+
+
+def _start_long_make_bag(py_env, out, *extra):
+    """Start make_bag writing a long recording (minutes) in a child process."""
+    return subprocess.Popen([sys.executable, '-m', 'gear_sim.make_bag', str(out),
+                             '--revolutions', '100000', *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=py_env, start_new_session=True)
+
+
+def _wait_for_bytes(proc, where):
+    """Block until some storage bytes exist under ``where`` (the write is under way)."""
+    import time
+
+    while proc.poll() is None:
+        if any(p.is_file() and p.suffix == '.mcap' and p.stat().st_size > 1_000_000
+               for p in Path(where).rglob('*')):
+            return
+        time.sleep(0.2)
+    raise AssertionError(f'make_bag ended early: {proc.communicate()}')
+
+
+@pytest.mark.parametrize('sig,rc', [('SIGTERM', 143), ('SIGINT', 130)])
+def test_signal_mid_write_removes_the_partial_recording(tmp_path, py_env, sig, rc):
+    import signal
+
+    out = tmp_path / 'long'
+    proc = _start_long_make_bag(py_env, out)
+    try:
+        _wait_for_bytes(proc, tmp_path)
+        proc.send_signal(getattr(signal, sig))
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == rc
+    assert 'the partial recording was removed' in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_sigterm_during_force_keeps_the_old_recording(tmp_path, py_env):
+    import signal
+
+    out = tmp_path / 'b'
+    assert run(out, '--revolutions', 1) == 0
+    before = tree(tmp_path)
+    proc = _start_long_make_bag(py_env, out, '--force')
+    try:
+        _wait_for_bytes(proc, tmp_path)
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 143
+    assert tree(tmp_path) == before
