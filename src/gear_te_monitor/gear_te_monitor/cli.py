@@ -8,7 +8,8 @@
   built with a progress bar on a cache miss, at an operating point (:func:`rig_at_or_fail`;
   ``--power`` / ``--speed-rpm``: :func:`add_operating_point_arguments`).
 * :func:`write_json`: NaN and infinities become ``null``; numpy scalars become numbers; the
-  file is replaced atomically.
+  file is replaced atomically and its mode follows the umask. :class:`StagedJson` is its
+  two-step form, for a CLI that puts several outputs in place together.
 """
 from __future__ import annotations
 
@@ -275,28 +276,77 @@ def json_safe(obj: object) -> object:
     return obj
 
 
+def umask() -> int:
+    """The process umask (read by setting it and restoring it at once)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+class StagedJson:
+    """A JSON file written beside its destination, put in place only by :meth:`commit`.
+
+    The temporary file (``mkstemp``, same directory) gets the mode a plain ``open`` would
+    give, ``0o666 & ~umask``, so the result follows the umask like any other output. A
+    caller that writes several outputs stages all of them first and commits them together.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], payload: dict) -> None:
+        """Write ``payload`` (via :func:`json_safe`) to a temporary file beside ``path``.
+
+        Raises:
+            CliError: ``path`` names a directory or its directory is not writable.
+        """
+        dest = Path(path).expanduser()
+        self.dest = dest
+        text = json.dumps(json_safe(payload), indent=2, allow_nan=False) + '\n'
+        if dest.is_dir():
+            raise CliError(f'{dest}: --json names a directory, expected a file')
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=f'.{dest.name}.', suffix='.tmp',
+                                       dir=dest.parent if str(dest.parent) else '.')
+        except OSError as exc:
+            raise self._error(exc) from None
+        self.tmp: Path | None = Path(tmp)
+        try:
+            os.fchmod(fd, 0o666 & ~umask())
+            with os.fdopen(fd, 'w', encoding='utf-8') as fh:
+                fh.write(text)
+        except OSError as exc:
+            self.discard()
+            raise self._error(exc) from None
+
+    def _error(self, exc: OSError) -> CliError:
+        """The one-line error for a failure to write the JSON."""
+        return CliError(f'{self.dest}: cannot write the JSON ({exc.strerror or one_line(exc)})')
+
+    def commit(self) -> Path:
+        """Move the file into place (atomically replacing an old one); its path.
+
+        Raises:
+            CliError: The rename failed (the temporary file is removed).
+        """
+        if self.tmp is None:
+            raise RuntimeError('StagedJson committed twice or after discard')
+        try:
+            os.replace(self.tmp, self.dest)
+        except OSError as exc:
+            self.discard()
+            raise self._error(exc) from None
+        self.tmp = None
+        return self.dest
+
+    def discard(self) -> None:
+        """Remove the temporary file (nothing happens to the destination)."""
+        if self.tmp is not None:
+            self.tmp.unlink(missing_ok=True)
+            self.tmp = None
+
+
 def write_json(path: str | os.PathLike[str], payload: dict) -> Path:
-    """Write ``payload`` (via :func:`json_safe`) to ``path`` atomically.
+    """Write ``payload`` (via :func:`json_safe`) to ``path`` atomically, mode per the umask.
 
     Raises:
         CliError: The file cannot be written.
     """
-    dest = Path(path).expanduser()
-    text = json.dumps(json_safe(payload), indent=2, allow_nan=False) + '\n'
-    if dest.is_dir():
-        raise CliError(f'{dest}: --json names a directory, expected a file')
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f'.{dest.name}.', suffix='.tmp',
-                                   dir=dest.parent if str(dest.parent) else '.')
-    except OSError as exc:
-        raise CliError(f'{dest}: cannot write the JSON ({exc.strerror or one_line(exc)})') \
-            from None
-    try:
-        with os.fdopen(fd, 'w', encoding='utf-8') as fh:
-            fh.write(text)
-        os.replace(tmp, dest)
-    except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
-        raise CliError(f'{dest}: cannot write the JSON ({exc.strerror or one_line(exc)})') \
-            from None
-    return dest
+    return StagedJson(path, payload).commit()

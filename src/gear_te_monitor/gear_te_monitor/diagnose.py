@@ -27,7 +27,14 @@ Exit status and output:
   outside what the gear model can simulate curves for.
 * 2 with one line on stderr, nothing written: bad arguments, an unreadable rig file, a
   missing/corrupt/truncated recording, a recording without both encoder topics, or an output
-  path inside the recording (nothing is ever written into the bag).
+  path inside the recording (nothing is ever written into the bag), an output that cannot be
+  written.
+
+The outputs appear together or not at all: the figures are rendered into a private
+directory and the JSON into a temporary file, and only then put in place. After a run the
+figures folder holds exactly this run's figures (an earlier run's figure this run does not
+draw is removed; files with other names are left alone), and every file's mode follows the
+umask.
 
 JSON keys: the contract's (state, tooth_id, zone_start_deg, zone_end_deg, depth_ratio, depth,
 indicators, revolutions, pinion_speed_rpm; NaN written as null) plus ``operating_point``
@@ -56,6 +63,7 @@ from typing import TYPE_CHECKING
 from gear_te_monitor.cli import (
     CliError,
     Parser,
+    StagedJson,
     add_cache_argument,
     add_operating_point_arguments,
     add_rig_argument,
@@ -64,7 +72,6 @@ from gear_te_monitor.cli import (
     positive_int,
     progress_bar,
     run_main,
-    write_json,
 )
 
 if TYPE_CHECKING:
@@ -320,19 +327,37 @@ def _run(args: argparse.Namespace) -> int:
                  curves_at=curves_at)
     curves, curves_path = run.curves, run.curves_path
 
-    figures: list = []
     state = run.analysis.estimate.state_name
+    # Every output is prepared aside first (figures rendered into a private directory, the
+    # JSON into a temporary file), then all are put in place: a failure on any of them
+    # leaves nothing new behind.
+    staged_figures = None
     if fig_dir is not None:
-        from gear_te_monitor.figures import write_figures
+        from gear_te_monitor.figures import StagedFigures
 
         try:
-            figures = write_figures(fig_dir, run, rig, settings, curves)
+            staged_figures = StagedFigures(fig_dir, run, rig, settings, curves)
         except OSError as exc:
             raise CliError(f'{fig_dir}: cannot write the figures '
                            f'({exc.strerror or exc})') from None
-    payload = diagnosis_json(run, rig, settings, rec.info, curves_path, figures)
-    payload['timing_s']['total'] = time.perf_counter() - t_start
-    write_json(json_path, payload)
+    try:
+        figures = staged_figures.paths if staged_figures is not None else []
+        payload = diagnosis_json(run, rig, settings, rec.info, curves_path, figures)
+        payload['timing_s']['total'] = time.perf_counter() - t_start
+        staged_json = StagedJson(json_path, payload)
+    except BaseException:
+        if staged_figures is not None:
+            staged_figures.discard()
+        raise
+    if staged_figures is not None:
+        try:
+            staged_figures.commit()
+        except OSError as exc:
+            staged_json.discard()
+            staged_figures.discard()
+            raise CliError(f'{fig_dir}: cannot write the figures '
+                           f'({exc.strerror or exc})') from None
+    staged_json.commit()
     if state == 'collecting':
         print(f'{PROG}: {bag}: too short: {run.revolutions_complete} complete revolutions, '
               f'{settings.revolutions} needed (--revolutions {settings.revolutions}); state '

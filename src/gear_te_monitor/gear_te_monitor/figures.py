@@ -12,11 +12,18 @@ with matplotlib's Agg canvas (no display, no pyplot state):
   (Fig. 10), whole revolution and a close-up.
 * ``fig11_indicator_curves.png``: the five indicator-vs-depth curves with the measured values
   and their depth estimates (Fig. 11, Table 2).
+
+:class:`StagedFigures` renders them into a private directory and puts them in place only
+when asked to, removing the figures of an earlier run that this run does not draw (files
+with these six names only; nothing else in the folder is touched).
 """
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
+import shutil
+import tempfile
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -38,6 +45,10 @@ NAMES = {'crest_factor': 'crest factor CF (eq. 24)', 'impulse_factor': 'impulse 
          'clearance_factor': 'clearance factor CLF (eq. 26)', 's_r': 'S_r (eq. 27)',
          's_alpha': 'S_\u03b1 (eq. 28)'}
 ZONE_COLOUR = 'tab:red'
+FIGURE_NAMES = ('fig05_te_speed.png', 'fig06_tsa.png', 'fig07_residual.png',
+                'fig09_moving_average.png', 'fig10_contact_zones.png',
+                'fig11_indicator_curves.png')
+"""Every figure file this module writes; the only names :class:`StagedFigures` removes."""
 
 
 def _figure(width: float, height: float, rows: int = 1, cols: int = 1,
@@ -433,3 +444,82 @@ def write_figures(directory: Path, run: Replay, rig: Rig, settings: MonitorSetti
         out.append(indicator_curves_figure(directory / 'fig11_indicator_curves.png', curves,
                                            a.indicators, a.depth))
     return out
+
+
+class StagedFigures:
+    """This run's figures, rendered aside and put into ``directory`` only on :meth:`commit`.
+
+    The figures are drawn into a private ``mkdtemp`` directory inside ``directory`` (or
+    beside it, when it does not exist yet), on the same file system, so the commit is a
+    few renames. After the commit ``directory`` holds exactly this run's figures among
+    :data:`FIGURE_NAMES`: an earlier run's figure that this run does not draw (a fault
+    run draws only Fig. 5) is removed; other files are never touched. :meth:`discard`
+    leaves no trace, also of the parent directories it had to create.
+    """
+
+    def __init__(self, directory: str | os.PathLike[str], run: Replay, rig: Rig,
+                 settings: MonitorSettings, curves: IndicatorCurves | None) -> None:
+        """Render the figures (see :func:`write_figures`) into the staging directory.
+
+        Raises:
+            NotADirectoryError: ``directory`` exists and is not a directory.
+            OSError: A directory cannot be created or a figure cannot be written.
+        """
+        self.directory = Path(directory)
+        if os.path.lexists(self.directory) and not self.directory.is_dir():
+            raise NotADirectoryError(20, 'not a directory', str(self.directory))
+        self._created: list[Path] = []
+        missing = [d for d in (self.directory.parent, *self.directory.parent.parents)
+                   if not d.exists()]
+        for d in reversed(missing):
+            d.mkdir()
+            self._created.append(d)
+        where = self.directory if self.directory.is_dir() else self.directory.parent
+        self._staging: Path | None = Path(tempfile.mkdtemp(prefix='.figures-', dir=where))
+        try:
+            self.names = [p.name for p in
+                          write_figures(self._staging, run, rig, settings, curves)]
+        except BaseException:
+            self.discard()
+            raise
+
+    @property
+    def paths(self) -> list[Path]:
+        """Where the figures will be after :meth:`commit`, in drawing order."""
+        return [self.directory / name for name in self.names]
+
+    def commit(self) -> list[Path]:
+        """Put the figures in place, removing an earlier run's that this run lacks.
+
+        Returns:
+            The figure paths, as :attr:`paths`.
+
+        Raises:
+            OSError: The directory cannot be created or a rename fails.
+        """
+        if self._staging is None:
+            raise RuntimeError('StagedFigures committed twice or after discard')
+        if not self.directory.is_dir():
+            self.directory.mkdir()
+        for name in FIGURE_NAMES:
+            old = self.directory / name
+            if name not in self.names and (old.is_symlink() or old.is_file()):
+                old.unlink()
+        for name in self.names:
+            os.replace(self._staging / name, self.directory / name)
+        shutil.rmtree(self._staging, ignore_errors=True)
+        self._staging = None
+        self._created = []
+        return self.paths
+
+    def discard(self) -> None:
+        """Remove the staged figures and the parent directories created for them."""
+        if self._staging is not None:
+            shutil.rmtree(self._staging, ignore_errors=True)
+            self._staging = None
+        for d in reversed(self._created):
+            try:
+                d.rmdir()
+            except OSError:
+                break
+        self._created = []

@@ -291,3 +291,68 @@ def test_input_fault_writes_fault_and_exits_2(cli, error_line, curves_cache, tmp
     data = json.loads(out.read_text())
     assert data['state'] == 'fault' and data['tooth_id'] == 0
     assert data['message'].startswith('input fault: speed ratio pinion/gear 1.0000')
+
+
+def _with_umask(mask, fn):
+    import os
+
+    old = os.umask(mask)
+    try:
+        return fn()
+    finally:
+        os.umask(old)
+
+
+@pytest.mark.parametrize('mask', [0o022, 0o027, 0o002])
+def test_json_mode_follows_the_umask(tmp_path, mask):
+    from gear_te_monitor.cli import write_json
+
+    out = tmp_path / 'd.json'
+    _with_umask(mask, lambda: write_json(out, {'state': 'healthy'}))
+    assert out.stat().st_mode & 0o777 == 0o666 & ~mask
+    assert json.loads(out.read_text()) == {'state': 'healthy'}
+    assert [p.name for p in tmp_path.iterdir()] == ['d.json']
+
+
+def test_diagnose_outputs_follow_the_umask(cracked):
+    import os
+
+    mask = os.umask(0o022)
+    os.umask(mask)  # the child inherited this process's umask
+    _, out = cracked
+    assert (out / 'd.json').stat().st_mode & 0o777 == 0o666 & ~mask
+    assert (out / 'figs').stat().st_mode & 0o777 == 0o777 & ~mask
+    assert all(p.stat().st_mode & 0o777 == 0o666 & ~mask for p in (out / 'figs').iterdir())
+
+
+def test_unwritable_json_leaves_no_figures(bags, curves_cache, tmp_path, capsys):
+    not_a_file = tmp_path / 'taken'
+    not_a_file.mkdir()
+    figs = tmp_path / 'new' / 'figs'
+    capsys.readouterr()
+    assert diagnose_main([bags('cracked'), '--json', not_a_file, '--figures', figs,
+                          '--curves-cache', curves_cache, '--no-progress']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'names a directory' in err[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['taken']  # not even figs' parent
+    assert list(not_a_file.iterdir()) == []
+
+
+def test_figures_folder_holds_only_this_runs_figures(bags, curves_cache, tmp_path, cli,
+                                                     error_line):
+    figs = tmp_path / 'figs'
+    assert diagnose_main([bags('cracked'), '--json', tmp_path / 'a.json', '--figures', figs,
+                          '--curves-cache', curves_cache, '--no-progress']) == 0
+    assert sorted(p.name for p in figs.iterdir()) == sorted(FIGURES)
+    (figs / 'notes.txt').write_text('mine')
+    (figs / 'fig06_tsa.png.bak').write_text('mine too')
+    # Too short for a diagnosis: this run draws Fig. 5 only.
+    error_line(cli('diagnose', bags('short', revolutions=3), '--json', tmp_path / 'b.json',
+                   '--figures', figs, '--curves-cache', curves_cache))
+    data = json.loads((tmp_path / 'b.json').read_text())
+    assert data['state'] == 'collecting'
+    assert sorted(p.name for p in figs.iterdir()) == [
+        'fig05_te_speed.png', 'fig06_tsa.png.bak', 'notes.txt']
+    assert [Path(p).name for p in data['figures']] == ['fig05_te_speed.png']
+    assert (figs / 'notes.txt').read_text() == 'mine'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['a.json', 'b.json', 'figs']
