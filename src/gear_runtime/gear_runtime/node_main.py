@@ -9,10 +9,13 @@ signal interrupts at once.
 """
 from __future__ import annotations
 
+import atexit
 from collections.abc import Callable
 import os
 from pathlib import Path
+import shutil
 import signal
+import stat
 import tempfile
 import threading
 from types import FrameType
@@ -55,12 +58,50 @@ FASTDDS_WRITER_PROFILE = '''<?xml version="1.0" encoding="UTF-8" ?>
 PROFILE_ENV = ('FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE')
 
 
+def _private_base() -> str | None:
+    """``$XDG_RUNTIME_DIR`` if it is a real directory of ours with mode 0700, else None."""
+    base = os.environ.get('XDG_RUNTIME_DIR')
+    if not base:
+        return None
+    try:
+        st = os.lstat(base)
+    except OSError:
+        return None
+    if (not stat.S_ISDIR(st.st_mode) or st.st_uid != os.getuid()
+            or stat.S_IMODE(st.st_mode) & 0o077):
+        return None
+    return base
+
+
+def write_private_profile(text: str = FASTDDS_WRITER_PROFILE) -> Path:
+    """Write a Fast DDS profiles file that only this user can have written.
+
+    The file lives in a fresh directory made by :func:`tempfile.mkdtemp` (mode 0700, an
+    unpredictable name, created atomically, so nobody else can own it or have planted
+    anything in it) under ``$XDG_RUNTIME_DIR`` when that is a private directory of ours,
+    else under the temp directory; the file itself is created exclusively
+    (``O_CREAT | O_EXCL | O_NOFOLLOW``, mode 0600). Both are removed when the process exits.
+
+    Returns:
+        The profiles file's path.
+    """
+    folder = tempfile.mkdtemp(prefix='gear_encoder_bridge-', dir=_private_base())
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    path = Path(folder) / 'fastdds_writer.xml'
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC,
+                 0o600)
+    with os.fdopen(fd, 'w', encoding='utf-8') as fh:
+        fh.write(text)
+    return path
+
+
 def use_fast_acknowledgements() -> str:
     """Give this process's Fast DDS writers a 10 ms heartbeat (call before ``rclpy.init``).
 
     The replay's flow control waits for acknowledgements, which a reliable reader sends in
     reply to heartbeats. Nothing is changed if the RMW is not Fast DDS or the user already
-    chose a profiles file.
+    chose a profiles file. The profile is written by :func:`write_private_profile` (a
+    private directory per process, never a predictable shared path).
 
     Returns:
         What was done, for the log.
@@ -71,13 +112,11 @@ def use_fast_acknowledgements() -> str:
     for var in PROFILE_ENV:
         if os.environ.get(var):
             return f'Fast DDS profiles from {var}={os.environ[var]} (kept)'
-    folder = Path(tempfile.gettempdir()) / f'gear_encoder_bridge-{os.getuid()}'
-    folder.mkdir(mode=0o700, exist_ok=True)
-    path = folder / 'fastdds_writer.xml'
-    if not path.is_file() or path.read_text() != FASTDDS_WRITER_PROFILE:
-        tmp = path.with_suffix(f'.{os.getpid()}.tmp')
-        tmp.write_text(FASTDDS_WRITER_PROFILE)
-        tmp.replace(path)
+    try:
+        path = write_private_profile()
+    except OSError as exc:
+        return (f'Fast DDS writers: default heartbeat (cannot write a private profiles '
+                f'file: {exc.strerror or type(exc).__name__})')
     for var in PROFILE_ENV:
         os.environ[var] = str(path)
     return f'Fast DDS writers: 10 ms heartbeat ({path})'
