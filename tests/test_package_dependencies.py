@@ -48,7 +48,7 @@ LAYERS = {
     'gear_msgs_py': {'gear_msgs'},
     'gear_runtime': {'gear_msgs', 'gear_msgs_py'},
     'gear_rig': set(),
-    'gear_io': {'gear_msgs', 'gear_msgs_py'},
+    'gear_io': {'gear_msgs', 'gear_msgs_py', 'gear_rig'},
     'gear_sim': {'gear_msgs', 'gear_msgs_py', 'gear_runtime', 'gear_rig', 'gear_io'},
     'gear_encoder_bridge': {'gear_msgs', 'gear_msgs_py', 'gear_runtime', 'gear_io'},
     'gear_te_monitor': {'gear_msgs', 'gear_msgs_py', 'gear_runtime', 'gear_rig', 'gear_io',

@@ -157,6 +157,22 @@ def test_bad_path_is_one_error_line_exit_2(processes, tmp_path):
     assert '[ERROR]' in lines[0] and 'missing_bag: no such file or directory' in lines[0]
 
 
+@pytest.mark.parametrize('row,needle', [
+    ('# pulses_per_rev: nan\nencoder,interval_s\npinion,1e-5\n', 'pulses_per_rev nan'),
+    ('# pulses_per_rev: inf\nencoder,interval_s\npinion,1e-5\n', 'pulses_per_rev inf'),
+    ('encoder,interval_s\npinion,' + '5' * 1_000_000 + 'x\n', '1000001 characters'),
+], ids=['nan-lines', 'inf-lines', 'huge-value'])
+def test_bad_csv_is_one_short_error_line_exit_2(processes, tmp_path, row, needle):
+    path = tmp_path / 'daq.csv'
+    path.write_text(row)
+    proc = replay(processes, '-p', f'bag:={path}')
+    proc.wait(timeout=30)
+    rc, out, err = processes.stop(proc)
+    assert rc == 2
+    lines = [x for x in (out + err).splitlines() if x.strip()]
+    assert len(lines) == 1 and needle in lines[0] and len(lines[0]) < 400, lines
+
+
 def test_corrupt_bag_publishes_nothing(processes, ros_node, tmp_path, expected):
     path = write_mcap_ros2(tmp_path / 'rec.mcap', expected[:60])
     data = bytearray(path.read_bytes())

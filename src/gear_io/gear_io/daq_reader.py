@@ -18,6 +18,7 @@ import io
 import math
 from pathlib import Path
 import re
+import warnings
 
 import numpy as np
 
@@ -33,6 +34,7 @@ from gear_io.recording import (
     one_line,
 )
 from gear_msgs_py.batch import EncoderBatch, edge_times
+from gear_rig.text import echo
 
 MAX_LISTED_ERRORS = 8
 """Bad CSV rows named in the error line; the rest are counted."""
@@ -116,9 +118,9 @@ class NpzRecording(_DaqRecording):
         ppr = pulses_per_rev
         if 'pulses_per_rev' in arrays:
             stored = arrays['pulses_per_rev']
-            if stored.size != 1 or stored.dtype.kind not in 'iuf' or stored.item() != int(
-                    stored.item()):
-                raise fail(path, f'pulses_per_rev {stored!r} is not one integer')
+            if stored.size != 1 or stored.dtype.kind not in 'iuf' or not (
+                    math.isfinite(stored.item()) and stored.item() == int(stored.item())):
+                raise fail(path, f'pulses_per_rev {echo(stored)} is not one integer')
             stored = int(stored.item())
             if ppr is not None and ppr != stored:
                 raise fail(path, f'pulses_per_rev {ppr} given, but the file says {stored}')
@@ -165,7 +167,7 @@ class CsvRecording(_DaqRecording):
                               '"encoder,counts")')
         header = [h.strip().lower() for h in lines[header_at].split(',')]
         if header not in (['encoder', 'interval_s'], ['encoder', 'counts']):
-            raise fail(path, f'line {header_at + 1}: header {lines[header_at].strip()!r} is '
+            raise fail(path, f'line {header_at + 1}: header {echo(lines[header_at].strip())} is '
                               'not "encoder,interval_s" or "encoder,counts"')
         counts = header[1] == 'counts'
         clock = self._meta_number(path, 'clock_hz', meta, clock_hz)
@@ -175,7 +177,7 @@ class CsvRecording(_DaqRecording):
         if clock is not None and not (math.isfinite(clock) and clock > 0):
             raise fail(path, f'clock_hz {clock!r} must be finite and > 0')
         ppr = self._meta_number(path, 'pulses_per_rev', meta, pulses_per_rev)
-        if ppr is not None and ppr != int(ppr):
+        if ppr is not None and not (math.isfinite(ppr) and ppr == int(ppr)):
             raise fail(path, f'pulses_per_rev {ppr!r} is not an integer')
         codes, values = self._parse(path, lines, header_at + 1, counts)
         if counts:
@@ -193,7 +195,7 @@ class CsvRecording(_DaqRecording):
             try:
                 stated = float(meta[key])
             except ValueError:
-                raise fail(path, f'# {key}: {meta[key]!r} is not a number') from None
+                raise fail(path, f'# {key}: {echo(meta[key])} is not a number') from None
         if given is not None and stated is not None and float(given) != stated:
             raise fail(path, f'{key} {float(given):g} given, but the file says {stated:g}')
         return float(given) if given is not None else stated
@@ -205,8 +207,10 @@ class CsvRecording(_DaqRecording):
         body = '\n'.join(lines[first:])
         fast = body.replace('pinion,', '0,').replace('gear,', '1,')
         try:
-            table = np.loadtxt(io.StringIO(fast), delimiter=',', comments='#',
-                               dtype=np.float64, ndmin=2)
+            with warnings.catch_warnings():  # no data rows: our error below, not numpy's
+                warnings.simplefilter('ignore', UserWarning)
+                table = np.loadtxt(io.StringIO(fast), delimiter=',', comments='#',
+                                   dtype=np.float64, ndmin=2)
         except ValueError:
             table = None
         if table is not None and table.size and table.shape[1] == 2:
@@ -235,16 +239,16 @@ class CsvRecording(_DaqRecording):
                 continue
             enc, val = parts
             if enc not in ENCODER_IDS:
-                errors.append(f'line {i + 1} (unknown encoder {enc!r})')
+                errors.append(f'line {i + 1} (unknown encoder {echo(enc)})')
                 continue
             try:
                 v = int(val) if counts else float(val)
             except ValueError:
-                errors.append(f'line {i + 1} ({unit} {val!r} is not '
+                errors.append(f'line {i + 1} ({unit} {echo(val)} is not '
                               f'{"an integer" if counts else "a number"})')
                 continue
             if not (0 < v < (2**32 if counts else math.inf)):
-                errors.append(f'line {i + 1} ({unit} {val} must be '
+                errors.append(f'line {i + 1} ({unit} {echo(val, quote=False)} must be '
                               f'{"in 1..2^32-1" if counts else "finite and > 0"})')
                 continue
             codes.append(ENCODER_IDS.index(enc))

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Protocol, runtime_checkable
 
 from gear_msgs_py.batch import EncoderBatch
+from gear_rig.text import one_line as bounded_line
 
 ENCODER_IDS = ('pinion', 'gear')
 """The encoder ids of the contract (``gear_msgs_py.topics.ENCODER_IDS``, which needs rclpy)."""
@@ -27,7 +28,14 @@ DEFAULT_PULSES_PER_REV = 3600
 
 
 class RecordingError(ValueError):
-    """A recording cannot be read; the message is one line naming the path and the problem."""
+    """A recording cannot be read; the message is one line naming the path and the problem.
+
+    The message is kept as one line of a readable length (:func:`gear_rig.text.one_line`).
+    """
+
+    def __init__(self, message: object = '') -> None:
+        """Keep ``message`` as one bounded line."""
+        super().__init__(bounded_line(message))
 
 
 @dataclass(frozen=True)
@@ -168,8 +176,7 @@ def fail(path: Path, what: str) -> RecordingError:
 
 def one_line(exc: BaseException) -> str:
     """An underlying library's error as one short line (for the end of a RecordingError)."""
-    text = ' '.join(str(exc).split()) or type(exc).__name__
-    return text if len(text) < 200 else text[:197] + '...'
+    return bounded_line(exc, 200) or type(exc).__name__
 
 
 class Window:

@@ -261,3 +261,54 @@ def test_foreign_definition_rejected(tmp_path, batches):
         w.finish()
     with pytest.raises(RecordingError, match='definition differs from gear_msgs'):
         open_recording(path)
+
+
+@pytest.mark.parametrize('value', ['nan', 'inf', '-inf'])
+def test_csv_non_finite_pulses_per_rev_is_a_recording_error(tmp_path, value):
+    p = tmp_path / 'ppr.csv'
+    p.write_text(f'# pulses_per_rev: {value}\nencoder,interval_s\npinion,1e-5\ngear,1e-5\n')
+    with pytest.raises(RecordingError, match=f'pulses_per_rev {value} is not an integer'):
+        open_recording(p)
+
+
+def test_npz_non_finite_pulses_per_rev_is_a_recording_error(tmp_path):
+    p = tmp_path / 'ppr.npz'
+    np.savez(p, pinion=np.array([1e-5]), pulses_per_rev=np.nan)
+    with pytest.raises(RecordingError, match='is not one integer'):
+        open_recording(p)
+
+
+def test_header_only_csv_gives_no_numpy_warning(tmp_path):
+    import warnings
+
+    p = tmp_path / 'h.csv'
+    p.write_text('encoder,interval_s\n')
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        with pytest.raises(RecordingError, match='no data rows after the header'):
+            open_recording(p)
+
+
+@pytest.mark.parametrize('row', ['pinion,{big}x', 'pinion,1{big}', '{big},1e-5'])
+def test_huge_csv_value_is_cut_in_the_error(tmp_path, row):
+    big = '9' * 5_000_000
+    p = tmp_path / 'big.csv'
+    p.write_text('encoder,interval_s\npinion,1e-5\n' + row.format(big=big) + '\n')
+    with pytest.raises(RecordingError) as err:
+        open_recording(p)
+    msg = str(err.value)
+    assert len(msg) < 300 and '\n' not in msg
+    assert '5000001 characters' in msg or '5000000 characters' in msg
+
+
+def test_huge_header_and_meta_values_are_cut(tmp_path):
+    big = 'z' * 1_000_000
+    p = tmp_path / 'big.csv'
+    p.write_text(f'# clock_hz: {big}\nencoder,counts\npinion,1\n')
+    with pytest.raises(RecordingError) as err:
+        open_recording(p)
+    assert len(str(err.value)) < 300 and '1000000 characters' in str(err.value)
+    p.write_text(f'encoder,{big}\npinion,1\n')
+    with pytest.raises(RecordingError) as err:
+        open_recording(p)
+    assert len(str(err.value)) < 300

@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from gear_rig.schema import RigError
+from gear_rig.text import echo
 
 __all__ = [
     "BASELINE_SUFFIX",
@@ -196,9 +197,9 @@ def _number(m: Mapping[str, Any], key: str, where: str, positive: bool = False) 
         raise RigError(f"{where}.{key}: missing key")
     v = m[key]
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise RigError(f"{where}.{key} = {v!r} must be a finite number")
+        raise RigError(f"{where}.{key} = {echo(v)} must be a finite number")
     if v < 0 or (positive and v == 0):
-        raise RigError(f"{where}.{key} = {v!r} must be {'> 0' if positive else '>= 0'}")
+        raise RigError(f"{where}.{key} = {echo(v)} must be {'> 0' if positive else '>= 0'}")
     return float(v)
 
 
@@ -212,9 +213,9 @@ def _text(m: Mapping[str, Any], key: str, where: str, choices: tuple[str, ...] =
     if v is None and empty:
         return ""
     if not isinstance(v, str) or (not empty and not v.strip()):
-        raise RigError(f"{where}.{key} = {v!r} must be a non-empty string")
+        raise RigError(f"{where}.{key} = {echo(v)} must be a non-empty string")
     if choices and v not in choices:
-        raise RigError(f"{where}.{key} = {v!r} must be one of {', '.join(choices)}")
+        raise RigError(f"{where}.{key} = {echo(v)} must be one of {', '.join(choices)}")
     return v
 
 
@@ -253,7 +254,7 @@ def parse_calibration(raw: Any, src: str, *, lines: int, pinion_teeth: int,
         value = e.get("value")
         if isinstance(value, bool) or not isinstance(value, (int, float)) \
                 or not math.isfinite(value):
-            raise RigError(f"{where}.parameters.{key}.value = {value!r} must be a finite "
+            raise RigError(f"{where}.parameters.{key}.value = {echo(value)} must be a finite "
                            "number")
         params.append(FittedParameter(str(key), float(value),
                                       _number(e, "uncertainty", f"{where}.parameters.{key}")))
@@ -262,7 +263,7 @@ def parse_calibration(raw: Any, src: str, *, lines: int, pinion_teeth: int,
     bl = _mapping(m.get("baseline"), f"{where}.baseline")
     revs = bl.get("revolutions")
     if isinstance(revs, bool) or not isinstance(revs, int) or revs < 1:
-        raise RigError(f"{where}.baseline.revolutions = {revs!r} must be an integer >= 1")
+        raise RigError(f"{where}.baseline.revolutions = {echo(revs)} must be an integer >= 1")
     cal = Calibration(
         status=status,
         residual=_number(m, "residual", where),

@@ -27,6 +27,8 @@ import warnings
 
 import yaml
 
+from gear_rig.text import echo, one_line
+
 if TYPE_CHECKING:
     from gear_rig.rig import Rig
 
@@ -64,7 +66,14 @@ SAINSOT_THETA_F = (0.01, 0.12)
 
 
 class RigError(ValueError):
-    """A rig description is invalid. The message names the file and the dotted field."""
+    """A rig description is invalid. The message names the file and the dotted field.
+
+    The message is one line of a readable length (:func:`gear_rig.text.one_line`).
+    """
+
+    def __init__(self, message: object = "") -> None:
+        """Keep ``message`` as one bounded line."""
+        super().__init__(one_line(message))
 
 
 class RigWarning(UserWarning):
@@ -113,7 +122,7 @@ def read_rig_yaml(path: Path) -> Any:
     try:
         return yaml.load(text, Loader=_RigLoader)  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as exc:
-        raise RigError(f"{path}: malformed YAML ({exc})") from exc
+        raise RigError(f"{path}: malformed YAML ({one_line(exc)})") from None
 
 
 # --------------------------------------------------------------------------------------
@@ -208,7 +217,7 @@ _TOP = ("gearbox_name", "rig_id", *_SECTIONS, "calibration")
 def require_number(value: Any, where: str) -> float:
     """``value`` as a float; RigError naming ``where`` unless it is an int or float (not bool)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise RigError(f"{where} = {value!r} must be a number")
+        raise RigError(f"{where} = {echo(value)} must be a number")
     return float(value)
 
 
@@ -236,12 +245,12 @@ def _parse_section(
         attr = key[:-4] if kind in ("angle", "opt_angle") else key
         if kind == "choice":
             if not isinstance(value, str) or value not in check:
-                raise RigError(f"{where} = {value!r} must be one of {', '.join(check)}")
+                raise RigError(f"{where} = {echo(value)} must be one of {', '.join(check)}")
             out[attr] = value
             continue
         if kind == "str":
             if not isinstance(value, str) or not value.strip():
-                raise RigError(f"{where} = {value!r} must be a non-empty string")
+                raise RigError(f"{where} = {echo(value)} must be a non-empty string")
             out[attr] = value
             continue
         if kind == "opt_angle" and value is None:
@@ -249,15 +258,15 @@ def _parse_section(
             continue
         if kind == "int":
             if isinstance(value, bool) or not isinstance(value, int):
-                raise RigError(f"{where} = {value!r} must be an integer")
+                raise RigError(f"{where} = {echo(value)} must be an integer")
             num: float = value
         else:
             num = require_number(value, where)
             if not math.isfinite(num):
-                raise RigError(f"{where} = {value!r} must be finite")
+                raise RigError(f"{where} = {echo(value)} must be finite")
         problem = check(num)
         if problem:
-            raise RigError(f"{where} = {value!r} {problem}")
+            raise RigError(f"{where} = {echo(value)} {problem}")
         out[attr] = math.radians(num) if kind in ("angle", "opt_angle") else num
     return out
 
@@ -286,7 +295,7 @@ def validate_rig_mapping(d: Any, src: str) -> dict[str, Any]:
         if key not in d:
             raise RigError(f"{src}: {key}: missing key")
         if not isinstance(d[key], str) or not d[key].strip():
-            raise RigError(f"{src}: {key} = {d[key]!r} must be a non-empty string")
+            raise RigError(f"{src}: {key} = {echo(d[key])} must be a non-empty string")
     for key in _SECTIONS:
         if key not in d and key != "model":
             raise RigError(f"{src}: {key}: missing section")

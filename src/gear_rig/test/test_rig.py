@@ -255,3 +255,19 @@ def test_rig_is_frozen_and_hashable(rig):
     with pytest.raises(AttributeError):
         rig.pinion.mass = 1.0  # type: ignore[misc]
     assert hash(rig) == hash(rig_from_dict(rig.to_dict()))
+
+
+def test_malformed_yaml_is_one_line(tmp_path):
+    p = tmp_path / "bad.yaml"
+    p.write_text("gear:\n  teeth: [1\n")
+    with pytest.raises(RigError) as err:
+        load_rig(p)
+    assert "malformed YAML" in str(err.value) and "\n" not in str(err.value)
+
+
+def test_huge_rig_value_is_cut():
+    from gear_rig.schema import require_number
+
+    with pytest.raises(RigError) as err:
+        require_number("q" * 1_000_000, "operation.power")
+    assert len(str(err.value)) < 200 and "1000000 characters" in str(err.value)

@@ -65,6 +65,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _run(args: argparse.Namespace) -> int:
     from gear_io.bag_writer import RecordingExistsError, drop_pulses, write_bag
     from gear_rig.rig import RigError, load_rig
+    from gear_rig.text import one_line
     from gear_sim.encoder import CounterSettings, EncoderStream, SpeedDrift
     from gear_sim.scenario import Scenario, scenario_problem, scenario_rig
 
@@ -75,11 +76,13 @@ def _run(args: argparse.Namespace) -> int:
     try:
         rig = load_rig(args.rig)
     except (RigError, OSError) as exc:
-        return fail(str(exc))
+        return fail(one_line(exc))
     sc = Scenario(args.crack_tooth, args.crack_depth, args.speed_rpm, args.power)
     problem = scenario_problem(rig, sc)
     if problem:
         return fail(problem)
+    if not 0 <= args.seed < 2**63:
+        return fail(f'--seed = {args.seed} must be in 0..2^63-1')
     if args.revolutions < 1:
         return fail(f'--revolutions = {args.revolutions} must be >= 1')
     if args.batch_size < 1 or args.batch_size > 1_000_000:
@@ -110,9 +113,9 @@ def _run(args: argparse.Namespace) -> int:
             counts = write_bag(args.out, batches(), storage=args.storage, force=args.force,
                                progress=bar.update)
         except RecordingExistsError as exc:
-            return fail(str(exc))
+            return fail(one_line(exc))
         except OSError as exc:
-            return fail(f'cannot write {args.out}: {exc}')
+            return fail(one_line(f'cannot write {args.out}: {exc}'))
     n = sum(counts.values())
     print(f'make_bag: wrote {args.out} ({args.storage}): {n} messages, '
           f'{args.revolutions} revolutions, crack tooth {sc.crack_tooth} depth '

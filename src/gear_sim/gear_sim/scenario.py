@@ -14,6 +14,9 @@ from gear_sim.stiffness import CrackSpec
 
 MAX_SPEED_RPM = 20000.0
 """Upper bound accepted for the pinion speed [rpm]: far above any bench, below absurdity."""
+MIN_SPEED_RPM = 200.0
+"""Lower bound [rpm]: below it the model's RK4 steady state is unstable (Table 1 rig fails at
+150 rpm; ``gear_te_monitor.operating_point.MIN_SPEED_RPM`` is the same bound)."""
 
 
 @dataclass(frozen=True)
@@ -47,8 +50,9 @@ def scenario_problem(rig: Rig, sc: Scenario) -> str | None:
     if not (math.isfinite(sc.crack_depth) and 0.0 <= sc.crack_depth <= 1.0):
         return f'crack_depth = {sc.crack_depth!r} must be a depth ratio in [0, 1]'
     if sc.speed_rpm is not None and not (
-            math.isfinite(sc.speed_rpm) and 0.0 < sc.speed_rpm <= MAX_SPEED_RPM):
-        return f'speed_rpm = {sc.speed_rpm!r} must be > 0 and <= {MAX_SPEED_RPM:g} rpm'
+            math.isfinite(sc.speed_rpm) and MIN_SPEED_RPM <= sc.speed_rpm <= MAX_SPEED_RPM):
+        return (f'speed_rpm = {sc.speed_rpm!r} must be in {MIN_SPEED_RPM:g}..{MAX_SPEED_RPM:g} '
+                'rpm (the range the gear model can simulate)')
     if sc.power is not None and not (math.isfinite(sc.power) and sc.power > 0.0):
         return f'power = {sc.power!r} W must be > 0'
     return None

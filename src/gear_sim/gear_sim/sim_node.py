@@ -23,7 +23,7 @@ from gear_msgs_py.topics import ENCODER_QOS, ENCODER_TOPICS
 from gear_rig.rig import RigError, load_rig
 from gear_runtime.node_main import descriptor, run_node
 from gear_sim.encoder import CounterSettings, EncoderStream, SpeedDrift
-from gear_sim.scenario import MAX_SPEED_RPM, Scenario, scenario_problem, scenario_rig
+from gear_sim.scenario import MAX_SPEED_RPM, MIN_SPEED_RPM, Scenario, scenario_problem, scenario_rig
 
 TICK_S = 0.01
 RUNTIME_PARAMETERS = ('crack_tooth', 'crack_depth', 'speed_rpm')
@@ -53,7 +53,7 @@ class SimNode(Node):
             'crack depth ratio rho (model.md 2); 0 = healthy; changes at the next revolution',
             0.0, 1.0))
         self.declare_parameter('speed_rpm', float(self.rig.operation.pinion_speed_rpm), _float(
-            'pinion speed [rpm]; changes at the next revolution', 1.0, MAX_SPEED_RPM))
+            'pinion speed [rpm]; changes at the next revolution', MIN_SPEED_RPM, MAX_SPEED_RPM))
         self.declare_parameter('power', float(self.rig.operation.power), _float(
             'transmitted power (load) [W]', 1.0, 1e7, read_only=True))
         self.declare_parameter('rate', 1.0, _float('playback rate: 1.0 = real time', 0.01, 1000.0))

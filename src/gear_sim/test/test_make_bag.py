@@ -99,7 +99,8 @@ def test_force_replaces(tmp_path):
     (('--crack-depth', 1.2), 'crack_depth'), (('--crack-depth', -0.1), 'crack_depth'),
     (('--speed-rpm', 0), 'speed_rpm'), (('--speed-rpm', -100), 'speed_rpm'),
     (('--revolutions', 0), 'revolutions'), (('--storage', 'rosbag1'), 'storage'),
-    (('--speed-rpm', 'nan'), 'speed_rpm')])
+    (('--speed-rpm', 'nan'), 'speed_rpm'), (('--speed-rpm', '1e-6'), 'speed_rpm'),
+    (('--seed', -1), 'seed')])
 def test_bad_values_exit_2_with_one_line(tmp_path, py_env, args, needle):
     r = subprocess.run([sys.executable, '-m', 'gear_sim.make_bag', tmp_path / 'x', *map(str, args)],
                        capture_output=True, text=True, env=py_env)
@@ -114,6 +115,14 @@ def test_bad_rig_file_exits_2(tmp_path, capsys):
     rig.write_text('pinion: {teeth: 44}\n')
     assert run(tmp_path / 'x', '--rig', rig) == 2
     assert 'rig.yaml' in capsys.readouterr().err
+
+
+def test_malformed_rig_yaml_is_one_line(tmp_path, capsys):
+    rig = tmp_path / 'rig.yaml'
+    rig.write_text('gear:\n  teeth: [1\n')
+    assert run(tmp_path / 'x', '--rig', rig) == 2
+    err = capsys.readouterr().err
+    assert 'malformed YAML' in err and len(err.strip().splitlines()) == 1
 
 
 def test_dropped_pulses_leave_index_gaps(tmp_path):

@@ -44,8 +44,13 @@ class Parser(argparse.ArgumentParser):
 
 
 def one_line(text: object) -> str:
-    """Collapse whitespace so a message is guaranteed to be one line."""
-    return ' '.join(str(text).split())
+    """Collapse whitespace and bound the length, so a message is one readable line.
+
+    The suite's one rule for echoed input (:func:`gear_rig.text.one_line`).
+    """
+    from gear_rig.text import one_line as bounded
+
+    return bounded(text)
 
 
 def positive_int(text: str) -> int:

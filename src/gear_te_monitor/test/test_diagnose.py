@@ -208,6 +208,30 @@ def missing(path, _bags):
     return path / 'does-not-exist'
 
 
+def nan_lines_csv(path, _bags):
+    path = path.with_suffix('.csv')
+    path.write_text('# pulses_per_rev: nan\nencoder,interval_s\npinion,1e-5\ngear,1e-5\n')
+    return path
+
+
+def inf_lines_csv(path, _bags):
+    path = path.with_suffix('.csv')
+    path.write_text('# pulses_per_rev: inf\nencoder,interval_s\npinion,1e-5\ngear,1e-5\n')
+    return path
+
+
+def header_only_csv(path, _bags):
+    path = path.with_suffix('.csv')
+    path.write_text('encoder,interval_s\n')
+    return path
+
+
+def huge_value_csv(path, _bags):
+    path = path.with_suffix('.csv')
+    path.write_text('encoder,interval_s\npinion,' + '7' * 2_000_000 + 'x\n')
+    return path
+
+
 @pytest.mark.parametrize('make,needle', [
     (missing, 'no such file or directory'),
     (truncated_mcap, 'truncated'),
@@ -216,6 +240,10 @@ def missing(path, _bags):
     (garbage_file, 'unknown recording type'),
     (string_only_bag, 'no gear_msgs/msg/EncoderIntervals topics'),
     (pinion_only_bag, 'no gear encoder data'),
+    (nan_lines_csv, 'pulses_per_rev nan is not an integer'),
+    (inf_lines_csv, 'pulses_per_rev inf is not an integer'),
+    (header_only_csv, 'no data rows after the header'),
+    (huge_value_csv, '2000001 characters'),
 ], ids=lambda v: v.__name__ if callable(v) else '')
 def test_bad_recording_exit_2_with_one_line(make, needle, bags, cli, error_line, curves_cache,
                                             tmp_path):
@@ -223,7 +251,7 @@ def test_bad_recording_exit_2_with_one_line(make, needle, bags, cli, error_line,
     out = tmp_path / 'out.json'
     line = error_line(cli('diagnose', bag, '--json', out, '--curves-cache', curves_cache))
     assert line.startswith('diagnose: ') and str(bag) in line
-    assert needle in line
+    assert needle in line and len(line) < 400
     assert not out.exists()
 
 
