@@ -46,7 +46,7 @@ class _DaqRecording(RecordingBase):
     kind = ''
 
     def _init_streams(self, path: Path, streams: dict[str, np.ndarray], pulses_per_rev: int,
-                      batch_size: int) -> None:
+                      batch_size: int, stored_dtype: str = 'float64') -> None:
         if not (isinstance(batch_size, int) and batch_size >= 1):
             raise ValueError(f'batch_size: {batch_size!r} must be an integer >= 1')
         if not (isinstance(pulses_per_rev, int) and 1 <= pulses_per_rev < 2**32):
@@ -66,7 +66,8 @@ class _DaqRecording(RecordingBase):
             topics={f'daq:{e}': f'{self.kind} intervals' for e in self._streams},
             encoder_topics={e: f'daq:{e}' for e in self._streams},
             message_counts={e: -(-iv.size // batch_size) for e, iv in self._streams.items()},
-            start_s=0.0, duration_s=max(float(t[-1]) for t in self._times.values()))
+            start_s=0.0, duration_s=max(float(t[-1]) for t in self._times.values()),
+            interval_dtype=stored_dtype)
 
     def batches(self, start_offset_s: float = 0.0,
                 end_offset_s: float = 0.0) -> Iterator[tuple[str, EncoderBatch]]:
@@ -100,6 +101,7 @@ class NpzRecording(_DaqRecording):
         except Exception as exc:  # noqa: BLE001 - zip/format errors
             raise fail(path, f'unreadable npz file ({one_line(exc)})') from None
         streams = {}
+        stored = np.dtype(np.float64)
         for e in ENCODER_IDS:
             if e not in arrays:
                 continue
@@ -112,21 +114,23 @@ class NpzRecording(_DaqRecording):
                 i = int(np.argmin(ok))
                 raise fail(path, f'{e}[{i}] = {iv[i]!r} is not a finite interval > 0 s')
             streams[e] = iv.astype(np.float64, copy=False)
+            if np.finfo(iv.dtype).eps > np.finfo(stored).eps:  # the coarser of the two
+                stored = iv.dtype
         if not streams:
             raise fail(path, f'no "pinion" or "gear" array; arrays: '
                               f'{", ".join(sorted(arrays)) or "none"}')
         ppr = pulses_per_rev
         if 'pulses_per_rev' in arrays:
-            stored = arrays['pulses_per_rev']
-            if stored.size != 1 or stored.dtype.kind not in 'iuf' or not (
-                    math.isfinite(stored.item()) and stored.item() == int(stored.item())):
-                raise fail(path, f'pulses_per_rev {echo(stored)} is not one integer')
-            stored = int(stored.item())
-            if ppr is not None and ppr != stored:
-                raise fail(path, f'pulses_per_rev {ppr} given, but the file says {stored}')
-            ppr = stored
+            lines = arrays['pulses_per_rev']
+            if lines.size != 1 or lines.dtype.kind not in 'iuf' or not (
+                    math.isfinite(lines.item()) and lines.item() == int(lines.item())):
+                raise fail(path, f'pulses_per_rev {echo(lines)} is not one integer')
+            lines = int(lines.item())
+            if ppr is not None and ppr != lines:
+                raise fail(path, f'pulses_per_rev {ppr} given, but the file says {lines}')
+            ppr = lines
         self._init_streams(path, streams, DEFAULT_PULSES_PER_REV if ppr is None else ppr,
-                           batch_size)
+                           batch_size, stored.name)
 
 
 _META_RE = re.compile(r'^#\s*(clock_hz|pulses_per_rev)\s*[:=]\s*(\S+)\s*$')

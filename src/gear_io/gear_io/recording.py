@@ -53,6 +53,9 @@ class RecordingInfo:
         start_s: Header stamp of the earliest batch [s] (offsets count from here).
         duration_s: Time span of the recording [s]: container log times for bags, the
             stream length for DAQ files.
+        interval_dtype: The numpy type the intervals were stored in (``float64`` for bags
+            and CSV; an NPZ's own, e.g. ``float16``). Readers convert to float64; this says
+            what precision the source could carry.
     """
 
     path: Path
@@ -63,6 +66,7 @@ class RecordingInfo:
     message_counts: dict[str, int]
     start_s: float
     duration_s: float
+    interval_dtype: str = 'float64'
 
     @property
     def message_count(self) -> int:

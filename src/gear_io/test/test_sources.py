@@ -312,3 +312,13 @@ def test_huge_header_and_meta_values_are_cut(tmp_path):
     with pytest.raises(RecordingError) as err:
         open_recording(p)
     assert len(str(err.value)) < 300
+
+
+def test_npz_records_the_stored_interval_type(tmp_path):
+    p = tmp_path / 'h.npz'
+    np.savez(p, pinion=np.full(4, 1e-5, np.float16), gear=np.full(3, 1e-5, np.float32))
+    rec = open_recording(p)
+    assert rec.info.interval_dtype == 'float16'
+    assert next(iter(rec))[1].intervals.dtype == np.float64
+    np.savez(p, pinion=np.full(4, 1e-5), gear=np.full(3, 1e-5))
+    assert open_recording(p).info.interval_dtype == 'float64'

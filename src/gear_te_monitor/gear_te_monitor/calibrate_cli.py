@@ -17,7 +17,8 @@ report whose top-level keys are those of the section (plus ``rig_file``, ``basel
 Exit status: 0 written (also for ``status: poor``, which adds one ``warning`` line on
 stderr saying what did not fit); 2 with one line on stderr for bad arguments, an unreadable
 rig or recording, an existing ``--out`` without ``--force``, and a recording that cannot be
-calibrated from (cracked, too short, speed outside the range, input faults).
+calibrated from (cracked, too short, speed outside the range, input faults, input no rig
+can produce or stored too coarsely: :mod:`gear_te_monitor.plausibility`).
 """
 from __future__ import annotations
 
@@ -64,6 +65,7 @@ def _run(args: argparse.Namespace) -> int:
     from gear_rig.rig import RigError
     from gear_te_monitor.calibration import CalibrationError, fit_rig, healthy_baseline
     from gear_te_monitor.calibration_file import baseline_path_for, write_calibrated_rig
+    from gear_te_monitor.plausibility import ImplausibleInput, plausible_batches
 
     t0 = time.perf_counter()
     rec_path = Path(args.recording).expanduser()
@@ -89,8 +91,9 @@ def _run(args: argparse.Namespace) -> int:
         raise CliError(f'{rec_path}: no {" or ".join(missing)} encoder data; the TE needs '
                        'both shaft encoders')
     try:
-        baseline = healthy_baseline(rec.batches(), rig, args.revolutions)
-    except RecordingError as exc:
+        baseline = healthy_baseline(plausible_batches(rec.batches(), rec.info, rig), rig,
+                                    args.revolutions)
+    except (RecordingError, ImplausibleInput) as exc:
         raise CliError(str(exc)) from None
     except CalibrationError as exc:
         raise CliError(f'{rec_path}: {exc}') from None

@@ -26,8 +26,10 @@ Exit status and output:
 * 2 with one line on stderr, the JSON written without a depth: the recording's speed lies
   outside what the gear model can simulate curves for.
 * 2 with one line on stderr, nothing written: bad arguments, an unreadable rig file, a
-  missing/corrupt/truncated recording, a recording without both encoder topics, or an output
-  path inside the recording (nothing is ever written into the bag).
+  missing/corrupt/truncated recording, a recording without both encoder topics, input no rig
+  can produce or too coarse to carry the TE (:mod:`gear_te_monitor.plausibility`: intervals
+  implying a speed outside 1..20000 rpm, intervals stored as float16), or an output path
+  inside the recording (nothing is ever written into the bag).
 
 JSON keys: the contract's (state, tooth_id, zone_start_deg, zone_end_deg, depth_ratio, depth,
 indicators, revolutions, pinion_speed_rpm; NaN written as null) plus ``operating_point``
@@ -285,13 +287,18 @@ def _open(bag: Path) -> Recording:
     return rec
 
 
-def _batches(rec: Recording) -> Iterator[tuple[str, EncoderBatch]]:
-    """The recording's batches, a read error turned into a :class:`CliError`."""
+def _batches(rec: Recording, rig: Rig) -> Iterator[tuple[str, EncoderBatch]]:
+    """The recording's batches; a read error or implausible input becomes a :class:`CliError`.
+
+    Implausible input (:mod:`gear_te_monitor.plausibility`: a speed no rig runs at, intervals
+    stored too coarsely for the TE) is refused before any output is written.
+    """
     from gear_io.sources import RecordingError
+    from gear_te_monitor.plausibility import ImplausibleInput, plausible_batches
 
     try:
-        yield from rec.batches()
-    except RecordingError as exc:
+        yield from plausible_batches(rec.batches(), rec.info, rig)
+    except (RecordingError, ImplausibleInput) as exc:
         raise CliError(str(exc)) from None
 
 
@@ -316,7 +323,7 @@ def _run(args: argparse.Namespace) -> int:
                                      settings.revolutions, args.cache_dir, show, op=op)
         return curves, path
 
-    run = replay(_batches(rec), rig, settings, total=rec.info.message_count, progress=show,
+    run = replay(_batches(rec, rig), rig, settings, total=rec.info.message_count, progress=show,
                  curves_at=curves_at)
     curves, curves_path = run.curves, run.curves_path
 
