@@ -1,11 +1,12 @@
 """Shared pytest fixtures: isolated ROS domains and processes that are always stopped.
 
-Every test that talks DDS gets its own ``ROS_DOMAIN_ID`` and runs with
+Every test that talks DDS gets its own ``ROS_DOMAIN_ID`` (locked per machine by
+``tests/tools/ros_domains.py``, from 60..101) and runs with
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` so nothing leaves this machine; processes it
 starts are stopped with terminate/wait (never SIGKILL first, so Fast DDS cleans its shared
 memory).
 """
-import itertools
+from collections.abc import Iterator
 import os
 from pathlib import Path
 import signal
@@ -19,17 +20,22 @@ os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_LOCALHOST_ONLY', None)
 
 REPO = Path(__file__).resolve().parent
-_domains = itertools.count((os.getpid() * 7) % 90)
-
-
-def _next_domain() -> int:
-    return 1 + next(_domains) % 100
+sys.path.insert(0, str(REPO / 'tests' / 'tools'))
+from ros_domains import acquire  # noqa: E402
 
 
 @pytest.fixture
-def ros_domain() -> int:
-    """A ROS domain id of this test's own (1..100)."""
-    return _next_domain()
+def ros_domain() -> Iterator[int]:
+    """A ROS domain id this test holds alone on this machine (``tests/tools/ros_domains``).
+
+    Locked for the test's duration (an exclusive lock file per domain, range 60..101, never
+    the demo's 42), so a concurrent test run, bench or demo never shares it.
+    """
+    lease = acquire()
+    try:
+        yield lease.domain
+    finally:
+        lease.release()
 
 
 @pytest.fixture

@@ -11,10 +11,14 @@
 Run: ``source scripts/env.sh && python bench/bench_monitor.py`` (or ``make bench``).
 """
 import os
+from pathlib import Path
 import subprocess
 import sys
 import tempfile
 import time
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'tests' / 'tools'))
+from ros_domains import process_domain  # noqa: E402  (a domain locked per machine)
 
 RIG_RATE = 104_760.0
 TARGET_RATE = 5e6
@@ -57,7 +61,7 @@ def node_latency(seconds=20.0):
     from gear_msgs_py.diagnosis import parse_status
     from gear_msgs_py.topics import DIAGNOSIS_QOS, DIAGNOSIS_TOPIC
 
-    env = dict(os.environ, ROS_DOMAIN_ID=str(90 + os.getpid() % 10),
+    env = dict(os.environ, ROS_DOMAIN_ID=str(process_domain()),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     os.environ.update(env)
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

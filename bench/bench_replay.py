@@ -31,6 +31,8 @@ import time
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'src' / 'gear_io' / 'test'))
+sys.path.insert(0, str(ROOT / 'tests' / 'tools'))
+from ros_domains import process_domain  # noqa: E402
 
 RIG_PULSES_PER_S = 104_760
 TARGET_X = 20.0
@@ -188,7 +190,7 @@ def main() -> int:
     batches = batches_of(streams)
     expected_pulses = sum(len(b.intervals) for b in batches)
     span = max(b.stamp_s + float(b.intervals.sum()) for b in batches)
-    domain = int(os.environ.get('ROS_DOMAIN_ID') or 1 + os.getpid() % 100)
+    domain = process_domain()  # locked per machine (tests/tools/ros_domains.py)
     print(f'recording: {span:.1f} s of rig time, {len(batches)} batches of 3600, '
           f'{expected_pulses} pulses ({expected_pulses / span:,.0f} pulses/s; Table 1 rig '
           f'{RIG_PULSES_PER_S:,} pulses/s); ROS domain {domain}, localhost only')

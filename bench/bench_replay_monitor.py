@@ -14,6 +14,9 @@ import sys
 import tempfile
 import time
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'tests' / 'tools'))
+from ros_domains import process_domain  # noqa: E402  (a domain locked per machine)
+
 REVOLUTIONS = 300
 TARGET = 20.0
 
@@ -33,7 +36,7 @@ def main():
                     '--crack-depth', '0.8', '--revolutions', str(REVOLUTIONS), '--seed', '4'],
                    check=True, stderr=subprocess.DEVNULL)
     recorded_s = REVOLUTIONS * 0.06
-    env = dict(os.environ, ROS_DOMAIN_ID=str(70 + os.getpid() % 10),
+    env = dict(os.environ, ROS_DOMAIN_ID=str(process_domain()),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     os.environ.update(env)
     cache = tempfile.gettempdir() + '/gear_bench_curves'

@@ -6,8 +6,13 @@ receives and checks their continuity; prints the received pulse rate against the
 target and the rate it was asked for, for a few R.
 """
 import os
+from pathlib import Path
 import subprocess
+import sys
 import time
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'tests' / 'tools'))
+from ros_domains import process_domain  # noqa: E402  (a domain locked per machine)
 
 RIG_RATE = 104_760.0
 TARGET = 20 * RIG_RATE
@@ -21,7 +26,7 @@ def measure(rate: float, batch_size: int, seconds: float = 8.0):
 
     from gear_msgs_py.topics import ENCODER_QOS, ENCODER_TOPICS
 
-    domain = 80 + int(rate) % 10
+    domain = process_domain()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     sim = subprocess.Popen([os.path.join(root, 'scripts', 'ros2run'), 'gear_sim', 'sim',
