@@ -95,8 +95,9 @@ def test_rig_at_refuses_what_the_model_cannot_simulate(op):
 
 def test_the_speed_range_matches_the_simulator():
     from gear_sim.scenario import MAX_SPEED_RPM as SIM_MAX
+    from gear_sim.scenario import MIN_SPEED_RPM as SIM_MIN
 
-    assert MAX_SPEED_RPM == SIM_MAX
+    assert MAX_SPEED_RPM == SIM_MAX and MIN_SPEED_RPM == SIM_MIN
     assert MIN_SPEED_RPM > 150.0  # the steady state fails at 150 rpm (module docstring)
 
 
