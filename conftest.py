@@ -169,6 +169,18 @@ def curves_cache_dir(tmp_path_factory):
     return path
 
 
+@pytest.fixture(scope='session')
+def default_curves(curves_cache_dir):
+    """The default rig's depth curves for the monitor's default settings (from that cache)."""
+    from gear_rig.rig import load_rig
+    from gear_te_monitor.curves import load_or_build_curves
+    from gear_te_monitor.pipeline import MonitorSettings
+
+    rig, settings = load_rig(), MonitorSettings()
+    return load_or_build_curves(rig, settings.max_order(rig.pinion.teeth), curves_cache_dir,
+                                n_avg=settings.revolutions)
+
+
 @pytest.fixture
 def diagnosis_log(ros_node):
     """Every DiagnosticStatus received on /gear/diagnosis, parsed, in arrival order."""

@@ -13,7 +13,6 @@ from gear_io.sources import open_recording
 from gear_msgs_py.estimate import CRACK, FLAG_HIGH
 from gear_rig.rig import load_rig
 from gear_sim.make_bag import main as make_bag
-from gear_te_monitor.curves import load_or_build_curves
 from gear_te_monitor.estimator import estimate_depth
 from gear_te_monitor.indicators import INDICATOR_KEYS
 from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
@@ -28,9 +27,8 @@ def rig():
 
 
 @pytest.fixture(scope='module')
-def curves(rig, tmp_path_factory):
-    return load_or_build_curves(rig, SETTINGS.max_order(rig.pinion.teeth),
-                                tmp_path_factory.mktemp('curves'), n_avg=SETTINGS.revolutions)
+def curves(default_curves):
+    return default_curves
 
 
 def diagnose(tmp_path_factory, rig, curves, depth, seed):

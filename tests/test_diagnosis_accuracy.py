@@ -12,7 +12,6 @@ from gear_io.sources import open_recording
 from gear_msgs_py.estimate import CRACK, HEALTHY
 from gear_rig.rig import load_rig
 from gear_sim.make_bag import main as make_bag
-from gear_te_monitor.curves import load_or_build_curves
 from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
 
 SETTINGS = MonitorSettings()
@@ -24,9 +23,8 @@ def rig():
 
 
 @pytest.fixture(scope='module')
-def curves(rig, tmp_path_factory):
-    return load_or_build_curves(rig, SETTINGS.max_order(rig.pinion.teeth),
-                                tmp_path_factory.mktemp('curves'), n_avg=SETTINGS.revolutions)
+def curves(default_curves):
+    return default_curves
 
 
 @pytest.fixture(scope='module')
