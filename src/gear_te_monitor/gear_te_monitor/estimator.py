@@ -58,15 +58,15 @@ resolution is where the fit starts to rise, and the combined estimate is the CF/
 (the paper's text).
 
 Building, storing and caching the curves needs the dynamic model (gear_sim) and the file
-system and is :mod:`gear_te_monitor.curves`'s job; this module holds only the curves' data
-type and the inversion: no file I/O, no ROS code.
+system and is :mod:`gear_te_monitor.curves`'s job; this module holds the curves' data type
+and the combination (steps 3-6), and :mod:`gear_te_monitor.monotone` the fit and inversion
+of one curve (steps 1-2): no file I/O, no ROS code.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from functools import lru_cache
 import json
 import math
 import os
@@ -74,11 +74,17 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.interpolate import PchipInterpolator
-from scipy.optimize import brentq
 from scipy.stats import t as student_t
 
 from gear_te_monitor.indicators import INDICATOR_KEYS
+from gear_te_monitor.monotone import (
+    Flag,
+    Inversion,
+    MonotoneCurve,
+    float_vector,
+    invert_one,
+    monotone_fit,
+)
 
 #: The crest, impulse and clearance factors: one family (the paper's estimate).
 RATIO_KEYS: tuple[str, ...] = ("crest_factor", "impulse_factor", "clearance_factor")
@@ -86,24 +92,12 @@ RATIO_KEYS: tuple[str, ...] = ("crest_factor", "impulse_factor", "clearance_fact
 #: Indicator families combined as independent-ish measurements (step 3 above).
 FAMILIES: tuple[tuple[str, ...], ...] = (RATIO_KEYS, ("s_r",), ("s_alpha",))
 
-#: Inversion outcome per indicator, in depth terms (see the module docstring).
-Flag = Literal["ok", "low", "high", "flat", "invalid"]
-
 #: What the combined estimate is: a number with an interval, below the curves' resolution,
 #: beyond the curves' end, or nothing (no usable indicator).
 Status = Literal["estimate", "below", "beyond", "none"]
 
-Z90 = 1.6448536269514722
-"""Two-sided 90 % normal quantile (the resolution rule's factor)."""
 LEVEL = 0.90
 """Coverage of the depth interval."""
-SPREAD_WINDOW = 2
-"""Grid points each side pooled into the spread at a depth (variances averaged)."""
-SMOOTH_WINDOW = 2
-"""Grid points each side of the local quadratic that smooths a curve's mean before the
-isotonic fit (0 = none; only with a stored spread)."""
-SLOPE_STEP = 0.10
-"""Half width of the secant giving the curve's slope for the delta method [depth ratio]."""
 FAMILY_CORRELATION_FLOOR = 0.5
 """Least correlation assumed between two families' depth errors in the combination.
 
@@ -114,17 +108,6 @@ recordings (12 seeds, 20 revolutions, q = 0.6) it is 0.49 / 0.65, and S_r / S_al
 pulling the estimate on the strength of a correlation the curves understate."""
 OUTSIDE_SIGMA = 3.0
 """Sigmas beyond the curve's end past which a value is outside the model."""
-
-
-def _float_vector(values: ArrayLike, name: str) -> NDArray[np.float64]:
-    """``values`` as a read-only 1-D float64 copy of at least two finite points."""
-    arr = np.array(values, dtype=np.float64, copy=True)
-    if arr.ndim != 1 or arr.size < 2:
-        raise ValueError(f"{name} must be a 1-D array of at least two points")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} contains non-finite values")
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,14 +140,14 @@ class IndicatorCurves:
 
     def __post_init__(self) -> None:
         """Validate and freeze the arrays."""
-        depths = _float_vector(self.depths, "depths")
+        depths = float_vector(self.depths, "depths")
         if not np.all(np.diff(depths) > 0):
             raise ValueError("depths must be strictly increasing")
         if set(self.values) != set(INDICATOR_KEYS):
             raise ValueError(f"values needs exactly the keys {INDICATOR_KEYS}")
         values = {}
         for key in INDICATOR_KEYS:
-            arr = _float_vector(self.values[key], f"values[{key!r}]")
+            arr = float_vector(self.values[key], f"values[{key!r}]")
             if arr.shape != depths.shape:
                 raise ValueError(f"values[{key!r}] has {arr.size} points, depths {depths.size}")
             values[key] = arr
@@ -174,7 +157,7 @@ class IndicatorCurves:
                 raise ValueError(f"spread needs exactly the keys {INDICATOR_KEYS}")
             spread = {}
             for key in INDICATOR_KEYS:
-                arr = _float_vector(self.spread[key], f"spread[{key!r}]")
+                arr = float_vector(self.spread[key], f"spread[{key!r}]")
                 if arr.shape != depths.shape or np.any(arr < 0):
                     raise ValueError(f"spread[{key!r}] must be {depths.size} values >= 0")
                 spread[key] = arr
@@ -197,351 +180,6 @@ class IndicatorCurves:
         object.__setattr__(self, "spread", spread)
         object.__setattr__(self, "correlation", corr)
         object.__setattr__(self, "n_seeds", n_seeds)
-
-
-# --------------------------------------------------------------------------- monotone fit
-
-
-def pooled_spread(spread: ArrayLike, window: int = SPREAD_WINDOW) -> NDArray[np.float64]:
-    """Spread pooled over +-``window`` neighbouring depths: sqrt of the mean variance.
-
-    A std over a few seeds is itself noisy (3 seeds: 2 dof); pooling 2 window + 1 depths
-    multiplies the dof, at the price of smearing a step in the spread over a grid step.
-    """
-    s = np.asarray(spread, dtype=np.float64)
-    var = s**2
-    out = np.empty_like(s)
-    for i in range(s.size):
-        lo, hi = max(0, i - window), min(s.size, i + window + 1)
-        out[i] = math.sqrt(float(np.mean(var[lo:hi])))
-    return out
-
-
-def isotonic_increasing(y: ArrayLike, w: ArrayLike) -> list[tuple[int, int, float, float]]:
-    """Weighted isotonic (non-decreasing) regression by pool-adjacent-violators.
-
-    Args:
-        y: Values in grid order.
-        w: Positive weights.
-
-    Returns:
-        Blocks ``(start, stop, value, weight)``, values strictly increasing, covering
-        ``y[start:stop]`` in order.
-    """
-    blocks: list[list[float]] = []  # [start, stop, value, weight]
-    for i, (yi, wi) in enumerate(zip(np.asarray(y, float), np.asarray(w, float), strict=True)):
-        blocks.append([i, i + 1, float(yi), float(wi)])
-        while len(blocks) > 1 and blocks[-2][2] >= blocks[-1][2]:
-            b = blocks.pop()
-            a = blocks[-1]
-            wt = a[3] + b[3]
-            a[2] = (a[2] * a[3] + b[2] * b[3]) / wt
-            a[1], a[3] = b[1], wt
-    return [(int(a), int(b), v, wt) for a, b, v, wt in blocks]
-
-
-@dataclass(frozen=True, eq=False)
-class MonotoneCurve:
-    """A monotone fit of one indicator's curve, with its noise (module docstring, 1-2).
-
-    Attributes:
-        depths: The curve's depth grid.
-        direction: +1 rising, -1 falling with depth, 0 flat (no fit).
-        knot_q: Knot depths (one per pooled block), increasing.
-        knot_v: Fitted values at the knots (monotone in ``direction``; strictly but for the
-            two knots of a pooled first or last block).
-        sigma: Pooled seed-to-seed spread of one measurement at each grid depth; None when
-            the curves carry no spread.
-        n_seeds: Seeds behind the curve mean (its noise is sigma / sqrt(n_seeds)).
-        dof: Degrees of freedom of ``sigma`` (0 when unknown).
-        mean_var: Variance of the smoothed curve mean at each grid depth (None: the raw
-            mean's, sigma^2 / n_seeds).
-    """
-
-    depths: NDArray[np.float64]
-    direction: int
-    knot_q: NDArray[np.float64]
-    knot_v: NDArray[np.float64]
-    sigma: NDArray[np.float64] | None
-    n_seeds: int
-    dof: int
-    mean_var: NDArray[np.float64] | None = None
-
-    @property
-    def q_start(self) -> float:
-        """Shallow end of the curve's depth range."""
-        return float(self.depths[0])
-
-    @property
-    def q_end(self) -> float:
-        """Deep end of the curve's depth range (normally 1)."""
-        return float(self.depths[-1])
-
-    def _pchip(self) -> PchipInterpolator | None:
-        if self.knot_q.size < 2:
-            return None
-        return _pchip(self.knot_q.tobytes(), self.knot_v.tobytes())
-
-    def value(self, q: float) -> float:
-        """Fitted indicator value at depth ``q`` (constant beyond the first / last knot)."""
-        p = self._pchip()
-        if p is None:
-            return float(self.knot_v[0])
-        qq = min(max(float(q), float(self.knot_q[0])), float(self.knot_q[-1]))
-        return float(p(qq))
-
-    def slope(self, q: float) -> float:
-        """Secant slope of the fit over [q - h, q + h] within the range (h = SLOPE_STEP)."""
-        a = max(self.q_start, q - SLOPE_STEP)
-        b = min(self.q_end, q + SLOPE_STEP)
-        if b <= a:
-            return 0.0
-        return (self.value(b) - self.value(a)) / (b - a)
-
-    def spread(self, q: float) -> float:
-        """Seed-to-seed spread of one measurement at depth ``q`` (NaN without a spread)."""
-        if self.sigma is None:
-            return math.nan
-        return float(np.interp(q, self.depths, self.sigma))
-
-    def noise(self, q: float) -> float:
-        """Spread of a measurement's distance from the fitted curve at depth ``q``.
-
-        The measurement's own spread widened by the noise of the curve mean:
-        sigma sqrt(1 + 1/n_seeds) (NaN without a spread).
-        """
-        return math.sqrt(self.spread(q) ** 2 + self.mean_noise(q) ** 2)
-
-    def mean_noise(self, q: float) -> float:
-        """Standard deviation of the fitted curve's mean at ``q`` (NaN without a spread)."""
-        if self.sigma is None:
-            return math.nan
-        if self.mean_var is None:
-            return self.spread(q) / math.sqrt(self.n_seeds)
-        return math.sqrt(float(np.interp(q, self.depths, self.mean_var)))
-
-    def slope_bound(self, q: float) -> float:
-        """Lower 95 % confidence bound of |slope| at ``q`` (0 when not significant).
-
-        The secant's two ends carry the curve mean's noise sigma / sqrt(n_seeds), so the
-        slope is uncertain by sqrt(s_a^2 + s_b^2) / (b - a) / sqrt(n_seeds); without a
-        spread, |slope| itself. A curve whose slope the seeds do not pin down (S_r, S_alpha
-        at most depths) thereby cannot claim a small depth spread.
-        """
-        slope = abs(self.slope(q))
-        if self.sigma is None:
-            return slope
-        a = max(self.q_start, q - SLOPE_STEP)
-        b = min(self.q_end, q + SLOPE_STEP)
-        if b <= a:
-            return 0.0
-        err = math.hypot(self.mean_noise(a), self.mean_noise(b)) / (b - a)
-        return max(slope - Z90 * err, 0.0)
-
-    def invert(self, measured: float) -> tuple[float, int]:
-        """Depth whose fitted value is ``measured``.
-
-        Returns:
-            (q, side): side 0 inside the fit's value range; -1 below its shallow end
-            (q = the first knot); +1 beyond its deep end (q = the curve's end).
-        """
-        d = self.direction
-        s = d * measured
-        s_first, s_last = d * float(self.knot_v[0]), d * float(self.knot_v[-1])
-        if s < s_first:
-            return float(self.knot_q[0]), -1
-        if s > s_last:
-            return self.q_end, 1
-        if s == s_last:
-            return float(self.knot_q[-1]), 0
-        p = self._pchip()
-        assert p is not None  # s_first < s_last needs two knots
-        q_hat = brentq(lambda q: d * (float(p(q)) - measured), float(self.knot_q[0]),
-                       float(self.knot_q[-1]), xtol=1e-15, rtol=8.9e-16)
-        return float(q_hat), 0
-
-    @property
-    def resolution(self) -> float:
-        """Lowest resolvable depth: the rise from q = 0 reaches z90 (sigma(0) + sigma(q)).
-
-        Without a spread, the first knot (where the fit starts to rise). NaN when the rise
-        never reaches it (a flat curve).
-        """
-        return _resolution(self)
-
-
-@lru_cache(maxsize=256)
-def _pchip(q_bytes: bytes, v_bytes: bytes) -> PchipInterpolator:
-    """PCHIP through the knots, built once per curve (the monitor inverts at every update)."""
-    return PchipInterpolator(np.frombuffer(q_bytes), np.frombuffer(v_bytes))
-
-
-def _resolution(curve: MonotoneCurve) -> float:
-    """See :attr:`MonotoneCurve.resolution`."""
-    if curve.direction == 0:
-        return math.nan
-    first = float(curve.knot_q[0])
-    if curve.sigma is None:
-        return first
-    v0, s0 = curve.value(curve.q_start), curve.noise(curve.q_start)
-    grid = np.linspace(curve.q_start, curve.q_end, 401)
-    for q in grid:
-        rise = curve.direction * (curve.value(float(q)) - v0)
-        if rise > 0 and rise >= Z90 * (s0 + curve.noise(float(q))):
-            return max(float(q), first)
-    return math.nan
-
-
-def monotone_fit(depths: ArrayLike, values: ArrayLike, spread: ArrayLike | None = None,
-                 n_seeds: int = 0) -> MonotoneCurve:
-    """Monotone fit of one indicator curve (module docstring, steps 1-2).
-
-    Args:
-        depths: Depth grid q, strictly increasing.
-        values: Mean indicator values on that grid.
-        spread: Seed-to-seed std of the indicator per depth (None: unknown, unit weights).
-        n_seeds: Seeds behind the mean (for the curve-mean noise and the dof).
-
-    Returns:
-        The :class:`MonotoneCurve`.
-    """
-    q = _float_vector(depths, "depths")
-    v = _float_vector(values, "values")
-    if q.shape != v.shape:
-        raise ValueError("depths and values must have the same length")
-    s = None if spread is None else _float_vector(spread, "spread")
-    return _fit(q.tobytes(), v.tobytes(), None if s is None else s.tobytes(), int(n_seeds))
-
-
-@lru_cache(maxsize=256)
-def _fit(q_b: bytes, v_b: bytes, s_b: bytes | None, n_seeds: int) -> MonotoneCurve:
-    """:func:`monotone_fit` on bytes, cached: the live monitor fits the same curves often."""
-    q, v = np.frombuffer(q_b), np.frombuffer(v_b)
-    sigma = None
-    dof = 0
-    if s_b is not None:
-        raw = pooled_spread(np.frombuffer(s_b))
-        # No seed spread at all (one seed or noise-free chain): fall back to no spread.
-        if n_seeds >= 2 and np.any(raw > 0):
-            floor = max(float(np.max(raw)) * 1e-3, 1e-300)
-            sigma = np.maximum(raw, floor)
-            sigma.setflags(write=False)
-            dof = (n_seeds - 1) * (2 * SPREAD_WINDOW + 1)
-    w = np.ones_like(v) if sigma is None else n_seeds / sigma**2
-    mean_var = None
-    if sigma is not None and SMOOTH_WINDOW > 0 and q.size > 2 * SMOOTH_WINDOW + 1:
-        smoother = local_quadratic(q, SMOOTH_WINDOW)
-        v = smoother @ v
-        mean_var = (smoother**2) @ (sigma**2) / n_seeds
-        mean_var.setflags(write=False)
-        w = 1.0 / mean_var
-    # Direction from the whole curve: sign of the weighted least-squares slope.
-    qm = np.average(q, weights=w)
-    slope = float(np.sum(w * (q - qm) * (v - np.average(v, weights=w))))
-    direction = int(np.sign(slope))
-    if direction == 0:
-        knots_q, knots_v = q[:1].copy(), v[:1].copy()
-    else:
-        blocks = isotonic_increasing(direction * v, w)
-        if len(blocks) < 2:
-            direction = 0
-        kq: list[float] = []
-        kv: list[float] = []
-        for n, (a, b, val, _) in enumerate(blocks):
-            if n in (0, len(blocks) - 1) and b - a > 1:
-                # The end blocks span to the curve's ends: flat from q[a] to q[b - 1].
-                kq += [float(q[a]), float(q[b - 1])]
-                kv += [direction * val] * 2
-            else:
-                kq.append(float(np.average(q[a:b], weights=w[a:b])))
-                kv.append(direction * val)
-        knots_q, knots_v = np.array(kq), np.array(kv)
-    for arr in (knots_q, knots_v):
-        arr.setflags(write=False)
-    return MonotoneCurve(q, direction, knots_q, knots_v, sigma, max(n_seeds, 1), dof, mean_var)
-
-
-def local_quadratic(q: NDArray[np.float64], half: int) -> NDArray[np.float64]:
-    """Linear smoother (n, n): a least-squares quadratic through 2 half + 1 grid points.
-
-    Each row gives a point's value of the quadratic through the points around it (the
-    window shifted inward at the ends): a Savitzky-Golay filter on a possibly uneven grid.
-    Quadratics pass unchanged, and independent noise of a curve mean falls to about 0.7 of
-    its own (window 5), as if it had twice the seeds.
-    """
-    n, m = q.size, 2 * half + 1
-    out = np.zeros((n, n))
-    for i in range(n):
-        lo = min(max(0, i - half), n - m)
-        x = q[lo:lo + m] - q[i]
-        basis = np.vstack([np.ones(m), x, x**2]).T
-        out[i, lo:lo + m] = np.linalg.pinv(basis)[0]
-    return out
-
-
-def invert_curve(depths: ArrayLike, values: ArrayLike, measured: float,
-                 spread: ArrayLike | None = None, n_seeds: int = 0) -> tuple[float, Flag]:
-    """Depth ratio whose fitted indicator value equals the measured one (one indicator).
-
-    Args:
-        depths: Depth grid q, strictly increasing.
-        values: Indicator values on that grid.
-        measured: The measured indicator value.
-        spread: Seed-to-seed spread per depth (None: unknown).
-        n_seeds: Seeds behind the curve.
-
-    Returns:
-        (q_hat, flag): "ok" with the depth; "low" (below the resolution) and "flat" /
-        "invalid" with NaN; "high" with the curve's deep end, a lower bound.
-    """
-    inv = _invert_one(monotone_fit(depths, values, spread, n_seeds), measured)
-    return inv.depth, inv.flag
-
-
-@dataclass(frozen=True)
-class Inversion:
-    """One indicator's inversion (module docstring).
-
-    Attributes:
-        flag: See :data:`Flag`.
-        depth: Reported depth: the estimate when "ok", the curve's end when "high" (a
-            lower bound), NaN otherwise.
-        q: Internal depth (also below the resolution), clamped to the fit's range; NaN for
-            "flat" / "invalid".
-        sigma_q: Delta-method depth spread (NaN without a spread; inf on a flat piece).
-        resolution: The curve's lowest resolvable depth (NaN for a flat curve).
-        excess: How far beyond the curve's deep end the value lies, in spreads (0 inside;
-            inf beyond without a spread).
-    """
-
-    flag: Flag
-    depth: float
-    q: float
-    sigma_q: float
-    resolution: float
-    excess: float
-
-
-def _invert_one(curve: MonotoneCurve, measured: float) -> Inversion:
-    """Invert one fitted curve (module docstring, steps 1-2, 5-6)."""
-    nan = math.nan
-    if not math.isfinite(measured):
-        return Inversion("invalid", nan, nan, nan, curve.resolution, 0.0)
-    res = curve.resolution
-    if curve.direction == 0 or not math.isfinite(res):
-        return Inversion("flat", nan, nan, nan, res, 0.0)
-    q, side = curve.invert(measured)
-    slope = curve.slope_bound(q)
-    noise = curve.noise(q)
-    sigma_q = noise / slope if slope > 0 else math.inf
-    if side > 0:
-        end = curve.noise(curve.q_end)
-        gap = abs(measured - float(curve.knot_v[-1]))
-        excess = gap / end if end > 0 else math.inf
-        return Inversion("high", curve.q_end, q, sigma_q, res, excess)
-    if q < res:
-        return Inversion("low", nan, q, sigma_q, res, 0.0)
-    return Inversion("ok", q, q, sigma_q, res, 0.0)
 
 
 # --------------------------------------------------------------------------- combination
@@ -754,7 +392,7 @@ def estimate_depth(curves: IndicatorCurves, measured: Mapping[str, float], *,
     if not 0 < level < 1:
         raise ValueError(f"level must lie in (0, 1), not {level!r}")
     fits = fitted_curves(curves)
-    inv = {k: _invert_one(fits[k], float(measured.get(k, math.nan))) for k in INDICATOR_KEYS}
+    inv = {k: invert_one(fits[k], float(measured.get(k, math.nan))) for k in INDICATOR_KEYS}
     depth = {k: inv[k].depth for k in INDICATOR_KEYS}
     flags: dict[str, Flag] = {k: inv[k].flag for k in INDICATOR_KEYS}
     all5 = mean_depth(depth, flags, INDICATOR_KEYS)

@@ -19,10 +19,10 @@ from gear_te_monitor.estimator import (
     IndicatorCurves,
     canonical_json,
     estimate_depth,
-    invert_curve,
     mean_depth,
 )
 from gear_te_monitor.indicators import INDICATOR_KEYS
+from gear_te_monitor.monotone import invert_curve
 
 Q = DEFAULT_DEPTHS
 

@@ -16,17 +16,19 @@ from scipy.stats import t as student_t
 from gear_te_monitor.curves import DEFAULT_DEPTHS
 from gear_te_monitor.estimator import (
     FAMILY_CORRELATION_FLOOR,
-    SLOPE_STEP,
-    SPREAD_WINDOW,
-    Z90,
     IndicatorCurves,
     estimate_depth,
     gls_combine,
+)
+from gear_te_monitor.indicators import INDICATOR_KEYS
+from gear_te_monitor.monotone import (
+    SLOPE_STEP,
+    SPREAD_WINDOW,
+    Z90,
     invert_curve,
     isotonic_increasing,
     monotone_fit,
 )
-from gear_te_monitor.indicators import INDICATOR_KEYS
 
 Q = DEFAULT_DEPTHS
 N_SEEDS = 5

@@ -1,0 +1,194 @@
+"""Building the indicator-vs-depth curves of a rig through the live chain (model.md 7).
+
+For each crack depth ratio q on the grid, the gear model (gear_sim) gives the steady-state
+response; synthetic encoders with the rig's counter turn it into interval streams; those
+pass through the same TE speed (eq. 20) and TSA code as live data, and the five indicators
+(eqs. 24-28) of the TSA are taken over several noise seeds, their mean, spread and residual
+correlation stored with the curves (:func:`build_curves`). Calibrated rigs are built by
+:mod:`gear_te_monitor.curves_calibrated`; storing and caching is :mod:`gear_te_monitor.curves`.
+Imports no ROS code.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gear_te_monitor.estimator import IndicatorCurves
+from gear_te_monitor.indicators import INDICATOR_KEYS, indicators
+from gear_te_monitor.te import te_speed_revolutions
+from gear_te_monitor.tsa import band_limit, tsa
+
+if TYPE_CHECKING:
+    from gear_rig.rig import Rig
+    from gear_sim.dynamics import Response
+    from gear_sim.encoder import CounterSettings
+
+SEED_SKIP = 2
+"""The j-th seed of a build averages revolutions SEED_SKIP * j + 1 ... (model.md 7): the
+indicators' noise depends on the window of revolutions (the gear turns on against the
+pinion), e.g. S_r scatters 40 % more over revolutions 10-19 of a recording than over 1-10,
+so the seeds sample windows as well as counter noise."""
+
+#: Default depth grid q = 0, 0.05, ..., 1 (21 simulations, section 7).
+DEFAULT_DEPTHS: NDArray[np.float64] = np.linspace(0.0, 1.0, 21)
+DEFAULT_SEEDS = (101, 202, 303, 404, 505)
+"""Noise seeds per depth: five, so that the stored seed-to-seed spread (4 dof per depth,
+12 pooled over three depths) is good to about 20 % (model.md 7; three seeds gave 2 dof)."""
+DEFAULT_AVERAGED = 10
+DEFAULT_TOOTH = 15
+CHAIN_VERSION = 'chain-2'  # 2: seeds average over different windows of revolutions
+"""Bump when the simulation chain changes, so cached curves are rebuilt (in :func:`curves_key`)."""
+
+Progress = Callable[[int, int], None]
+"""``progress(done, total)``: called after each simulation of a build."""
+
+
+def simulated_tsa(rig: Rig, depth: float, n_avg: int, seed: int, tooth: int = DEFAULT_TOOTH,
+                  counter: CounterSettings | None = None,
+                  response_cache: dict | None = None, skip: int = 0) -> np.ndarray:
+    """TSA [m/s] of ``n_avg`` revolutions of simulated encoder data for a crack ``depth``.
+
+    Args:
+        rig: Rig description (model preset, te_mode, counter settings).
+        depth: Crack depth ratio on ``tooth`` (0 = healthy).
+        n_avg: Revolutions averaged (the live monitor's ``revolutions``).
+        seed: Counter-noise seed.
+        tooth: Cracked pinion tooth.
+        counter: Counter settings; default the rig's (``gear_sim.encoder.CounterSettings``).
+        response_cache: Dict reused across calls so each depth is solved once (it also
+            holds the noise-free edge tables, which the seeds of one depth share).
+        skip: Revolutions simulated before the averaged ones (beyond the one every stream
+            needs), so that the TSA covers another window of revolutions.
+    """
+    from gear_sim.dynamics import steady_state
+    from gear_sim.encoder import EncoderStream
+    from gear_sim.stiffness import CrackSpec
+
+    crack = CrackSpec(tooth, float(depth)) if depth > 0 else None
+    cache = response_cache if response_cache is not None else {}
+
+    def response(r: Rig, c: CrackSpec | None) -> Response:
+        key = (r.fingerprint(), repr(c))
+        if key not in cache:
+            cache[key] = steady_state(r, c)
+        return cache[key]
+
+    # One extra revolution: the stream starts between index pulses of the gear encoder.
+    tables = cache.setdefault(('edge_tables', rig.fingerprint()), {})
+    stream = EncoderStream(rig, crack, batch_size=3600, revolutions=n_avg + 1 + int(skip),
+                           seed=seed, counter=counter, response_fn=response,
+                           tables_cache=tables)
+    batches = {'pinion': [], 'gear': []}
+    for b in stream:
+        # The stamps matter: they put both encoders on one time base (a few microseconds of
+        # misalignment visibly distort the TE speed at the mesh frequency).
+        batches[b.encoder_id].append(b)
+    geom = rig.geometry
+    res = te_speed_revolutions(batches['pinion'], batches['gear'], geom.rb1, geom.rb2,
+                               lines_pinion=rig.encoder.lines, lines_gear=rig.encoder.lines)
+    if res.te_speed.shape[0] < n_avg:
+        raise RuntimeError(f'simulation gave {res.te_speed.shape[0]} of {n_avg} revolutions')
+    return tsa(res.te_speed[-n_avg:])
+
+
+def build_curves(rig: Rig, max_order: int, depths: Sequence[float] = DEFAULT_DEPTHS,
+                 n_avg: int = DEFAULT_AVERAGED, seeds: Sequence[int] = DEFAULT_SEEDS,
+                 tooth: int = DEFAULT_TOOTH,
+                 progress: Progress | None = None,
+                 counter: CounterSettings | None = None) -> IndicatorCurves:
+    """Simulate the indicator curves of ``rig`` over ``depths`` (mean over ``seeds``).
+
+    Besides the mean, the curves carry each indicator's seed-to-seed spread per depth (std,
+    ddof 1) and the pooled correlation of the seed residuals (:func:`residual_correlation`),
+    from which the estimator draws its interval (two seeds at least).
+
+    Args:
+        rig: Rig description.
+        max_order: Band limit of the TSA before the indicators, as the live chain uses it
+            (:func:`gear_te_monitor.tsa.band_limit`; 0 = raw TSA).
+        depths: Crack depth ratios, increasing, ending at 1 for the inversion.
+        n_avg: Revolutions in each TSA.
+        seeds: Noise seeds averaged per depth.
+        tooth: Cracked tooth simulated.
+        progress: ``progress(done, total)`` after each simulation.
+        counter: Counter settings (``gear_sim.encoder.CounterSettings``); default the rig's.
+    """
+    depths = np.asarray(depths, dtype=np.float64)
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ValueError('build_curves needs at least one seed')
+    samples = np.zeros((depths.size, len(seeds), len(INDICATOR_KEYS)))
+    total, done = depths.size * len(seeds), 0
+    for i, q in enumerate(depths):
+        cache: dict = {}
+        for j, seed in enumerate(seeds):
+            x = simulated_tsa(rig, float(q), n_avg, depth_seed(seed, i), tooth,
+                              counter=counter, response_cache=cache, skip=SEED_SKIP * j)
+            ind = indicators(band_limit(x, max_order))
+            samples[i, j] = [ind[k] for k in INDICATOR_KEYS]
+            done += 1
+            if progress:
+                progress(done, total)
+    values = {k: samples[:, :, n].mean(axis=1) for n, k in enumerate(INDICATOR_KEYS)}
+    spread, correlation = seed_statistics(samples)
+    meta = curves_metadata(rig, n_avg, seeds, tooth, max_order)
+    return IndicatorCurves(depths=depths, values=values, metadata=meta, spread=spread,
+                           correlation=correlation, n_seeds=len(seeds))
+
+
+def seed_statistics(samples: NDArray[np.float64]
+                    ) -> tuple[dict[str, NDArray[np.float64]] | None, NDArray[np.float64] | None]:
+    """Seed-to-seed spread (std, ddof 1) per indicator and depth, and the residual correlation.
+
+    Args:
+        samples: (depths, seeds, indicators) indicator values.
+
+    Returns:
+        (spread, correlation); both None with fewer than two seeds.
+    """
+    if samples.shape[1] < 2:
+        return None, None
+    spread = {k: samples[:, :, n].std(axis=1, ddof=1) for n, k in enumerate(INDICATOR_KEYS)}
+    return spread, residual_correlation(samples)
+
+
+def curves_metadata(rig: Rig, n_avg: int, seeds: Sequence[int], tooth: int,
+                    max_order: int) -> dict[str, object]:
+    """What a set of curves records about how it was built (``IndicatorCurves.metadata``)."""
+    return {'rig_id': rig.rig_id, 'gearbox_name': rig.gearbox_name, 'n_avg': int(n_avg),
+            'seeds': [int(s) for s in seeds], 'tooth': int(tooth),
+            'te_mode': rig.model.te_mode, 'preset': rig.model.preset, 'chain': CHAIN_VERSION,
+            'max_order': int(max_order)}
+
+
+def depth_seed(seed: int, index: int) -> int:
+    """The noise seed of ``seed`` at the ``index``-th depth of a build.
+
+    Each depth draws its own noise: with one noise realisation at every depth the curve's
+    error is a smooth function of q (biasing a whole range of depths alike, by 0.025 with
+    5 seeds), which no fit across depths can remove; independent draws leave wiggles the
+    monotone fit pools and smooths.
+    """
+    return int(np.random.SeedSequence([int(seed), int(index)]).generate_state(1)[0])
+
+
+def residual_correlation(samples: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """Correlation of the indicators' seed residuals, pooled over the depths.
+
+    Args:
+        samples: (depths, seeds, indicators) indicator values.
+
+    Returns:
+        (indicators, indicators) correlation of value minus its depth's mean; None when an
+        indicator has no residual at all (noise-free chain).
+    """
+    res = samples - samples.mean(axis=1, keepdims=True)
+    flat = res.reshape(-1, samples.shape[2])
+    cov = flat.T @ flat
+    scale = np.sqrt(np.diag(cov))
+    if np.any(scale <= 0) or not np.all(np.isfinite(cov)):
+        return None
+    return np.clip(cov / np.outer(scale, scale), -1.0, 1.0)
