@@ -17,8 +17,10 @@ has no depth and says so ("depth: curves for 1500 rpm not ready yet"). Curves of
 operating point are never inverted.
 
 States: COLLECTING ("k/N revolutions") until the TSA is full; HEALTHY or CRACK; FAULT with a
-reason for broken input; STALE when the encoders are silent for ``stale_timeout_s``. The
-node keeps running in every case; bad messages are counted and reported.
+reason for broken input, also when one encoder is silent for ``stale_timeout_s`` while the
+other runs ("gear encoder silent"); STALE when both are silent for ``stale_timeout_s``. The
+node keeps running in every case; bad messages are counted and reported, and an exception
+in the update path is logged once and published as FAULT "internal error: <reason>".
 """
 from __future__ import annotations
 
@@ -64,7 +66,14 @@ from gear_te_monitor.operating_point import (
     resolve_power,
     rig_at,
 )
-from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings, UpdatePolicy
+from gear_te_monitor.pipeline import (
+    HEARTBEAT_S,
+    Analysis,
+    ErrorBoundary,
+    MonitorPipeline,
+    MonitorSettings,
+    UpdatePolicy,
+)
 
 MM_PER_M = 1e3
 SETTING_PARAMETERS = ('revolutions', 'update_every', 'indicator_max_order', 'detect_sigma',
@@ -86,8 +95,13 @@ def _int(desc: str, lo: int, hi: int, read_only: bool = False) -> ParameterDescr
 class MonitorNode(Node):
     """Thin ROS face of :class:`MonitorPipeline`."""
 
-    def __init__(self) -> None:
-        super().__init__('monitor')
+    def __init__(self, **node_kwargs: object) -> None:
+        """Declare the parameters, build pipeline and policy, create the ROS interfaces.
+
+        ``node_kwargs`` go to ``rclpy.node.Node`` (a test's context and parameter
+        overrides); the executable passes none.
+        """
+        super().__init__('monitor', **node_kwargs)
         d = MonitorSettings()
         self.declare_parameter('rig', '', ParameterDescriptor(
             description="rig YAML file; '' = the paper's Table 1 rig", read_only=True))
@@ -129,6 +143,7 @@ class MonitorNode(Node):
         self.settings = self._settings_from({})
         self.pipeline = MonitorPipeline(self.rig, self.settings)
         self.policy = UpdatePolicy(**{n: self.get_parameter(n).value for n in POLICY_PARAMETERS})
+        self.errors = ErrorBoundary()
         self.curves_loader = CurvesLoader()
         self.curves_follower = CurvesFollower(self.curves_loader, self._load_curves, self._log)
         self.add_on_set_parameters_callback(self._check_parameters)
@@ -221,11 +236,16 @@ class MonitorNode(Node):
                                     throttle_duration_sec=5.0)
 
     def _process(self, msg: EncoderIntervals, topic_encoder: str) -> None:
-        """Feed one batch, publish its revolutions, diagnose when the policy says so."""
-        self.policy.data_received(time.monotonic())
+        """Feed one batch, publish its revolutions, diagnose when the policy says so.
+
+        The arrival counts for the input and, when the message's id matches its topic, for
+        that encoder's own silence timer.
+        """
         if msg.encoder_id != topic_encoder:
+            self.policy.data_received(time.monotonic())
             self.pipeline.count_bad_message()
             return
+        self.policy.data_received(time.monotonic(), topic_encoder)
         t0 = time.perf_counter()
         revs = self.pipeline.feed(encoder_batch_from_msg(msg))
         now = self._now_s()
@@ -250,8 +270,47 @@ class MonitorNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _update(self, now: float) -> None:
-        """Diagnose now and publish TSA, moving average, crack estimate and diagnosis."""
+        """Diagnose now and publish; an exception becomes a FAULT (:meth:`_failed`)."""
+        try:
+            self._diagnose(now)
+            self.errors.succeeded()
+        except Exception as exc:  # noqa: BLE001 - the monitor must outlive its own bugs
+            self._failed(exc, now)
+
+    def _failed(self, exc: Exception, now: float) -> None:
+        """Log ``exc`` once per reason and publish FAULT "internal error: <reason>".
+
+        Published at once for a new reason, then at the heartbeat (a pipeline failing on
+        every 50 ms tick does not flood the diagnosis).
+        """
+        a, new = self.errors.failed(exc, self.pipeline, now)
+        if new:
+            self.get_logger().error(f'update failed ({self.errors.errors} so far), the '
+                                    f'monitor keeps running: {self.errors.reason}')
+        if new or time.monotonic() - self.policy.last_published_s >= HEARTBEAT_S:
+            self._publish_fault(a, now)
+
+    def _publish_fault(self, a: Analysis, now: float) -> None:
+        """Publish the FAULT analysis ``a`` as crack estimate and diagnosis."""
+        self._analysis, self._message = a, a.message
+        try:
+            self.pub_crack.publish(crack_estimate_msg(a.estimate))
+            self._publish_diagnosis(now)
+        except Exception as exc:  # noqa: BLE001 - a failing publication must not kill it
+            self.get_logger().error(f'FAULT not published: {type(exc).__name__}: {exc}',
+                                    throttle_duration_sec=5.0)
+
+    def _diagnose(self, now: float) -> None:
+        """Diagnose now and publish TSA, moving average, crack estimate and diagnosis.
+
+        While one encoder is silent (the policy's per-encoder timers) the diagnosis is
+        that FAULT, not the pipeline's (whose last TSA is old).
+        """
         self.policy.updated(time.monotonic())
+        silent = self.policy.silent_encoder(time.monotonic())
+        if silent:
+            self._publish_fault(self.pipeline.fault_analysis(silent, now), now)
+            return
         self._follow_operating_point()
         a = self.pipeline.evaluate(now)
         self._analysis, self._message = a, a.message
@@ -267,17 +326,23 @@ class MonitorNode(Node):
 
     def _publish_diagnosis(self, now: float, level: int | None = None,
                            message: str | None = None) -> None:
-        """Publish the last diagnosis (``level``/``message`` override its own)."""
+        """Publish the last diagnosis (``level``/``message`` override its own).
+
+        Counters a broken pipeline cannot give are left out, so its FAULT still goes out.
+        """
         est = self._analysis.estimate if self._analysis else CrackEstimate(state=COLLECTING)
-        extra = self.pipeline.counters()
-        if self._analysis is not None:
-            extra.update(self._analysis.metrics)
-        if self._proc_ms:
-            extra['processing_ms_median'] = float(np.median(self._proc_ms))
-            extra['processing_ms_p95'] = float(np.percentile(self._proc_ms, 95))
-        extra['curves_ready'] = int(self.pipeline.depth_curves()[0] is not None)
-        op = self.pipeline.curves_op
-        extra['curves_speed_rpm'] = op.pinion_speed_rpm if op is not None else float('nan')
+        try:  # the counters of a broken pipeline must not stop its FAULT going out
+            extra = self.pipeline.counters()
+            if self._analysis is not None:
+                extra.update(self._analysis.metrics)
+            if self._proc_ms:
+                extra['processing_ms_median'] = float(np.median(self._proc_ms))
+                extra['processing_ms_p95'] = float(np.percentile(self._proc_ms, 95))
+            extra['curves_ready'] = int(self.pipeline.depth_curves()[0] is not None)
+            op = self.pipeline.curves_op
+            extra['curves_speed_rpm'] = op.pinion_speed_rpm if op is not None else float('nan')
+        except Exception:  # noqa: BLE001
+            extra = {}
         status = diagnosis_status(est, self.rig.gearbox_name, self.rig.rig_id,
                                   message or self._message, level=level, extra=extra)
         arr = diagnosis_array([status], now)
@@ -286,12 +351,22 @@ class MonitorNode(Node):
         self.policy.published(time.monotonic())
 
     def _on_timer(self) -> None:
-        """Every 50 ms: held-back update, STALE republication or heartbeat (the policy's)."""
-        action = self.policy.on_timer(time.monotonic(), self.pipeline.update_due)
-        if action.kind == 'update':
-            self._update(self._now_s())
-        elif action.kind == 'stale':
-            self._publish_diagnosis(self._now_s(), level=STALE, message=action.message)
+        """Every 50 ms: what the policy says (update, FAULT, STALE or heartbeat).
+
+        A held-back update, the one-encoder-silent FAULT, the STALE republication or the
+        heartbeat; an exception becomes a FAULT, never the node's end.
+        """
+        now = self._now_s()
+        try:
+            action = self.policy.on_timer(time.monotonic(), self.pipeline.update_due)
+            if action.kind == 'update':
+                self._update(now)
+            elif action.kind == 'fault':
+                self._publish_fault(self.pipeline.fault_analysis(action.message, now), now)
+            elif action.kind == 'stale':
+                self._publish_diagnosis(now, level=STALE, message=action.message)
+        except Exception as exc:  # noqa: BLE001 - the monitor must outlive its own bugs
+            self._failed(exc, now)
 
     def _on_reset(self, request: Trigger.Request,
                   response: Trigger.Response) -> Trigger.Response:

@@ -60,7 +60,16 @@ LOSS_WINDOW_BATCHES = 200
 FLAG_CODES = {name: code for code, name in FLAG_NAMES.items()}
 """Depth flag name (estimator) to CrackEstimate ``FLAG_*`` code."""
 RATIO_MIN_SPAN_S = 0.5
-"""Data needed on each encoder before the speed ratio is checked [s]."""
+"""Data needed on each encoder (within :data:`RATIO_WINDOW_S`) before the speed ratio is
+checked [s]."""
+RATIO_WINDOW_S = 1.0
+"""The speed ratio is measured over the last this many seconds of edges of each encoder
+(a common window when the two encoders' edge times overlap), so a ratio error is a FAULT
+within about a second whatever came before, and clears as fast [s]."""
+RATIO_KEEP_S = 2.0 * RATIO_WINDOW_S
+"""Edge history kept per encoder for the ratio window [s]."""
+RATIO_EDGE_STEP = 64
+"""Every this many edges of a batch (and its last) are kept for the ratio window."""
 RESTART_REVOLUTIONS = 10
 """A pulse index this many revolutions behind the delivered data means a source restart."""
 HEARTBEAT_S = 1.0
@@ -266,7 +275,8 @@ class MonitorPipeline:
         self.accumulator = TsaAccumulator(self.settings.revolutions, self.lines)
         self._speeds: deque = deque(maxlen=self.settings.revolutions)
         self._since_update = 0
-        self._totals = {'pinion': [0, 0.0], 'gear': [0, 0.0]}  # pulses, seconds
+        # Per encoder, (pulse index, edge time) samples of its recent batches (ratio window).
+        self._edges: dict = {'pinion': deque(), 'gear': deque()}
         # (received, lost) pulse totals after each of the last LOSS_WINDOW_BATCHES batches.
         self._loss_history: deque = deque(maxlen=LOSS_WINDOW_BATCHES)
         self.health = InputHealth()
@@ -299,12 +309,7 @@ class MonitorPipeline:
                 f'revolution, the rig has {self.lines}')
         revs = self.te.feed(batch.encoder_id, batch.first_pulse_index, batch.stamp_s,
                             batch.intervals, batch.pulses_per_rev)
-        tot = self._totals.get(batch.encoder_id)
-        if tot is not None:
-            iv = np.asarray(batch.intervals)
-            good = iv[(iv > 0) & (iv < 1.0)]
-            tot[0] += good.size
-            tot[1] += float(good.sum())
+        self._record_edges(batch)
         c = self.te.counters
         self._loss_history.append((c.pinion.pulses + c.gear.pulses,
                                    c.pinion.pulses_lost + c.gear.pulses_lost))
@@ -314,6 +319,64 @@ class MonitorPipeline:
             self._since_update += 1
             self.last_revolution = rev
         return revs
+
+    def _record_edges(self, batch: EncoderBatch) -> None:
+        """Keep a thinned copy of the batch's (pulse index, edge time) for the ratio window.
+
+        A batch with an unusable interval (not finite, <= 0 or >= 1 s) is left out (it is
+        counted as bad intervals by the TE stream). Edge times going back by more than the
+        kept history (a restarted clock) forget the encoder's history.
+        """
+        hist = self._edges.get(batch.encoder_id)
+        iv = np.asarray(batch.intervals, dtype=float)
+        if hist is None or iv.size == 0 or not np.all((iv > 0) & (iv < 1.0)):
+            return
+        t = float(batch.stamp_s) + np.cumsum(iv)
+        k = int(batch.first_pulse_index) + np.arange(1, iv.size + 1)
+        keep = np.unique(np.r_[np.arange(0, iv.size, RATIO_EDGE_STEP), iv.size - 1])
+        if hist and t[-1] < max(h[1][-1] for h in hist) - RATIO_KEEP_S:
+            hist.clear()
+        hist.append((k[keep].astype(float), t[keep]))
+        newest = max(h[1][-1] for h in hist)
+        while hist and hist[0][1][-1] < newest - RATIO_KEEP_S:
+            hist.popleft()
+
+    def recent_speed_ratio(self) -> float:
+        """Pinion/gear speed ratio over the last :data:`RATIO_WINDOW_S` of edges (NaN: too little).
+
+        The window ends at the older of the two encoders' newest edges, so both rates are
+        measured over the same stretch of time; if the two encoders' edge times do not
+        overlap enough (different clocks), each encoder's own last window is used. Each
+        rate is pulses / seconds between the window's first and last kept edge (pulse
+        indices, so lost pulses do not bias it). NaN until each encoder has
+        :data:`RATIO_MIN_SPAN_S` of edges in its window.
+        """
+        series = []
+        for enc in ('pinion', 'gear'):
+            hist = self._edges[enc]
+            if not hist:
+                return math.nan
+            k = np.concatenate([h[0] for h in hist])
+            t = np.concatenate([h[1] for h in hist])
+            order = np.argsort(t, kind='stable')
+            series.append((k[order], t[order]))
+        end = min(t[-1] for _, t in series)
+
+        def rate(k: np.ndarray, t: np.ndarray, stop: float) -> tuple[float, float]:
+            sel = (t >= stop - RATIO_WINDOW_S) & (t <= stop)
+            if np.count_nonzero(sel) < 2:
+                return math.nan, 0.0
+            ks, ts = k[sel], t[sel]
+            span = float(ts[-1] - ts[0])
+            return (float(ks[-1] - ks[0]) / span if span > 0 else math.nan), span
+
+        rates = [rate(k, t, end) for k, t in series]
+        if any(span <= RATIO_MIN_SPAN_S for _, span in rates):
+            rates = [rate(k, t, t[-1]) for k, t in series]
+        if any(span <= RATIO_MIN_SPAN_S or not math.isfinite(r) or r <= 0
+               for r, span in rates):
+            return math.nan
+        return rates[0][0] / rates[1][0]
 
     def count_bad_message(self) -> None:
         """Count a message that could not be used at all (wrong type, wrong encoder id)."""
@@ -390,16 +453,20 @@ class MonitorPipeline:
         return None, None, f'curves for {op.pinion_speed_rpm:g} rpm{load} not ready yet'
 
     def fault_reason(self) -> str:
-        """Why the input is broken, or '' when it is usable."""
+        """Why the input is broken, or '' when it is usable.
+
+        Lines per revolution, unknown encoder ids, the speed ratio over the recent window
+        (:meth:`recent_speed_ratio`, so an error shows whatever came before) and
+        persistent pulse loss.
+        """
         h = self.health
         if h.lines_mismatch:
             return h.lines_mismatch
         c = self.te.counters
         if c.unknown_encoder and c.unknown_encoder >= c.pinion.batches:
             return f'{c.unknown_encoder} batches with an unknown encoder_id'
-        (n_p, t_p), (n_g, t_g) = self._totals['pinion'], self._totals['gear']
-        if t_p > RATIO_MIN_SPAN_S and t_g > RATIO_MIN_SPAN_S:
-            ratio = (n_p / t_p) / (n_g / t_g)
+        ratio = self.recent_speed_ratio()
+        if math.isfinite(ratio):
             h.speed_ratio = ratio
             if abs(ratio / self.ratio_nominal - 1.0) > self.settings.speed_ratio_tolerance:
                 return (f'speed ratio pinion/gear {ratio:.4f} contradicts the teeth counts '
@@ -441,14 +508,29 @@ class MonitorPipeline:
         """
         return with_calibration(self._evaluate(stamp_s), self.rig)
 
+    def fault_analysis(self, reason: str, stamp_s: float = 0.0,
+                       prefix: str = 'input fault') -> Analysis:
+        """A FAULT diagnosis with its one-line ``reason`` ("input fault: <reason>").
+
+        Used for the pipeline's own input faults and by the node for faults it learns
+        otherwise (one encoder silent, an internal error); it never raises on a broken
+        pipeline state (speed and revolutions are then NaN and 0).
+        """
+        try:
+            n, speed = int(self.accumulator.count), float(self.speed_rpm)
+        except Exception:  # noqa: BLE001 - the FAULT must be reportable whatever broke
+            n, speed = 0, math.nan
+        est = CrackEstimate(state=FAULT, revolutions=n, pinion_speed_rpm=speed,
+                            stamp_s=stamp_s)
+        return with_calibration(Analysis(est, f'{prefix}: {reason}'), self.rig)
+
     def _evaluate(self, stamp_s: float) -> Analysis:
+        """:meth:`evaluate` before the calibration state is added."""
         self._since_update = 0
         n, need = self.accumulator.count, self.settings.revolutions
         reason = self.fault_reason()
         if reason:
-            est = CrackEstimate(state=FAULT, revolutions=n, pinion_speed_rpm=self.speed_rpm,
-                                stamp_s=stamp_s)
-            return Analysis(est, f'input fault: {reason}')
+            return self.fault_analysis(reason, stamp_s)
         if n < need:
             est = CrackEstimate(state=COLLECTING, revolutions=n,
                                 pinion_speed_rpm=self.speed_rpm, stamp_s=stamp_s)
@@ -491,6 +573,48 @@ def with_calibration(a: Analysis, rig: Rig) -> Analysis:
     return a
 
 
+ERROR_REASON_CHARS = 200
+"""An internal error's reason is cut to this many characters (one readable line)."""
+
+
+def internal_error_reason(exc: BaseException) -> str:
+    """One readable line naming an exception: "ValueError: <first line of its text>"."""
+    text = str(exc).strip().splitlines()
+    line = f'{type(exc).__name__}: {text[0]}' if text else type(exc).__name__
+    return line if len(line) <= ERROR_REASON_CHARS else line[:ERROR_REASON_CHARS - 3] + '...'
+
+
+@dataclass
+class ErrorBoundary:
+    """What the node does with an exception at its update boundary (ROS-free).
+
+    The node catches any exception of its timer / update path and hands it to
+    :meth:`failed`, which gives the FAULT diagnosis to publish and whether to log it: once
+    per distinct reason, so a pipeline failing on every tick logs one line, not 20 a
+    second. :meth:`succeeded` after an update that worked arms the log again.
+
+    Attributes:
+        errors: Exceptions caught so far.
+        reason: The reason of the current run of failures ('' when the last update worked).
+    """
+
+    errors: int = 0
+    reason: str = ''
+
+    def failed(self, exc: BaseException, pipeline: MonitorPipeline,
+               stamp_s: float = 0.0) -> tuple[Analysis, bool]:
+        """The FAULT diagnosis for ``exc`` and True when its reason is new (log it)."""
+        reason = internal_error_reason(exc)
+        new = reason != self.reason
+        self.errors += 1
+        self.reason = reason
+        return pipeline.fault_analysis(reason, stamp_s, prefix='internal error'), new
+
+    def succeeded(self) -> None:
+        """An update worked: the next failure is logged again."""
+        self.reason = ''
+
+
 @dataclass(frozen=True)
 class TimerAction:
     """What the monitor does on a timer tick (:meth:`UpdatePolicy.on_timer`).
@@ -498,11 +622,12 @@ class TimerAction:
     Attributes:
         kind: ``idle``: nothing; ``update``: diagnose and publish
             (:meth:`MonitorPipeline.evaluate`); ``stale``: republish the last diagnosis with
-            level STALE and ``message``.
-        message: Why the input is stale (``stale`` only).
+            level STALE and ``message``; ``fault``: publish a FAULT diagnosis with
+            ``message`` as its reason (one encoder silent while the other runs).
+        message: Why the input is stale or broken (``stale`` and ``fault`` only).
     """
 
-    kind: Literal['idle', 'update', 'stale'] = 'idle'
+    kind: Literal['idle', 'update', 'stale', 'fault'] = 'idle'
     message: str = ''
 
 
@@ -521,11 +646,20 @@ class UpdatePolicy:
       diagnosis is republished with level STALE every :data:`HEARTBEAT_S`.
     * Heartbeat: data flowing but no update due (e.g. every revolution dropped) -> a fresh
       diagnosis every :data:`HEARTBEAT_S`, so input faults are reported at >= 1 Hz.
+    * One encoder silent: each encoder has its own silence timer (:meth:`silent_encoder`);
+      one silent for more than ``stale_timeout_s`` while the other runs -> a FAULT
+      "gear encoder silent" (or "pinion ...") at once and then every :data:`HEARTBEAT_S`,
+      never the last diagnosis (no revolution completes, so that one is old). Both
+      silent is STALE as above.
 
     Attributes:
         max_update_hz: Most diagnoses a second [Hz]; <= 0 = no limit.
         stale_timeout_s: Silence after which the input is stale [s].
         last_data_s: When the last encoder message arrived (None: none yet).
+        encoder_data_s: When the last message of each encoder arrived (absent: none yet;
+            an encoder never heard of counts as silent since the first message of any).
+        first_data_s: When the first encoder message arrived (None: none yet).
+        encoders: The encoders whose silence is watched.
         last_update_s: When the last diagnosis started.
         last_published_s: When a diagnosis was last published.
     """
@@ -535,12 +669,24 @@ class UpdatePolicy:
     last_data_s: float | None = None
     last_update_s: float = -math.inf
     last_published_s: float = -math.inf
+    encoder_data_s: dict = field(default_factory=dict)
+    first_data_s: float | None = None
+    encoders: tuple = ('pinion', 'gear')
+    _fault_reported: str = field(default='', init=False, repr=False)
 
     # -- what happened --------------------------------------------------------------------
 
-    def data_received(self, now: float) -> None:
-        """An encoder message arrived at ``now`` (usable or not)."""
+    def data_received(self, now: float, encoder: str | None = None) -> None:
+        """An encoder message arrived at ``now`` (usable or not).
+
+        ``encoder`` names the encoder it came from (its own silence timer); None counts it
+        for the input as a whole only (e.g. a message whose id contradicts its topic).
+        """
         self.last_data_s = now
+        if self.first_data_s is None:
+            self.first_data_s = now
+        if encoder is not None:
+            self.encoder_data_s[encoder] = now
 
     def updated(self, now: float) -> None:
         """A diagnosis started at ``now`` (counts against the rate limit)."""
@@ -560,6 +706,29 @@ class UpdatePolicy:
     def silent_s(self, now: float) -> float:
         """Seconds since the last encoder message (inf before any)."""
         return now - self.last_data_s if self.last_data_s is not None else math.inf
+
+    def encoder_silent_s(self, now: float, encoder: str) -> float:
+        """Seconds since ``encoder``'s last message.
+
+        An encoder never heard of counts from the first message of any; inf before any.
+        """
+        last = self.encoder_data_s.get(encoder, self.first_data_s)
+        return now - last if last is not None else math.inf
+
+    def silent_encoder(self, now: float) -> str:
+        """The FAULT reason when one encoder is silent while another runs, else ''.
+
+        "gear encoder silent: no data for 1.2 s" when the gear encoder sent nothing for
+        more than ``stale_timeout_s`` and the pinion encoder did within it (both silent:
+        '' here, STALE in :meth:`on_timer`).
+        """
+        if self.silent_s(now) > self.stale_timeout_s:
+            return ''
+        silent = [(e, self.encoder_silent_s(now, e)) for e in self.encoders]
+        quiet = [(e, s) for e, s in silent if s > self.stale_timeout_s]
+        if not quiet or len(quiet) == len(silent):
+            return ''
+        return '; '.join(f'{e} encoder silent: no data for {s:.1f} s' for e, s in quiet)
 
     def update_after_batch(self, now: float, revolutions: int, update_due: bool,
                            lines_mismatch: bool) -> bool:
@@ -589,15 +758,22 @@ class UpdatePolicy:
             update_due: :attr:`MonitorPipeline.update_due`.
 
         Returns:
-            ``update`` for revolutions held back by the rate limit; else, when the encoders
-            are silent beyond ``stale_timeout_s``, ``stale`` once per :data:`HEARTBEAT_S`
-            (message "no encoder data yet" / "no encoder data for X.X s"); else ``update``
-            once per :data:`HEARTBEAT_S`; else ``idle``.
+            ``fault`` when one encoder is silent while the other runs
+            (:meth:`silent_encoder`), at once when that starts and then once per
+            :data:`HEARTBEAT_S`; else ``update`` for revolutions held back by the rate
+            limit; else, when the encoders are silent beyond ``stale_timeout_s``, ``stale``
+            once per :data:`HEARTBEAT_S` (message "no encoder data yet" / "no encoder data
+            for X.X s"); else ``update`` once per :data:`HEARTBEAT_S`; else ``idle``.
         """
+        heartbeat = now - self.last_published_s >= HEARTBEAT_S
+        one_silent = self.silent_encoder(now)
+        newly = bool(one_silent) and not self._fault_reported
+        self._fault_reported = one_silent
+        if one_silent:
+            return TimerAction('fault', one_silent) if heartbeat or newly else TimerAction()
         if update_due and self.rate_allows(now):
             return TimerAction('update')
         silent = self.silent_s(now)
-        heartbeat = now - self.last_published_s >= HEARTBEAT_S
         if silent > self.stale_timeout_s:
             if not heartbeat:
                 return TimerAction()

@@ -179,3 +179,99 @@ def test_curves_follow_the_measured_speed(processes, ros_node, diagnosis_log, tm
             assert abs(d['values']['pinion_speed_rpm'] - 1500.0) < 1.0
     last = [d for d in diag if d['level'] == WARN][-1]
     assert last['values']['tooth_id'] == 15 and last['values']['power_w'] == 2700.0
+
+
+def test_one_encoder_silent_is_a_fault_not_the_old_diagnosis(processes, ros_node,
+                                                             diagnosis_log, start_monitor):
+    # Issue 11 item 3: the gear encoder stops while the pinion runs on -> FAULT "gear
+    # encoder silent" within stale_timeout_s; both silent -> STALE.
+    from gear_msgs.msg import EncoderIntervals
+
+    from gear_msgs_py.batch import EncoderBatch
+    from gear_msgs_py.codecs import encoder_intervals_msg
+    from gear_msgs_py.topics import ENCODER_QOS, ENCODER_TOPICS
+
+    diag = diagnosis_log
+    mon = start_monitor('stale_timeout_s:=0.5')
+    pubs = {e: ros_node.create_publisher(EncoderIntervals, t, ENCODER_QOS)
+            for e, t in ENCODER_TOPICS.items()}
+    assert ros_node.spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()),
+                               timeout=30)
+    iv_p = np.full(360, 60.0 / 1000 / 3600)  # 1000 rpm, 3600 lines: 0.1 revolution a batch
+    iv_g = iv_p * 59 / 44
+    k_p = k_g = 0
+
+    def send(encoders, seconds):
+        nonlocal k_p, k_g
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            if 'pinion' in encoders:
+                pubs['pinion'].publish(encoder_intervals_msg(
+                    EncoderBatch('pinion', 3600, k_p, k_p * iv_p[0], iv_p)))
+                k_p += iv_p.size
+            if 'gear' in encoders:
+                pubs['gear'].publish(encoder_intervals_msg(
+                    EncoderBatch('gear', 3600, k_g, k_g * iv_g[0], iv_g)))
+                k_g += iv_g.size
+            ros_node.spin_until(lambda: False, timeout=0.006)
+
+    send(('pinion', 'gear'), 1.0)
+    n0 = len(diag)
+    assert not any('encoder silent' in d['message'] for d in diag[:n0])
+    send(('pinion',), 2.0)
+    silent = [d for d in diag[n0:] if 'gear encoder silent' in d['message']]
+    assert silent, [d['message'] for d in diag[-3:]]
+    assert silent[0]['level'] == ERROR and silent[0]['message'].startswith('input fault: ')
+    n1 = len(diag)
+    assert ros_node.spin_until(lambda: any(d['level'] == STALE for d in diag[n1:]), timeout=10)
+    assert mon.poll() is None
+
+
+
+def test_an_exception_in_the_update_path_is_a_fault_and_the_node_keeps_running(
+        ros_domain, ros_node, diagnosis_log):
+    # Issue 11: an exception in the timer / update callback killed the node. In process, so
+    # the node's pipeline can be replaced by one that raises.
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from gear_msgs_py.estimate import FAULT
+    from gear_te_monitor.monitor_node import MonitorNode
+    from gear_te_monitor.pipeline import MonitorPipeline
+
+    class Broken(MonitorPipeline):
+        @property
+        def update_due(self):
+            raise ZeroDivisionError('float division by zero')
+
+        def evaluate(self, stamp_s=0.0):
+            raise ValueError('operands could not be broadcast\nsecond line')
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    try:
+        node = MonitorNode(context=ctx, parameter_overrides=[
+            Parameter('build_curves', value=False)])
+        node.pipeline = Broken(node.rig, node.settings)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        for _ in range(10):  # the 50 ms timer fires: each tick raises inside the node
+            ex.spin_once(timeout_sec=0.06)
+        assert node.errors.errors >= 2 and node.errors.reason.startswith('ZeroDivisionError')
+        assert node._analysis.estimate.state == FAULT
+        node._update(0.0)  # the update path (after a batch or a heartbeat) too
+        assert node._analysis.estimate.state == FAULT
+        assert node._message == 'internal error: ValueError: operands could not be broadcast'
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and not any(
+                d['message'].startswith('internal error: ') for d in diagnosis_log):
+            ex.spin_once(timeout_sec=0.05)  # the node publishes its FAULT each heartbeat
+            ros_node.spin_until(lambda: False, timeout=0.05)
+        faults = [d for d in diagnosis_log if d['message'].startswith('internal error: ')]
+        assert faults and all(d['level'] == ERROR and '\n' not in d['message'] for d in faults)
+        ex.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)

@@ -79,3 +79,56 @@ def test_lines_mismatch_is_reported_after_a_batch_at_most_every_0_2_s():
     assert not p.update_after_batch(1.2, 0, False, True)  # not more than 0.2 s
     assert p.update_after_batch(1.25, 0, False, True)
     assert not p.update_after_batch(1.25, 0, False, False)  # without a mismatch: wait
+
+
+def feed_both(p, t0, t1, step=0.02, encoders=('pinion', 'gear')):
+    """Messages of ``encoders`` every ``step`` from ``t0`` to exactly ``t1``."""
+    n = round((t1 - t0) / step)
+    for i in range(n + 1):
+        for e in encoders:
+            p.data_received(t1 if i == n else t0 + i * step, e)
+
+
+def test_one_encoder_silent_while_the_other_runs_is_a_fault_at_once_then_each_second():
+    # Issue 11 item 3: the gear encoder stops, the pinion runs on: not the old diagnosis.
+    p = UpdatePolicy(stale_timeout_s=0.5)
+    feed_both(p, 0.0, 5.0)
+    p.published(5.0)
+    feed_both(p, 5.02, 5.5, encoders=('pinion',))
+    assert p.silent_encoder(5.5) == ''  # gear silent exactly the timeout: not yet
+    assert p.on_timer(5.5, False) == IDLE
+    p.data_received(5.52, 'pinion')
+    action = p.on_timer(5.52, False)
+    assert action.kind == 'fault' and action.message.startswith('gear encoder silent'), action
+    assert action.message == 'gear encoder silent: no data for 0.5 s'
+    p.published(5.52)
+    p.data_received(5.6, 'pinion')
+    assert p.on_timer(5.6, True) == IDLE  # reported, heartbeat not due: no update either
+    p.data_received(6.52, 'pinion')
+    assert p.on_timer(6.52, False).kind == 'fault'  # again each heartbeat
+    p.published(6.52)
+    # The gear comes back: fault cleared, normal updates.
+    p.data_received(6.6, 'gear')
+    assert p.silent_encoder(6.6) == ''
+    assert p.on_timer(6.6, True) == UPDATE
+
+
+def test_an_encoder_never_heard_of_is_silent_since_the_first_message_of_the_other():
+    p = UpdatePolicy(stale_timeout_s=1.0)
+    feed_both(p, 10.0, 11.0, encoders=('gear',))
+    assert p.silent_encoder(11.0) == ''
+    p.data_received(11.1, 'gear')
+    assert p.on_timer(11.1, False) == TimerAction(
+        'fault', 'pinion encoder silent: no data for 1.1 s')
+
+
+def test_both_silent_stays_stale_not_fault():
+    p = UpdatePolicy(stale_timeout_s=0.5)
+    feed_both(p, 0.0, 2.0)
+    p.published(2.0)
+    assert p.silent_encoder(3.0) == ''
+    assert p.on_timer(3.0, False) == TimerAction('stale', 'no encoder data for 1.0 s')
+    # A message that names no encoder (id contradicts its topic) keeps data "flowing" but
+    # feeds neither encoder's timer: neither encoder is singled out as the silent one.
+    p.data_received(3.1)
+    assert p.silent_encoder(3.1) == ''
