@@ -4,7 +4,7 @@ Subscribes ``/gear/encoder/pinion`` and ``/gear/encoder/gear``; publishes ``/gea
 (one per revolution), ``/gear/tsa``, ``/gear/moving_average``, ``/gear/crack`` and the
 ``DiagnosticArray`` on ``/gear/diagnosis`` and ``/diagnostics`` (each update and at least
 once a second). All the processing is :class:`gear_te_monitor.pipeline.MonitorPipeline`,
-when to diagnose and publish is :class:`gear_te_monitor.pipeline.UpdatePolicy` and the depth
+when to diagnose and publish is :class:`gear_te_monitor.update_policy.UpdatePolicy` and the depth
 curves come from :class:`gear_te_monitor.curves.CurvesLoader` (all ROS-free); this node only
 declares and validates parameters, converts messages, calls those and publishes.
 
@@ -66,14 +66,8 @@ from gear_te_monitor.operating_point import (
     resolve_power,
     rig_at,
 )
-from gear_te_monitor.pipeline import (
-    HEARTBEAT_S,
-    Analysis,
-    ErrorBoundary,
-    MonitorPipeline,
-    MonitorSettings,
-    UpdatePolicy,
-)
+from gear_te_monitor.pipeline import Analysis, MonitorPipeline, MonitorSettings
+from gear_te_monitor.update_policy import HEARTBEAT_S, ErrorBoundary, UpdatePolicy
 
 MM_PER_M = 1e3
 SETTING_PARAMETERS = ('revolutions', 'update_every', 'indicator_max_order', 'detect_sigma',

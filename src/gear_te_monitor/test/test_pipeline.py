@@ -229,7 +229,7 @@ class _Broken(MonitorPipeline):
 
 
 def test_error_boundary_turns_an_exception_into_a_one_line_fault_logged_once(rig):
-    from gear_te_monitor.pipeline import ErrorBoundary
+    from gear_te_monitor.update_policy import ErrorBoundary
 
     pipe, guard = _Broken(rig), ErrorBoundary()
     logged = []

@@ -1,7 +1,7 @@
 """UpdatePolicy: when the monitor diagnoses and publishes, driven by a fake clock (ROS-free)."""
 import math
 
-from gear_te_monitor.pipeline import HEARTBEAT_S, MISMATCH_REPORT_S, TimerAction, UpdatePolicy
+from gear_te_monitor.update_policy import HEARTBEAT_S, MISMATCH_REPORT_S, TimerAction, UpdatePolicy
 
 IDLE, UPDATE = TimerAction('idle'), TimerAction('update')
 
