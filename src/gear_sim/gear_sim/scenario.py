@@ -16,7 +16,8 @@ MAX_SPEED_RPM = 20000.0
 """Upper bound accepted for the pinion speed [rpm]: far above any bench, below absurdity."""
 MIN_SPEED_RPM = 200.0
 """Lower bound [rpm]: below it the model's RK4 steady state is unstable (Table 1 rig fails at
-150 rpm; ``gear_te_monitor.operating_point.MIN_SPEED_RPM`` is the same bound)."""
+150 rpm). The one home of the model's speed range: the monitor's curves and calibration
+import it."""
 
 
 @dataclass(frozen=True)

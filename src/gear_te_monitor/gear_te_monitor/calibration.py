@@ -76,6 +76,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from gear_sim.scenario import MAX_SPEED_RPM, MIN_SPEED_RPM
+
 if TYPE_CHECKING:
     from gear_msgs_py.batch import EncoderBatch
     from gear_rig.rig import Rig
@@ -103,12 +105,11 @@ POOR_MIN = 1e-4
 """The residual is never called poor below this (a misfit of 1e-4 of the signal is far
 below any indicator's resolution). Not more: a lightly damped kinematic rig's TSA is so
 large that its counter noise floor is 2e-4, and a 0.6 % misfit there already ruins depths."""
-SPEED_RANGE_RPM = (200.0, 20000.0)
-"""Pinion speeds a calibration accepts [rpm]: the simulator's upper bound
-(``gear_sim.scenario.MAX_SPEED_RPM``) and 200 rpm, below which the model's explicit RK4
-steady state (7200 steps a revolution) goes unstable on the Table 1 rig (measured: 150 rpm
-fails, 200 rpm works), so neither a fit nor curves could be simulated there. A rig that is
-unstable at a speed inside this range is refused as well (:func:`fit_rig`)."""
+SPEED_RANGE_RPM = (MIN_SPEED_RPM, MAX_SPEED_RPM)
+"""Pinion speeds a calibration accepts [rpm]: the model's range (``gear_sim.scenario``; below
+200 rpm its explicit RK4 steady state goes unstable on the Table 1 rig: 150 rpm fails, 200
+works), so neither a fit nor curves could be simulated outside it. A rig that is unstable at
+a speed inside this range is refused as well (:func:`fit_rig`)."""
 CANDIDATE_MODELS: tuple[tuple[str, str], ...] = (
     ('mesh', 'normal'), ('mesh', 'paper'), ('kinematic', 'normal'), ('kinematic', 'paper'))
 """(te_mode, coupling) pairs tried; the smallest residual wins."""

@@ -53,6 +53,9 @@ from dataclasses import dataclass
 import math
 from typing import TYPE_CHECKING
 
+# The model's speed range [rpm], one home (RK4 stability below 200 rpm, simulator bound above).
+from gear_sim.scenario import MAX_SPEED_RPM, MIN_SPEED_RPM
+
 if TYPE_CHECKING:
     from gear_rig.rig import Rig
     from gear_te_monitor.pipeline import MonitorPipeline
@@ -61,10 +64,6 @@ SPEED_BIN_RPM = 5.0
 """Width of a speed bin [rpm]; bin centres are its multiples (see the module docstring)."""
 SPEED_HYSTERESIS_RPM = 1.5
 """Curves are kept while the speed stays within half a bin plus this of their speed [rpm]."""
-MIN_SPEED_RPM = 200.0
-"""Lowest pinion speed the model's curves can be simulated at [rpm] (RK4 stability)."""
-MAX_SPEED_RPM = 20000.0
-"""Highest pinion speed [rpm]: the simulator's bound (``gear_sim.scenario.MAX_SPEED_RPM``)."""
 MIN_POWER_W = 1.0
 """Lowest transmitted power accepted for curves [W] (as the ``sim`` node's ``power``)."""
 MAX_POWER_W = 1.0e7
