@@ -187,13 +187,42 @@ class TeSpeedStream:
     ) -> None:
         self._config = TeConfig(pinion_radius, gear_radius, lines_pinion, lines_gear,
                                 reorder_window, max_pending_revolutions, max_missing_fraction)
-        self.pinion_radius = self._config.pinion_radius
-        self.gear_radius = self._config.gear_radius
-        self.lines_pinion = self._config.lines_pinion
-        self.lines_gear = self._config.lines_gear
-        self.max_pending_revolutions = self._config.max_pending_revolutions
-        self.max_missing_fraction = self._config.max_missing_fraction
         self.reset()
+
+    @property
+    def config(self) -> TeConfig:
+        """The validated configuration (base radii [m], lines, windows)."""
+        return self._config
+
+    @property
+    def pinion_radius(self) -> float:
+        """Pinion base radius R_p [m]."""
+        return self._config.pinion_radius
+
+    @property
+    def gear_radius(self) -> float:
+        """Gear base radius R_g [m]."""
+        return self._config.gear_radius
+
+    @property
+    def lines_pinion(self) -> int:
+        """Pinion encoder lines."""
+        return self._config.lines_pinion
+
+    @property
+    def lines_gear(self) -> int:
+        """Gear encoder lines."""
+        return self._config.lines_gear
+
+    @property
+    def max_pending_revolutions(self) -> int:
+        """Revolutions held while the gear lags."""
+        return self._config.max_pending_revolutions
+
+    @property
+    def max_missing_fraction(self) -> float:
+        """Largest fraction of missing samples a revolution may have."""
+        return self._config.max_missing_fraction
 
     def reset(self) -> None:
         """Forget all data and counters (e.g. after the encoder source restarted)."""
