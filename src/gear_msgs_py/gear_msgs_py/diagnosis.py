@@ -59,14 +59,15 @@ def depth_text(est: CrackEstimate) -> str:
     return ''
 
 
-def summary_line(est: CrackEstimate, reason: str = '') -> str:
+def summary_line(est: CrackEstimate, reason: str = '', teeth: str = '') -> str:
     """The one-line message a person reads.
 
     For example ``crack on pinion tooth 15, depth ratio 0.62 (0.57-0.67)`` (the combined
-    depth and its 90 % interval), ``crack on pinion tooth 15, depth below 0.25``.
+    depth and its 90 % interval), ``crack on pinion tooth 15, depth below 0.25``; ``teeth``
+    replaces ``tooth <tooth_id>`` when the monitor cannot choose (``tooth 14 or 15``).
     """
     if est.state == CRACK:
-        parts = [f'crack on pinion tooth {est.tooth_id}']
+        parts = [f'crack on pinion {teeth or f"tooth {est.tooth_id}"}']
         depth = depth_text(est)
         if depth:
             parts.append(depth)

@@ -121,7 +121,8 @@ class Geometry:
         eps_beta: Overlap ratio b sin(beta)/(pi m_n) [-].
         eps_gamma: Total contact ratio eps_alpha + eps_beta [-].
         w: Mesh period as pinion angle, 2 pi/N1 [rad].
-        theta_off: Angle offset of the contact-zone convention (0, model.md section 1) [rad].
+        theta_off: Angle from the pinion encoder's index mark (pinion angle 0) to the reference
+            of tooth 1, the rig's ``encoder.index_offset`` (model.md section 1) [rad].
         face_stagger: Angular lag across the face, b tan(beta_b)/rb1 = eps_beta w [rad]
             (section 3).
         contact_span: Length of each tooth's contact zone: eps_gamma w, or the rig's
@@ -263,7 +264,8 @@ class Geometry:
             alpha1f_p=alpha1f_p, alpha1f_g=alpha1f_g, theta_f_p=theta_f_p, theta_f_g=theta_f_g,
             h_fi_p=rf1 / rig.pinion.bore_radius, h_fi_g=rf2 / rig.gear.bore_radius,
             a=a, p_bt=p_bt, T1T2=t1t2, s_A=s_a, s_E=s_e, s_P=s_p, g_alpha=g_alpha,
-            eps_alpha=eps_alpha, eps_beta=eps_beta, eps_gamma=eps_gamma, w=w, theta_off=0.0,
+            eps_alpha=eps_alpha, eps_beta=eps_beta, eps_gamma=eps_gamma, w=w,
+            theta_off=rig.encoder.index_offset,
             face_stagger=b * math.tan(beta_b) / rb1, contact_span=span,
             n_p_rpm=op.pinion_speed_rpm, n_g_rpm=op.pinion_speed_rpm * n1 / n2,
             omega_p=omega_p, omega_g=omega_g, f_m=f_m, omega_m=TWO_PI * f_m, T_m=1.0 / f_m,

@@ -180,6 +180,9 @@ class Encoder:
         clock_ppm: Timer clock frequency offset [ppm].
         jitter_s: rms edge timing jitter [s].
         graduation_error: rms line-position (graduation) error [rad].
+        index_offset: Angle from the pinion encoder's index mark to the reference of tooth 1
+            (the start of its contact zone, model.md section 1) [rad], in [0, 2 pi); the
+            YAML key is ``encoder.index_offset_deg`` (degrees, default 0).
     """
 
     lines: int
@@ -187,6 +190,7 @@ class Encoder:
     clock_ppm: float
     jitter_s: float
     graduation_error: float
+    index_offset: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -271,6 +275,9 @@ class Rig:
                 "clock_ppm": enc.clock_ppm,
                 "jitter_s": enc.jitter_s,
                 "graduation_error": enc.graduation_error,
+                # Written only when set, so the fingerprints (curve cache keys) of rigs
+                # without an offset are those they had before the key existed.
+                **({"index_offset_deg": _deg(enc.index_offset)} if enc.index_offset else {}),
             },
         }
 
@@ -310,6 +317,7 @@ class Rig:
         updates = dict(values or {})
         updates.update({k.replace("__", "."): v for k, v in kwargs.items()})
         d = self.to_dict()
+        d["encoder"].setdefault("index_offset_deg", 0.0)  # omitted by to_dict when 0
         new_preset = updates.get("model.preset")
         if isinstance(new_preset, str) and new_preset in PRESETS:
             # A changed preset re-supplies its defaults unless they are given explicitly.

@@ -207,8 +207,10 @@ _ENCODER = {
     "clock_ppm": ("float", _range(-1.0e6, 1.0e6)),
     "jitter_s": ("float", _nonneg),
     "graduation_error": ("float", _nonneg),
+    # Pinion encoder index mark to the reference of tooth 1 (model.md section 1).
+    "index_offset_deg": ("angle", _range(0.0, 360.0, lo_incl=True)),
 }
-_ENCODER_DEFAULTS: dict[str, Any] = {"graduation_error": 0.0}
+_ENCODER_DEFAULTS: dict[str, Any] = {"graduation_error": 0.0, "index_offset_deg": 0.0}
 _SECTIONS = ("tooth", "material", "pinion", "gear", "operation", "model", "encoder")
 _TOP = ("gearbox_name", "rig_id", *_SECTIONS, "calibration")
 """Top-level keys; ``calibration`` is optional (gear_rig.calibration validates it)."""

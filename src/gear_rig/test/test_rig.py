@@ -214,6 +214,8 @@ def test_missing_key_is_rejected(raw):
         ("gear", "bearing_axial_stiffness", -5.0, r"gear\.bearing_axial_stiffness = -5\.0"),
         ("operation", "pinion_speed_rpm", float("nan"), r"pinion_speed_rpm = nan must be"),
         ("encoder", "jitter_s", -1e-9, r"encoder\.jitter_s = -1e-09 must be >= 0"),
+        ("encoder", "index_offset_deg", 360, r"index_offset_deg = 360 must be in \[0, 360\)"),
+        ("encoder", "index_offset_deg", -0.5, r"index_offset_deg = -0\.5 must be in \[0, 360\)"),
         ("gear", "bore_radius", 0.09, r"gear\.bore_radius = 0\.09 must be < the root radius"),
     ],
 )
@@ -271,3 +273,31 @@ def test_huge_rig_value_is_cut():
     with pytest.raises(RigError) as err:
         require_number("q" * 1_000_000, "operation.power")
     assert len(str(err.value)) < 200 and "1000000 characters" in str(err.value)
+
+
+def test_index_offset_defaults_to_zero_and_keeps_old_fingerprints(rig, raw):
+    """No ``encoder.index_offset_deg``: 0, and the rig (so its curve cache key) unchanged."""
+    assert rig.encoder.index_offset == 0.0
+    assert rig.geometry.theta_off == 0.0
+    assert "index_offset_deg" not in rig.to_dict()["encoder"]
+    raw["encoder"]["index_offset_deg"] = 0.0
+    assert rig_from_dict(raw).fingerprint() == rig.fingerprint()
+
+
+def test_index_offset_moves_tooth_one(rig, raw, tmp_path):
+    """``index_offset_deg``: degrees in the file, rad inside, the geometry's theta_off.
+
+    So the simulation's mesh and the monitor's contact zones both start there.
+    """
+    from gear_rig.geometry import contact_zones
+
+    raw["encoder"]["index_offset_deg"] = 3.7
+    shifted = load_rig(_write(tmp_path, raw))
+    assert shifted.encoder.index_offset == pytest.approx(math.radians(3.7), abs=1e-15)
+    assert shifted.geometry.theta_off == shifted.encoder.index_offset
+    assert shifted.fingerprint() != rig.fingerprint()
+    assert rig_from_dict(shifted.to_dict()) == shifted
+    delta = contact_zones(shifted.geometry) - contact_zones(rig.geometry)
+    assert delta == pytest.approx(math.radians(3.7), abs=1e-12)
+    via = rig.with_values({"encoder.index_offset_deg": 3.7})
+    assert via.encoder.index_offset == shifted.encoder.index_offset

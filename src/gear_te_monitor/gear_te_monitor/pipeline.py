@@ -1,8 +1,8 @@
 """The monitor's signal chain from encoder batches to a diagnosis, ROS-free.
 
 ``encoder batches -> TE speed (eq. 20, te) -> TSA over the last N revolutions (tsa) ->
-moving average, crack zone and tooth (eqs. 21-23, localiser) -> indicators (eqs. 24-28)
--> depth by inversion of the simulated curves (estimator)``.
+moving average, crack zone (eqs. 21-23, localiser) and tooth (matched model signature,
+tooth_scores) -> indicators (eqs. 24-28) -> depth by inversion of the curves (estimator)``.
 
 :func:`analyse` turns one TSA into a diagnosis; :class:`MonitorPipeline` feeds it from a
 stream of batches, as the ``monitor`` node and the offline ``diagnose`` CLI both do, and
@@ -50,10 +50,12 @@ from gear_te_monitor.operating_point import (
     speed_problem,
 )
 from gear_te_monitor.te import TeRevolution, TeSpeedStream, sample_angles
+from gear_te_monitor.tooth_scores import UNDECIDED, order_noise_power, tooth_decision
 from gear_te_monitor.tsa import TsaAccumulator, band_limit, condition_metrics
 
 if TYPE_CHECKING:
     from gear_rig.rig import Rig
+    from gear_te_monitor.tooth_scores import SignatureTemplate, ToothDecision, ToothScores
 
 LOSS_WINDOW_BATCHES = 200
 """Batches over which pulse loss counts as persistent (about 3.6 s at 1800 per batch)."""
@@ -125,13 +127,16 @@ class Analysis:
     indicators: dict = field(default_factory=dict)
     metrics: dict = field(default_factory=dict)
     depth: DepthEstimate | None = None
+    tooth_scores: ToothScores | None = None
+    tooth: ToothDecision | None = None
 
 
 def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
             settings: MonitorSettings, curves: IndicatorCurves | None, revolutions: int,
             speed_rpm: float, stamp_s: float = 0.0, metrics: dict | None = None,
             missing_depth: str = 'curves not ready yet',
-            power_w: float = math.nan) -> Analysis:
+            power_w: float = math.nan, template: SignatureTemplate | None = None,
+            noise_power: np.ndarray | None = None) -> Analysis:
     """Diagnose one TSA of TE speed [m/s] (sample i at pinion angle (i + 1/2) 2 pi / M).
 
     Args:
@@ -149,6 +154,12 @@ def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
         missing_depth: Why there is no depth when ``curves`` is None (the message says
             ``depth: <note>``).
         power_w: Load of the curves' operating point [W] (``CrackEstimate.power_w``).
+        template: The model's crack signature at this operating point
+            (:mod:`gear_te_monitor.tooth_template`): the tooth is then decided by the
+            matched scores (``tooth_scores.tooth_decision``); None = by the zone's
+            coverage of the contact zones (the paper's Fig. 10 rule).
+        noise_power: The TSA's noise power per order for the score noise
+            (:func:`gear_te_monitor.tooth_scores.order_noise_power`); None = estimated.
     """
     x = band_limit(tsa_x, settings.max_order(n_teeth))
     step = 2.0 * math.pi / x.size
@@ -166,22 +177,32 @@ def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
                         stamp_s=stamp_s, power_w=float(power_w),
                         **{k: float(ind[k]) for k in INDICATOR_KEYS})
     depth = estimate_depth(curves, ind) if curves is not None and not degenerate else None
-    if loc.detected and loc.tooth_id > 0:
+    scores, decision = tooth_decision(tsa_x, template, noise_power, degenerate)
+    if loc.detected and loc.tooth_id > 0 and (decision is None or decision.status != UNDECIDED):
         est.state = CRACK
-        est.tooth_id = int(loc.tooth_id)
+        est.tooth_id = int(loc.tooth_id if decision is None else decision.tooth)
+        if decision is not None:
+            est.runner_up_tooth = int(decision.runner_up)
+            est.tooth_confidence = float(decision.confidence)
         est.zone_start_deg = math.degrees(float(loc.zone[0]))
         est.zone_end_deg = math.degrees(float(loc.zone[1]))
         extra = '' if depth is not None else f'depth: {missing_depth}'
         if depth is not None:
             fill_depth(est, depth)
             extra = depth_note(depth)
+        if decision is not None and decision.reason:
+            extra = '; '.join(e for e in (extra, decision.reason) if e)
         from gear_msgs_py.diagnosis import summary_line
 
-        message = summary_line(est, extra)
+        message = summary_line(est, extra, decision.teeth_text if decision else '')
+    elif loc.detected:
+        est.state = HEALTHY
+        message = (f'healthy or unknown: a localised peak at {math.degrees(loc.peak_angle):.1f} '
+                   f'deg but {decision.reason}')
     else:
         est.state = HEALTHY
         message = f'healthy: no localised fault over {revolutions} revolutions'
-    return Analysis(est, message, tsa_x, x, loc, ind, metrics, depth)
+    return Analysis(est, message, tsa_x, x, loc, ind, metrics, depth, scores, decision)
 
 
 def fill_depth(est: CrackEstimate, depth: DepthEstimate) -> None:
@@ -447,6 +468,14 @@ class MonitorPipeline:
         load = '' if op.power_w == self.rig.operation.power else f', {op.power_w:g} W'
         return None, None, f'curves for {op.pinion_speed_rpm:g} rpm{load} not ready yet'
 
+    def tooth_template(self) -> SignatureTemplate | None:
+        """The model's crack signature at the measured operating point (model.md 6.1)."""
+        from gear_te_monitor.tooth_template import template_at
+
+        order = self.settings.max_order(self.n_teeth)
+        return template_at(self.rig, self.operating_point(),
+                           order if 0 < order < self.lines // 2 else self.lines // 2 - 1)
+
     def fault_reason(self) -> str:
         """Why the input is broken, or '' when it is usable.
 
@@ -535,9 +564,12 @@ class MonitorPipeline:
             reuse, self._metrics_age = self._metrics, self._metrics_age + 1
         curves, curves_op, note = self.depth_curves()
         power = curves_op.power_w if curves_op is not None else self.power_w
+        template = self.tooth_template()
+        noise = (order_noise_power(self.accumulator.revolutions, self.n_teeth,
+                                   template.max_order) if template is not None else None)
         a = analyse(self.accumulator.mean, self.n_teeth, self.zones, self.settings,
                     curves, n, self.speed_rpm, stamp_s, metrics=reuse, missing_depth=note,
-                    power_w=power)
+                    power_w=power, template=template, noise_power=noise)
         if reuse is None:
             self._metrics, self._metrics_age = a.metrics, 0
         return a
