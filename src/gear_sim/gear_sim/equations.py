@@ -105,7 +105,8 @@ class ModelParameters:
         zeta_m: Mesh damping ratio zeta_m [-].
         zeta_b: Bearing damping ratio zeta_b [-].
         e0: Mesh error amplitude e0 [m].
-        phi_e: Mesh error phase phi_e [rad].
+        phi_e: Mesh error phase phi_e [rad] relative to the index mark: the rig's
+            ``model.mesh_error_phase`` minus N1 theta_off (tooth 1 at theta_off).
         coupling: ``"normal"`` (section 4.3) or ``"paper"`` (as printed, corrected index).
         te_mode: Default TE signal, ``"mesh"`` or ``"kinematic"`` (section 4.5).
     """
@@ -145,7 +146,9 @@ class ModelParameters:
             k_pz=rig.pinion.bearing_axial_stiffness, k_gz=rig.gear.bearing_axial_stiffness,
             beta=g.beta, omega_p=g.omega_p, torque_p=g.T_p,
             zeta_m=mo.mesh_damping_ratio, zeta_b=mo.bearing_damping_ratio,
-            e0=mo.mesh_error_amplitude, phi_e=mo.mesh_error_phase,
+            # e(t) follows the teeth: with tooth 1 at theta_off from the index (encoder
+            # index_offset), the mesh cycle, and so e, starts N1 theta_off later.
+            e0=mo.mesh_error_amplitude, phi_e=mo.mesh_error_phase - g.N1 * g.theta_off,
             coupling=mo.coupling, te_mode=mo.te_mode,
         )
 

@@ -237,6 +237,8 @@ def diagnosis_json(run: Replay, rig: Rig, settings: MonitorSettings,
         'pinion_speed_rpm': est.pinion_speed_rpm,
         'operating_point': (run.operating_point.to_json_dict()
                             if run.operating_point is not None else None),
+        'runner_up_tooth': int(est.runner_up_tooth),
+        'tooth_confidence': est.tooth_confidence,
         'message': a.message,
         'revolutions_complete': run.revolutions_complete,
         'revolutions_needed': settings.revolutions,
@@ -258,6 +260,8 @@ def diagnosis_json(run: Replay, rig: Rig, settings: MonitorSettings,
             'peak_mm_s': 1e3 * loc.peak, 'baseline_mm_s': 1e3 * loc.baseline,
             'spread_mm_s': 1e3 * loc.spread,
         }
+    if a.tooth_scores is not None:
+        out['tooth'] = tooth_json(a)
     cal = rig.calibration
     out['calibration'] = {'status': 'none' if cal is None else cal.status,
                           'residual': None if cal is None else cal.residual}
@@ -275,6 +279,21 @@ def diagnosis_json(run: Replay, rig: Rig, settings: MonitorSettings,
     out['figures'] = [str(f) for f in figures or []]
     out['timing_s'] = {'pipeline': run.seconds}
     return out
+
+
+def tooth_json(a: Analysis) -> dict:
+    """The tooth decision behind the JSON's tooth_id (docs/model.md 6.1).
+
+    ``status`` decided | ambiguous | undecided, the per-tooth ``scores`` (normalised
+    correlations with the model's signature, index k-1 for tooth k), their ``noise``
+    (std of one score under noise alone), the winner's ``z`` (score / noise) and why not
+    decided.
+    """
+    s, d = a.tooth_scores, a.tooth
+    return {'status': d.status if d is not None else None, 'best': s.best,
+            'runner_up': s.runner_up, 'scores': [float(v) for v in s.scores],
+            'noise': s.noise, 'z': s.z, 'confidence': s.confidence,
+            'reason': d.reason if d is not None else ''}
 
 
 def _open(bag: Path) -> Recording:
