@@ -15,7 +15,7 @@ def test_diagnosis_numbers_agree_with_crack_topic(processes, ros_node, diagnosis
                                                   start_monitor):
     from gear_msgs.msg import AngleSignal, CrackEstimate
 
-    from gear_msgs_py.estimate import NUMBER_KEYS, crack_estimate_from_msg
+    from gear_msgs_py.estimate import CRACK, NUMBER_KEYS, crack_estimate_from_msg
     from gear_msgs_py.topics import CRACK_QOS, CRACK_TOPIC, TSA_QOS, TSA_TOPIC
 
     diag = diagnosis_log
@@ -43,6 +43,13 @@ def test_diagnosis_numbers_agree_with_crack_topic(processes, ros_node, diagnosis
     last = [d for d in diag if d['level'] == WARN][-1]
     v = last['values']
     assert v['tooth_id'] == 15
+    # The matched tooth decision (model.md 6.1): a runner-up and a usable margin (runner-up
+    # score <= 80 % of the winner's), on /diagnosis and on /gear/crack alike.
+    assert v['runner_up_tooth'] not in (0, 15), last['message']
+    assert 0.2 <= v['tooth_confidence'] <= 1.0, last['message']
+    crack = [c for c in cracks if c.state == CRACK][-1]
+    assert (crack.tooth_id, crack.runner_up_tooth) == (15, v['runner_up_tooth'])
+    assert crack.tooth_confidence >= 0.2
     assert abs(v['depth_ratio'] - 0.8) <= 0.07, last['message']
     assert last['name'] == 'gear_te_monitor: rezaei2021_table1'
     assert 'crack on pinion tooth 15, depth ratio' in last['message']
