@@ -7,9 +7,11 @@ with matplotlib's Agg canvas (no display, no pyplot state):
 * ``fig06_tsa.png``: their TSA, raw and band-limited as analysed (Fig. 6).
 * ``fig07_residual.png``: the residual, mesh harmonics removed (Fig. 7).
 * ``fig09_moving_average.png``: moving average of |TSA| with baseline, threshold, the
-  observed edges alpha1/alpha2 and the corrected zone (Fig. 9, eqs. 21-23).
+  observed edges alpha1/alpha2 and the corrected zone (Fig. 9, eqs. 21-23); below, the
+  TSA residual with the model's signature fitted at the decided tooth (model.md 6.1).
 * ``fig10_contact_zones.png``: the pinion teeth's contact zones and the detected zone
-  (Fig. 10), whole revolution and a close-up.
+  (Fig. 10), whole revolution and a close-up; beside them the matched score of every tooth,
+  the runner-up and the margin (:mod:`gear_te_monitor.figures_tooth`).
 * ``fig11_indicator_curves.png``: the five indicator-vs-depth curves with the measured values
   and their depth estimates (Fig. 11, Table 2).
 
@@ -36,7 +38,7 @@ if TYPE_CHECKING:
     from gear_rig.rig import Rig
     from gear_te_monitor.diagnose import Replay
     from gear_te_monitor.estimator import DepthEstimate, IndicatorCurves
-    from gear_te_monitor.localiser import CrackZone, LocaliserResult
+    from gear_te_monitor.localiser import CrackZone
     from gear_te_monitor.pipeline import Analysis, MonitorSettings
 
 MM_PER_M = 1e3
@@ -235,7 +237,9 @@ def moving_average_figure(path: Path, analysis: Analysis, n_teeth: int,
     cz = find_crack_zone(m, (np.arange(m.size) + 0.5) * step, n_teeth,
                          detect_sigma=settings.detect_sigma, detect_rel=settings.detect_rel,
                          thresh_sigma=settings.thresh_sigma, thresh_rel=settings.thresh_rel)
-    rows = 2 if loc.detected else 1
+    from gear_te_monitor.figures_tooth import decided_teeth, signature_panel
+
+    rows = (2 if loc.detected else 1) + (analysis.tooth_scores is not None)
     fig, axes = _figure(11, 3.6 * rows + 0.6, rows, 1)
     top = axes[0, 0]
     _moving_average_panel(top, analysis, cz, n_teeth, legend=True)
@@ -245,7 +249,7 @@ def moving_average_figure(path: Path, analysis: Analysis, n_teeth: int,
         a1, a2 = math.degrees(loc.alpha1), math.degrees(loc.alpha2)
         z0, z1 = _zone_deg(analysis)
         title = (f'observed {a1 % 360.0:.2f}\u2013{a2 % 360.0:.2f} deg, corrected '
-                 f'{z0:.2f}\u2013{z1:.2f} deg: tooth {loc.tooth_id}')
+                 f'{z0:.2f}\u2013{z1:.2f} deg: tooth {decided_teeth(analysis)[0]}')
         close = axes[1, 0]
         _moving_average_panel(close, analysis, cz, n_teeth, legend=False)
         centre, half = 0.5 * (a1 + a2), 0.5 * (a2 - a1) + 2.0 * 360.0 / n_teeth
@@ -253,15 +257,20 @@ def moving_average_figure(path: Path, analysis: Analysis, n_teeth: int,
         close.set_title('close-up of the zone', fontsize=10)
     else:
         title = 'no localised fault: the moving average stays at its baseline'
+    if analysis.tooth_scores is not None:
+        signature_panel(axes[rows - 1, 0], analysis)
     top.set_title(f'Start and end of the crack zone by the moving average (paper Fig. 9)\n'
                   f'{title}', fontsize=10)
     return _save(fig, path)
 
 
-def _colour(k: int, loc: LocaliserResult | None) -> str:
-    if loc is not None and loc.detected and k == loc.tooth_id:
+def _colour(k: int, analysis: Analysis) -> str:
+    from gear_te_monitor.figures_tooth import decided_teeth
+
+    tooth, runner = decided_teeth(analysis)
+    if k == tooth:
         return 'tab:red'
-    if loc is not None and loc.detected and k == loc.runner_up:
+    if k == runner:
         return 'tab:orange'
     return 'tab:gray'
 
@@ -273,7 +282,7 @@ def _tooth_bars(ax: Axes, zones_deg: np.ndarray, analysis: Analysis) -> None:
         for shift in (0.0, -360.0):
             if e + shift > 0.0 and s + shift < 360.0:
                 ax.broken_barh([(s + shift, e - s)], (k - 0.35, 0.7),
-                               color=_colour(k, analysis.localiser), alpha=0.8)
+                               color=_colour(k, analysis), alpha=0.8)
 
 
 def contact_zones_figure(path: Path, analysis: Analysis, geom: Geometry) -> Path:
@@ -284,14 +293,21 @@ def contact_zones_figure(path: Path, analysis: Analysis, geom: Geometry) -> Path
 
     zones = np.degrees(contact_zones(geom))
     n = geom.N1
+    from gear_te_monitor.figures_tooth import decided_teeth, scores_panel
+
     zone = _zone_deg(analysis)
     loc = analysis.localiser
-    if zone and loc is not None:
-        fig, axes = _figure(12, 7.5, 1, 2, width_ratios=[3, 2])
-        full, close = axes[0]
+    tooth, runner = decided_teeth(analysis)
+    matched = analysis.tooth_scores is not None
+    if zone and loc is not None and tooth:
+        fig, axes = _figure(12 + 4 * matched, 7.5, 1, 2 + matched,
+                            width_ratios=[3, 2, 2][: 2 + matched])
+        full, close = axes[0][:2]
     else:
-        fig, axes = _figure(8, 7.5)
+        fig, axes = _figure(8 + 4 * matched, 7.5, 1, 1 + matched)
         full, close = axes[0, 0], None
+    if matched:
+        scores_panel(axes[0][-1], analysis)
     _tooth_bars(full, zones, analysis)
     full.set_xlim(0.0, 360.0)
     full.set_ylim(0.3, n + 0.7)
@@ -299,17 +315,21 @@ def contact_zones_figure(path: Path, analysis: Analysis, geom: Geometry) -> Path
     full.set_yticks(sorted({*range(1, n + 1, 1 if n <= 30 else 3), n}))
     full.set_title(f'Contact zones of the {n} pinion teeth (paper Fig. 10)', fontsize=10)
     handles = [Patch(color='tab:gray', alpha=0.8, label='contact zone')]
-    if zone and loc is not None:
+    if zone and loc is not None and tooth:
         _span(full, *zone, color=ZONE_COLOUR, alpha=0.2)
+        how = 'matched score' if matched else 'zone coverage'
+        score = ({tooth: analysis.tooth_scores.scores[tooth - 1],
+                  runner: analysis.tooth_scores.scores[runner - 1]} if matched
+                 else {tooth: loc.score, runner: loc.runner_up_score})
         handles += [Patch(color='tab:red', alpha=0.8,
-                          label=f'tooth {loc.tooth_id} (score {loc.score:.2f})'),
+                          label=f'tooth {tooth} ({how} {score[tooth]:.2f})'),
                     Patch(color=ZONE_COLOUR, alpha=0.2,
-                          label=f'crack zone {zone[0]:.2f}\u2013{zone[1]:.2f} deg')]
-        if loc.runner_up:
+                          label=f'crack zone {zone[0]:.2f}\u2013{zone[1]:.2f} deg (eqs. 22-23)')]
+        if runner:
             handles.insert(2, Patch(color='tab:orange', alpha=0.8,
-                                    label=f'runner-up tooth {loc.runner_up} '
-                                          f'(score {loc.runner_up_score:.2f})'))
-        centre = loc.tooth_id
+                                    label=f'runner-up tooth {runner} '
+                                          f'({how} {score[runner]:.2f})'))
+        centre = tooth
         t0, t1 = zones[centre - 1]
         # The neighbours around the detected tooth, circularly (tooth 44 is next to tooth 1),
         # each zone shifted by whole revolutions to lie next to the detected tooth's zone.
@@ -320,7 +340,7 @@ def contact_zones_figure(path: Path, analysis: Analysis, geom: Geometry) -> Path
             shift = 360.0 * round((t0 - s0 + d * 360.0 / n) / 360.0)
             rows.append((d, k, s0 + shift, s1 - s0))
         for d, k, start, width in rows:
-            close.broken_barh([(start, width)], (d - 0.35, 0.7), color=_colour(k, loc),
+            close.broken_barh([(start, width)], (d - 0.35, 0.7), color=_colour(k, analysis),
                               alpha=0.8)
         z0, z1 = zone
         z_shift = 360.0 * round((t0 - z0) / 360.0)
@@ -332,7 +352,7 @@ def contact_zones_figure(path: Path, analysis: Analysis, geom: Geometry) -> Path
         close.set_xlim(min(t0, z0 + z_shift) - pad, max(t1, z1 + z_shift) + pad)
         close.set_ylim(-4.6, 4.9)
         close.set_yticks([d for d, *_ in rows], [str(k) for _, k, *_ in rows])
-        close.set_title(f'close-up: tooth {loc.tooth_id} in contact '
+        close.set_title(f'close-up: tooth {tooth} in contact '
                         f'{t0:.2f}\u2013{t1:.2f}\u00b0', fontsize=10)
     else:
         full.set_title(f'Contact zones of the {n} pinion teeth (paper Fig. 10)\n'

@@ -151,6 +151,8 @@ class ToothScores:
         noise_estimated: True when ``noise`` came from the TSA itself (no revolutions
             given: white noise of mean power median_n |X_n|^2 / ln 2, an upper bound with
             a crack present).
+        template: The template scored against (for figures: :meth:`fitted`).
+        spectrum: The TSA's prepared spectrum X_n that was scored.
     """
 
     scores: NDArray[np.float64] = field(repr=False)
@@ -158,6 +160,25 @@ class ToothScores:
     best: int
     runner_up: int
     noise_estimated: bool = False
+    template: SignatureTemplate | None = field(default=None, repr=False, compare=False)
+    spectrum: NDArray[np.complex128] | None = field(default=None, repr=False, compare=False)
+
+    def fitted(self, tooth: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(measured, fitted) on the TSA's grid, in the TSA's unit.
+
+        The scored TSA residual, and the least-squares multiple of the signature rotated
+        to ``tooth``.
+        """
+        if self.template is None or self.spectrum is None:
+            raise ValueError('these scores carry no template')
+        t = self.template
+        n = t.n_samples // 2 + 1
+        meas = np.zeros(n, dtype=np.complex128)
+        meas[: self.spectrum.size] = self.spectrum
+        rot = np.zeros(n, dtype=np.complex128)
+        rot[: t.spectrum.size] = np.conj(t.rotated[tooth - 1])
+        gain = float(np.real(np.vdot(rot, meas))) / (t.norm ** 2)
+        return np.fft.irfft(meas, t.n_samples), gain * np.fft.irfft(rot, t.n_samples)
 
     @property
     def best_score(self) -> float:
@@ -228,11 +249,14 @@ def tooth_scores(tsa_x: ArrayLike, template: SignatureTemplate,
         scores = np.zeros(template.n_teeth)
         noise = math.nan
     else:
-        scores = (template.rotated @ spec).real / (energy * template.norm)
+        # einsum, not a BLAS matrix product: OpenBLAS may thread a product this size,
+        # and its threads wait for free cores on a loaded machine (ms, not us).
+        scores = np.einsum('kn,n->k', template.rotated, spec).real / (energy * template.norm)
         var = float(np.sum(np.abs(template.spectrum) ** 2 * power)) / 2.0
         noise = math.sqrt(var) / (energy * template.norm)
     order = np.argsort(-scores, kind='stable')
-    return ToothScores(scores, noise, int(order[0]) + 1, int(order[1]) + 1, estimated)
+    return ToothScores(scores, noise, int(order[0]) + 1, int(order[1]) + 1, estimated,
+                       template, spec)
 
 
 @dataclass(frozen=True)

@@ -74,6 +74,14 @@ def test_cracked_recording_json_follows_the_contract(cracked):
     # The corrected zone (degrees) lies in tooth 15's contact zone 114.5-132.7 deg (Fig. 10).
     assert 114.0 < data['zone_start_deg'] <= data['zone_end_deg'] < 133.0
     assert data['message'].startswith('crack on pinion tooth 15')
+    # The matched tooth decision (model.md 6.1): runner-up, margin, the score of each tooth.
+    assert isinstance(data['runner_up_tooth'], int) and data['runner_up_tooth'] not in (0, 15)
+    assert 0.2 <= data['tooth_confidence'] <= 1.0
+    tooth = data['tooth']
+    assert (tooth['status'], tooth['best'], tooth['runner_up']) == (
+        'decided', 15, data['runner_up_tooth'])
+    assert len(tooth['scores']) == 44 and max(tooth['scores']) == tooth['scores'][14]
+    assert tooth['z'] >= 5.0 and tooth['noise'] > 0
     assert data['revolutions_complete'] >= 10 and data['revolutions_needed'] == 10
     assert data['counters']['lost_pulses'] == 0
 
