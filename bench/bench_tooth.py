@@ -14,7 +14,8 @@ Per case it reports, over the seeds:
 * ``reported``: the pipeline's diagnosis is CRACK on exactly that tooth with a decided
   margin (needs the zone rule's detection too: detection is issue 10 items 3-4);
 * ``zone rule``: what the paper's coverage rule (Fig. 10) alone would have named;
-* the confidence (min, median) and the winner's z (score / score noise).
+* the confidence (min, median), the winner's z (score / score noise) and fit (score / the
+  score of a perfect fit in this noise, model.md 6.1), minimum over the seeds.
 
 Then the healthy gears: no tooth may be named (z of the best tooth, max over seeds).
 And the pipeline's evaluate() time with the tooth decision (median, p95 per diagnosis).
@@ -79,12 +80,12 @@ def main():
     by_group = {}
     print(f'{"preset":9s}{"material":10s}{"rpm":>6s}{"tooth":>6s}{"q":>5s} | '
           f'{"matched":>8s}{"reported":>9s}{"detected":>9s}{"zone rule":>10s} | '
-          f'{"conf min":>8s}{"conf med":>9s}{"z min":>7s}  runner-ups')
+          f'{"conf min":>8s}{"conf med":>9s}{"z min":>7s}{"fit min":>8s}  runner-ups')
     for preset, material, speed in itertools.product(PRESETS, MATERIALS, speeds):
         rig = rig_for(preset, material, speed)
         for tooth, depth in itertools.product(TEETH, DEPTHS):
             m = r = zr = det = 0
-            confs, zs, runners = [], [], set()
+            confs, zs, fits, runners = [], [], [], set()
             for k in range(args.seeds):
                 a = run(rig, tooth, depth, SEED_BASE + 97 * k + tooth, times)
                 s = a.tooth_scores
@@ -96,6 +97,7 @@ def main():
                 zr += a.localiser.detected and a.localiser.tooth_id == tooth
                 confs.append(s.confidence if s.best == tooth else 0.0)
                 zs.append(s.z)
+                fits.append(s.fit)
                 runners.add(s.runner_up)
             n = args.seeds
             g = by_group.setdefault((preset, material, speed), [0, 0, 0])
@@ -107,7 +109,8 @@ def main():
                 total[key] += v
             print(f'{preset:9s}{material:10s}{speed:6.0f}{tooth:6d}{depth:5.1f} | '
                   f'{m:4d}/{n:<3d}{r:5d}/{n:<3d}{det:5d}/{n:<3d}{zr:6d}/{n:<3d} | '
-                  f'{min(confs):8.2f}{statistics.median(confs):9.2f}{min(zs):7.1f}  '
+                  f'{min(confs):8.2f}{statistics.median(confs):9.2f}{min(zs):7.1f}'
+                  f'{min(fits):8.2f}  '
                   f'{sorted(runners)}', flush=True)
     n = total['n']
     print(f'\nall {n} recordings: matched tooth with a usable margin '
@@ -133,7 +136,8 @@ def main():
     print(f'\nevaluate() with the tooth decision: median {np.median(ms):.2f} ms, '
           f'p95 {np.percentile(ms, 95):.2f} ms over {ms.size} diagnoses '
           f'(template simulated beforehand, once per operating point)')
-    print('confidence = 1 - runner-up score / winner score; z = winner score / score noise')
+    print('confidence = 1 - runner-up score / winner score; z = winner score / score noise; '
+          'fit = winner score / sqrt(1 - noise share of the TSA energy)')
 
 
 if __name__ == '__main__':

@@ -286,13 +286,18 @@ def tooth_json(a: Analysis) -> dict:
 
     ``status`` decided | ambiguous | undecided, the per-tooth ``scores`` (normalised
     correlations with the model's signature, index k-1 for tooth k), their ``noise``
-    (std of one score under noise alone), the winner's ``z`` (score / noise) and why not
-    decided.
+    (std of one score under noise alone), the winner's ``z`` (score / noise) and ``fit``
+    (score / the score of a perfect fit in this noise), why not decided, and
+    ``signature_shift_deg``: the rotation within half a pitch of the best tooth that fits
+    best (a wrong ``encoder.index_offset_deg`` shows here; README).
     """
+    from gear_te_monitor.tooth_scores import signature_shift
+
     s, d = a.tooth_scores, a.tooth
     return {'status': d.status if d is not None else None, 'best': s.best,
             'runner_up': s.runner_up, 'scores': [float(v) for v in s.scores],
-            'noise': s.noise, 'z': s.z, 'confidence': s.confidence,
+            'noise': s.noise, 'z': s.z, 'fit': s.fit, 'confidence': s.confidence,
+            'signature_shift_deg': math.degrees(signature_shift(a.tsa, s.template, s.best)),
             'reason': d.reason if d is not None else ''}
 
 

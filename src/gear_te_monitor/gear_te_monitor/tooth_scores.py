@@ -33,6 +33,10 @@ largest of N1 = 44 scores of noise alone passes 5 sigma with probability about 1
 MAX_RATIO = 0.8
 """A decision needs the runner-up's score at most this fraction of the winner's (issue 10's
 "usable margin"): ``tooth_confidence = 1 - runner_up/winner >= 1 - MAX_RATIO``."""
+MIN_FIT = 0.3
+"""... and the winner's score at least this fraction of what a perfect fit would score with
+the TSA's noise (:attr:`ToothScores.fit`): below it the model's signature fits no tooth (a
+wrong ``encoder.index_offset_deg``, a model that does not describe the rig)."""
 MIN_GAP_Z = 3.0
 """... and the winner ahead of the runner-up by this many standard deviations of the
 difference of two scores (sqrt(2) score-noise sigmas), so noise cannot swap them."""
@@ -151,6 +155,8 @@ class ToothScores:
         noise_estimated: True when ``noise`` came from the TSA itself (no revolutions
             given: white noise of mean power median_n |X_n|^2 / ln 2, an upper bound with
             a crack present).
+        noise_fraction: Share of the TSA's energy |X|^2 (in the scored orders) that its
+            noise accounts for, sum_n P_n / |X|^2, in [0, 1] (NaN when unknown).
         template: The template scored against (for figures: :meth:`fitted`).
         spectrum: The TSA's prepared spectrum X_n that was scored.
     """
@@ -160,6 +166,7 @@ class ToothScores:
     best: int
     runner_up: int
     noise_estimated: bool = False
+    noise_fraction: float = math.nan
     template: SignatureTemplate | None = field(default=None, repr=False, compare=False)
     spectrum: NDArray[np.complex128] | None = field(default=None, repr=False, compare=False)
 
@@ -194,6 +201,18 @@ class ToothScores:
     def z(self) -> float:
         """The winner's score in score-noise sigmas (NaN when the noise is unknown)."""
         return self.best_score / self.noise if self.noise > 0 else math.nan
+
+    @property
+    def fit(self) -> float:
+        """The winner's score over the score of a perfect fit in this noise, sqrt(1 - f).
+
+        A TSA made of the signature at tooth k plus noise that holds a share f of its energy
+        scores about sqrt(1 - f) at tooth k; ``fit`` near 1 means the model's signature
+        explains the TSA's non-noise part, near 0 that it explains none of it. NaN when the
+        noise is unknown or accounts for everything.
+        """
+        room = 1.0 - self.noise_fraction
+        return self.best_score / math.sqrt(room) if room > 0 else math.nan
 
     @property
     def confidence(self) -> float:
@@ -247,16 +266,17 @@ def tooth_scores(tsa_x: ArrayLike, template: SignatureTemplate,
             raise ValueError(f'noise_power has shape {power.shape}, expected {spec.shape}')
     if not energy > 0.0:
         scores = np.zeros(template.n_teeth)
-        noise = math.nan
+        noise = fraction = math.nan
     else:
         # einsum, not a BLAS matrix product: OpenBLAS may thread a product this size,
         # and its threads wait for free cores on a loaded machine (ms, not us).
         scores = np.einsum('kn,n->k', template.rotated, spec).real / (energy * template.norm)
         var = float(np.sum(np.abs(template.spectrum) ** 2 * power)) / 2.0
         noise = math.sqrt(var) / (energy * template.norm)
+        fraction = min(1.0, float(np.sum(power[1:])) / energy ** 2)
     order = np.argsort(-scores, kind='stable')
     return ToothScores(scores, noise, int(order[0]) + 1, int(order[1]) + 1, estimated,
-                       template, spec)
+                       fraction, template, spec)
 
 
 @dataclass(frozen=True)
@@ -290,11 +310,12 @@ class ToothDecision:
 
 
 def decide_tooth(scores: ToothScores, min_z: float = MIN_Z, max_ratio: float = MAX_RATIO,
-                 min_gap_z: float = MIN_GAP_Z) -> ToothDecision:
+                 min_gap_z: float = MIN_GAP_Z, min_fit: float = MIN_FIT) -> ToothDecision:
     """Decide the tooth from the scores, or say that the margin or the signal is too small.
 
     * undecided: the winner's score is below ``min_z`` score-noise sigmas (or the noise
-      is unknown): nothing in the TSA looks like a cracked tooth;
+      is unknown): nothing in the TSA looks like a cracked tooth; or its :attr:`fit` is
+      below ``min_fit``: something is there, but the model's signature fits no tooth;
     * ambiguous: runner-up / winner > ``max_ratio`` or winner - runner-up below
       ``min_gap_z`` sqrt(2) sigmas;
     * decided otherwise.
@@ -306,6 +327,11 @@ def decide_tooth(scores: ToothScores, min_z: float = MIN_Z, max_ratio: float = M
         return ToothDecision(UNDECIDED, 0, 0, conf,
                              f'no tooth signature above the noise (best tooth {scores.best} '
                              f'at {zt} sigma, needs {min_z:g})')
+    if scores.fit < min_fit:
+        return ToothDecision(UNDECIDED, 0, 0, conf,
+                             f"the model's crack signature fits no tooth (fit {scores.fit:.2f}, "
+                             f'needs {min_fit:g}): check encoder.index_offset_deg and the rig '
+                             'model')
     gap = (scores.best_score - scores.runner_up_score) / (math.sqrt(2.0) * scores.noise)
     if not (conf >= 1.0 - max_ratio and gap >= min_gap_z):
         return ToothDecision(AMBIGUOUS, scores.best, scores.runner_up, conf,

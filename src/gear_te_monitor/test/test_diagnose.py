@@ -82,6 +82,7 @@ def test_cracked_recording_json_follows_the_contract(cracked):
         'decided', 15, data['runner_up_tooth'])
     assert len(tooth['scores']) == 44 and max(tooth['scores']) == tooth['scores'][14]
     assert tooth['z'] >= 5.0 and tooth['noise'] > 0
+    assert abs(tooth['signature_shift_deg']) < 0.25  # the rig's index offset is right
     assert data['revolutions_complete'] >= 10 and data['revolutions_needed'] == 10
     assert data['counters']['lost_pulses'] == 0
 

@@ -111,23 +111,31 @@ def test_index_offset_in_both_rigs_gives_the_exact_tooth():
     assert abs(shift) < 0.25
 
 
-def test_index_offset_missing_in_the_monitor_shifts_the_signature_by_it():
-    """Recorded with 3.7 deg, monitored with 0: everything sits 3.7 deg later.
+@pytest.mark.parametrize('preset', ['paper', 'physical'])
+def test_index_offset_missing_in_the_monitor_shifts_the_signature_by_it(preset):
+    """Recorded with 3.7 deg, monitored with 0: the signature sits 3.7 deg off every tooth.
 
-    3.7 deg is under half a pitch (4.09 deg), so the nearest tooth is still 15, but the
-    signature is measured 3.7 deg (+-0.25) past it, the zone moves by about 3.7 deg, and
-    tooth 16 (0.55 pitch away) comes close: the margin shrinks against the correct rig.
+    3.7 deg is 0.45 pitch, so the nearest tooth would still be 15; but no tooth's rotation
+    fits (the paper preset's signature is far narrower than 3.7 deg, the physical preset's
+    ringing changes sign over it): the winner's fit falls from about 1 to about 0.1, and the
+    monitor names no tooth ("healthy or unknown ... fits no tooth: check
+    encoder.index_offset_deg") rather than a wrong one. The matched rotation measures the
+    missing offset, +3.7 deg (+-0.25) from tooth 15: how a rig engineer finds it (README).
+    The zone (same TSA) does not move.
     """
-    recorded, monitor = rig_for(offset_deg=3.7), rig_for()
+    recorded, monitor = rig_for(preset, offset_deg=3.7), rig_for(preset)
     _, right = diagnose(recorded, recorded, tooth=15, seed=22)
     _, wrong = diagnose(recorded, monitor, tooth=15, seed=22)
-    shift = math.degrees(signature_shift(wrong.tsa, rig_template(monitor), 15))
-    assert shift == pytest.approx(3.7, abs=0.25)
-    assert wrong.estimate.tooth_id == 15
-    assert wrong.tooth_scores.runner_up == 16
-    assert wrong.tooth_scores.confidence < right.tooth_scores.confidence
-    # The zones are the same TSA's: the monitor's contact zones are 3.7 deg early.
-    assert wrong.estimate.zone_start_deg == pytest.approx(right.estimate.zone_start_deg)
+    assert_exact(right, 15)
+    assert right.tooth_scores.fit > 0.9
+    assert math.degrees(signature_shift(wrong.tsa, rig_template(monitor), 15)) == \
+        pytest.approx(3.7, abs=0.25)
+    assert wrong.tooth.status == 'undecided' and wrong.tooth_scores.fit < 0.3, wrong.message
+    assert wrong.estimate.state == HEALTHY and wrong.estimate.tooth_id == 0
+    assert 'fits no tooth' in wrong.message and 'encoder.index_offset_deg' in wrong.message
+    assert wrong.estimate.runner_up_tooth == 0
+    assert wrong.localiser.detected  # the zone rule still sees the peak, where it was
+    assert wrong.localiser.peak_angle == pytest.approx(right.localiser.peak_angle)
 
 
 def test_a_tsa_too_noisy_for_a_decision_is_healthy_or_unknown():

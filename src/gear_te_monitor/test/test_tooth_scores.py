@@ -114,9 +114,27 @@ def test_a_clear_signature_in_noise_is_decided_with_its_margin(template):
     assert d.runner_up == s.runner_up and d.runner_up != 15
 
 
-def test_a_signature_between_two_teeth_is_ambiguous(template):
-    """Half a pitch between teeth 14 and 15 the two scores are equal: no single tooth."""
-    x = signature(13.5 * W)
+def test_fit_is_one_for_the_signature_in_noise_and_small_for_another_shape(template):
+    """Fit = score / sqrt(1 - noise share): about 1 when the signature explains the rest.
+
+    Here 1 +- 0.1 with noise holding a fair share of the TSA's energy. A signature half a
+    pitch off every tooth, with little noise, fits none: undecided, 'fits no tooth'.
+    """
+    rng = np.random.default_rng(5)
+    x, revs = noisy(1.0 * signature(14 * W), 1.0, rng)
+    s = tooth_scores(x, template, order_noise_power(revs, N1, ORDER))
+    assert 0.2 < s.noise_fraction < 0.8
+    assert s.fit == pytest.approx(1.0, abs=0.1)
+    x, revs = noisy(0.3 * signature(14.5 * W) - 0.3 * signature(13.5 * W), 0.1, rng)
+    s = tooth_scores(x, template, order_noise_power(revs, N1, ORDER))
+    d = decide_tooth(s)
+    assert s.z > 5 and s.fit < 0.3
+    assert d.status == UNDECIDED and 'fits no tooth' in d.reason
+
+
+def test_a_signature_on_two_neighbours_is_ambiguous(template):
+    """Signatures on teeth 14 and 15 alike: the two scores are equal, no single tooth."""
+    x = signature(13 * W) + signature(14 * W)
     s = tooth_scores(x, template, np.full(ORDER + 1, 1e-9))
     d = decide_tooth(s)
     assert {s.best, s.runner_up} == {14, 15}
