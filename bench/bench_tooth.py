@@ -110,7 +110,7 @@ def main():
             print(f'{preset:9s}{material:10s}{speed:6.0f}{tooth:6d}{depth:5.1f} | '
                   f'{m:4d}/{n:<3d}{r:5d}/{n:<3d}{det:5d}/{n:<3d}{zr:6d}/{n:<3d} | '
                   f'{min(confs):8.2f}{statistics.median(confs):9.2f}{min(zs):7.1f}'
-                  f'{min(fits):8.2f}  '
+                  f'{np.nanmin(fits):8.2f}  '
                   f'{sorted(runners)}', flush=True)
     n = total['n']
     print(f'\nall {n} recordings: matched tooth with a usable margin '
