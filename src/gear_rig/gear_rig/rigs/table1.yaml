@@ -57,4 +57,4 @@ encoder:                         # one per shaft, same type
   clock_ppm: 37.0                # timer clock offset [ppm]
   jitter_s: 1.0e-9               # rms edge timing jitter [s]
   graduation_error: 0.0          # rms line-position error [rad]
-  index_offset_deg: 0.0          # pinion encoder index mark to tooth 1's reference, [0, 360)
+  # index_offset_deg: 0.0        # pinion encoder index mark to tooth 1's reference, [0, 360); default 0
