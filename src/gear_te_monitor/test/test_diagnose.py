@@ -4,6 +4,7 @@ import math
 from pathlib import Path
 
 import pytest
+import yaml
 
 from gear_sim.make_bag import main as make_bag
 from gear_te_monitor.diagnose import main as diagnose_main
@@ -302,6 +303,21 @@ def test_bad_rig_exit_2(bags, cli, error_line, tmp_path):
     line = error_line(cli('diagnose', bags('cracked'), '--json', tmp_path / 'd.json',
                           '--rig', rig))
     assert str(rig) in line and not (tmp_path / 'd.json').exists()
+
+
+@pytest.mark.parametrize('offset', [360, -3.7])
+def test_index_offset_outside_0_360_is_refused_with_one_line(bags, cli, error_line, tmp_path,
+                                                             offset):
+    from gear_rig.rig import load_rig
+
+    raw = load_rig().to_dict()
+    raw['encoder']['index_offset_deg'] = offset
+    rig = tmp_path / 'rig.yaml'
+    rig.write_text(yaml.safe_dump(raw), encoding='utf-8')
+    line = error_line(cli('diagnose', bags('cracked'), '--json', tmp_path / 'd.json',
+                          '--rig', rig))
+    assert f'encoder.index_offset_deg = {offset} must be in [0, 360)' in line
+    assert not (tmp_path / 'd.json').exists()
 
 
 def test_nan_is_written_as_null(bags, curves_cache, tmp_path):
