@@ -25,8 +25,9 @@ TEMPLATE_DEPTH = 0.5
 """Crack depth ratio of the simulated signature: mid-range, so its shape stands for the
 depths the monitor localises (0.2 ... 1); the scores are normalised, its size does not
 matter."""
-CACHE_SIZE = 16
-"""Templates kept in memory (operating points visited)."""
+CACHE_SIZE = 32
+"""Cache entries kept in memory: two per operating point visited (under the rig at it, and
+under the base rig with the operating point, so a diagnosis makes no rig copy)."""
 
 _cache: OrderedDict = OrderedDict()
 _lock = threading.Lock()
@@ -80,7 +81,18 @@ def template_at(rig: Rig, op: OperatingPoint | None, max_order: int
 
     if op is None:
         return None
+    key = ('at', rig.fingerprint(), float(op.pinion_speed_rpm), float(op.power_w),
+           int(max_order))
+    with _lock:
+        hit = _cache.get(key)
+    if hit is not None:  # no rig copy per diagnosis
+        return hit
     try:
-        return template_for(rig_at(rig, op), max_order)
+        made = template_for(rig_at(rig, op), max_order)
     except (OperatingPointError, ValueError, RuntimeError):
         return None
+    with _lock:
+        _cache[key] = made
+        while len(_cache) > CACHE_SIZE:
+            _cache.popitem(last=False)
+    return made
