@@ -20,8 +20,10 @@ Per case it reports, over the seeds:
 Then the healthy gears: no tooth may be named (z of the best tooth, max over seeds).
 And the pipeline's evaluate() time with the tooth decision (median, p95 per diagnosis).
 
-Run: ``source scripts/env.sh && python bench/bench_tooth.py [--seeds N] [--quick]``.
-``--quick`` runs 1000 rpm only. About 0.5 s per recording on one core (216 x seeds).
+Run: ``source scripts/env.sh && python bench/bench_tooth.py [--seeds N] [--quick]
+[--revolutions N]``. ``--quick`` runs 1000 rpm only; ``--revolutions 40`` averages 40
+revolutions (the misses at 10 are weak signatures that a longer average lifts). About 0.5 s
+per recording on one core (216 x seeds).
 """
 import argparse
 import itertools
@@ -49,14 +51,14 @@ def rig_for(preset, material, speed):
     return load_rig().with_values(values)
 
 
-def run(rig, tooth, depth, seed, times=None):
+def run(rig, tooth, depth, seed, times=None, averaged=10):
     from gear_sim.encoder import EncoderStream
     from gear_sim.stiffness import CrackSpec
     from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
 
-    pipe = MonitorPipeline(rig, MonitorSettings())
+    pipe = MonitorPipeline(rig, MonitorSettings(revolutions=averaged))
     crack = CrackSpec(tooth, depth) if depth > 0 else None
-    for b in EncoderStream(rig, crack, batch_size=1800, revolutions=20, seed=seed):
+    for b in EncoderStream(rig, crack, batch_size=1800, revolutions=averaged + 10, seed=seed):
         pipe.feed(b)
     pipe.tooth_template()  # simulated once per operating point, outside the timing
     t0 = time.perf_counter()
@@ -73,6 +75,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--seeds', type=int, default=3)
     ap.add_argument('--quick', action='store_true', help='1000 rpm only')
+    ap.add_argument('--revolutions', type=int, default=10,
+                    help='revolutions averaged (recordings are 10 longer; default 10)')
     args = ap.parse_args()
     speeds = (1000.0,) if args.quick else SPEEDS
     times = []
@@ -87,7 +91,8 @@ def main():
             m = r = zr = det = 0
             confs, zs, fits, runners = [], [], [], set()
             for k in range(args.seeds):
-                a = run(rig, tooth, depth, SEED_BASE + 97 * k + tooth, times)
+                a = run(rig, tooth, depth, SEED_BASE + 97 * k + tooth, times,
+                        args.revolutions)
                 s = a.tooth_scores
                 ok = s.best == tooth and decide_tooth(s).status == DECIDED
                 m += ok
@@ -126,7 +131,7 @@ def main():
         rig = rig_for(preset, material, 1000.0)
         named, zs = 0, []
         for k in range(max(args.seeds, 5)):
-            a = run(rig, 15, 0.0, SEED_BASE + 500 + k)
+            a = run(rig, 15, 0.0, SEED_BASE + 500 + k, averaged=args.revolutions)
             named += a.estimate.tooth_id != 0
             zs.append(a.tooth_scores.z)
         print(f'  {preset:9s}{material:10s}: tooth named in {named}/{len(zs)}, '
