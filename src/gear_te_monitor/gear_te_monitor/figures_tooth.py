@@ -33,8 +33,8 @@ def decided_teeth(analysis: Analysis) -> tuple[int, int]:
     return 0, 0
 
 
-def decision_text(analysis: Analysis) -> str:
-    """One line: the decision, the two scores, the confidence and the winner's z."""
+def decision_text(analysis: Analysis, sep: str = ', ') -> str:
+    """The decision, the two scores, the confidence and the winner's z, joined by ``sep``."""
     s, d = analysis.tooth_scores, analysis.tooth
     if s is None:
         return 'no model signature: tooth from the zone coverage'
@@ -42,8 +42,9 @@ def decision_text(analysis: Analysis) -> str:
             'undecided': 'no tooth (no signature above the noise)'}[d.status] \
         if d is not None else f'best tooth {s.best}'
     conf = f'{s.confidence:.2f}' if math.isfinite(s.confidence) else 'n/a'
-    return (f'{head}: score {s.best_score:.2f} (tooth {s.best}), runner-up {s.runner_up_score:.2f} '
-            f'(tooth {s.runner_up}), confidence {conf}, {s.z:.1f} noise sigmas')
+    return sep.join([f'{head}: score {s.best_score:.2f} (tooth {s.best})',
+                     f'runner-up {s.runner_up_score:.2f} (tooth {s.runner_up})',
+                     f'confidence {conf}', f'{s.z:.1f} noise sigmas, fit {s.fit:.2f}'])
 
 
 def scores_panel(ax: Axes, analysis: Analysis) -> None:
@@ -65,7 +66,8 @@ def scores_panel(ax: Axes, analysis: Analysis) -> None:
     ax.set_xlim(min(-0.2, float(np.min(s.scores)) - 0.05), 1.05)
     ax.set_xlabel('matched score (normalised correlation) [-]')
     ax.set_ylabel('pinion tooth')
-    ax.set_title('model signature matched per tooth\n' + decision_text(analysis), fontsize=9)
+    ax.set_title('model signature matched per tooth\n' + decision_text(analysis, '\n'),
+                 fontsize=9)
     ax.legend(loc='lower right', fontsize=7)
     ax.grid(True, axis='x', alpha=0.3)
 
