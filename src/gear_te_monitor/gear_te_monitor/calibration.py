@@ -5,11 +5,12 @@ healthy signal: everything the model file gets wrong (damping, the mesh error e(
 the load) and everything the model lacks (encoder graduation error, run-out, the counter's
 noise floor) is in it. This module
 
-1. turns a healthy recording into its TSA and operating point through the monitor's own
-   chain (:class:`gear_te_monitor.pipeline.MonitorPipeline`, :func:`healthy_baseline`),
-   refusing recordings that are cracked, too short, at a speed outside the accepted range or
-   faulty (:class:`CalibrationError`, one line);
-2. fits the model's unknowns to that TSA (:func:`fit_rig`): the mesh and bearing damping
+1. takes the healthy recording's TSA and operating point through the monitor's own chain
+   (:mod:`gear_te_monitor.calibration_baseline`: :func:`healthy_baseline`, which refuses
+   recordings that are cracked, too short, at a speed outside the accepted range or faulty
+   with one line, :class:`CalibrationError`);
+2. fits the model's unknowns (:mod:`gear_te_monitor.calibration_model`: the unknowns and the
+   fast model of the chain) to that TSA (:func:`fit_rig`): the mesh and bearing damping
    ratios zeta_m, zeta_b, the mesh error amplitude e0 and phase phi_e, the pinion mass, the
    gear inertia and the load (power), for each TE signal model (``te_mode`` mesh/kinematic x
    ``coupling`` normal/paper), keeping the one with the smallest residual;
@@ -19,15 +20,10 @@ noise floor) is in it. This module
 
 The fitted signal
 -----------------
-The measured TSA x (3600 samples, m/s) is compared in the shaft-order domain, orders
-1..``max_order`` (the monitor's band limit, default 4 N1; DC is dropped: the counter's ppm
-offset shifts it, and neither the crack's signature nor the localiser depends on it).
-The model signal is the noise-free steady state (:func:`gear_sim.dynamics.steady_state`)
-measured as the chain measures it (:func:`chain_tsa`: edge times where the encoder angles
-reach their lines, pinion interval means, gear knots interpolated at the pinion midpoints,
-eq. 20), vectorised over one revolution: 25-30 ms an evaluation, within 0.1 % of the full
-encoder simulation. (A plain filter of ``Response.te_speed`` misses the sample-time shift
-by the static angle deviation, 3 % of the signal.) What remains is removed by defect
+The measured TSA is compared in the shaft-order domain, orders 1..``max_order`` (the
+monitor's band limit, default 4 N1), with the fast form of the chain
+(:mod:`gear_te_monitor.calibration_model`: :func:`~gear_te_monitor.calibration_model.
+model_tsa`, within 0.1 % of the full encoder simulation). What remains is removed by defect
 correction: after the fit, the exact noise-free chain (:func:`gear_te_monitor.curves.
 simulated_tsa` with ideal encoders) is run once at the optimum, its difference to the fast
 form is added as a fixed term, and the fit is repeated from there.
@@ -68,18 +64,34 @@ SI units inside; degrees and rpm only in the rig file's keys.
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field, replace
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 import math
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
-from gear_sim.scenario import MAX_SPEED_RPM, MIN_SPEED_RPM
+from gear_te_monitor.calibration_baseline import (
+    SPEED_RANGE_RPM,
+    CalibrationError,
+    HealthyBaseline,
+    healthy_baseline,
+)
+from gear_te_monitor.calibration_model import (
+    FIT_PARAMETERS,
+    FIT_STEPS,
+    FitParameter,
+    apply_values,
+    base_values,
+    chain_tsa,
+    model_tsa,
+    orders,
+    rig_values,
+    to_real,
+)
 
 if TYPE_CHECKING:
-    from gear_msgs_py.batch import EncoderBatch
     from gear_rig.rig import Rig
     from gear_sim.equations import ModelParameters
 
@@ -105,299 +117,11 @@ POOR_MIN = 1e-4
 """The residual is never called poor below this (a misfit of 1e-4 of the signal is far
 below any indicator's resolution). Not more: a lightly damped kinematic rig's TSA is so
 large that its counter noise floor is 2e-4, and a 0.6 % misfit there already ruins depths."""
-SPEED_RANGE_RPM = (MIN_SPEED_RPM, MAX_SPEED_RPM)
-"""Pinion speeds a calibration accepts [rpm]: the model's range (``gear_sim.scenario``; below
-200 rpm its explicit RK4 steady state goes unstable on the Table 1 rig: 150 rpm fails, 200
-works), so neither a fit nor curves could be simulated outside it. A rig that is unstable at
-a speed inside this range is refused as well (:func:`fit_rig`)."""
 CANDIDATE_MODELS: tuple[tuple[str, str], ...] = (
     ('mesh', 'normal'), ('mesh', 'paper'), ('kinematic', 'normal'), ('kinematic', 'paper'))
 """(te_mode, coupling) pairs tried; the smallest residual wins."""
 NOISE_SEEDS = (7_001, 7_002)
 """Counter-noise seeds of the noise-floor simulation (never those of recordings or curves)."""
-
-
-class CalibrationError(ValueError):
-    """A recording cannot be calibrated from; the message is one line."""
-
-
-# --------------------------------------------------------------------------- parameters
-
-
-@dataclass(frozen=True)
-class FitParameter:
-    """One fitted unknown of the model.
-
-    Attributes:
-        key: Dotted rig key (``model.mesh_damping_ratio``; angles by their ``_deg`` key).
-        log: Fitted as log(value) (positive quantities); else linearly (the phase, in rad).
-        lower: Lower bound relative to the base value (log, unless ``absolute``) or absolute
-            [rad] (linear).
-        upper: Upper bound, same convention.
-        absolute: The bounds of a log parameter are absolute values, not relative ones.
-        prior: Width of the prior around the base rig's value in fit units (log: 0.3 is a
-            factor 1.35 for one sigma); None = no prior.
-    """
-
-    key: str
-    log: bool = True
-    lower: float = 0.01
-    upper: float = 100.0
-    absolute: bool = False
-    prior: float | None = None
-
-
-FIT_PARAMETERS: tuple[FitParameter, ...] = (
-    # Damping ratios between 0.3 % and 400 %: beyond 4 the explicit RK4 step of the
-    # steady state (S = 7200 per revolution) is no longer stable.
-    FitParameter('model.mesh_damping_ratio', lower=0.003, upper=4.0, absolute=True,
-                 prior=1.0),
-    FitParameter('model.bearing_damping_ratio', lower=0.003, upper=4.0, absolute=True,
-                 prior=1.0),
-    FitParameter('model.mesh_error_amplitude', lower=1e-8, upper=1e-3, absolute=True,
-                 prior=1.0),
-    FitParameter('model.mesh_error_phase_deg', log=False, lower=-4 * math.pi,
-                 upper=4 * math.pi),
-    FitParameter('pinion.mass', lower=0.25, upper=4.0, prior=0.3),
-    FitParameter('gear.inertia', lower=0.25, upper=4.0, prior=0.3),
-    FitParameter('operation.power', lower=0.1, upper=10.0, prior=0.3),
-)
-"""The unknowns fitted by default (the issue's minimum set plus mass, inertia and load)."""
-
-
-def _base_values(rig: Rig) -> dict[str, float]:
-    """The rig's value of every fitted key, in fit units (phase in rad)."""
-    mo = rig.model
-    return {'model.mesh_damping_ratio': mo.mesh_damping_ratio,
-            'model.bearing_damping_ratio': mo.bearing_damping_ratio,
-            'model.mesh_error_amplitude': mo.mesh_error_amplitude,
-            'model.mesh_error_phase_deg': mo.mesh_error_phase,
-            'pinion.mass': rig.pinion.mass, 'gear.inertia': rig.gear.inertia,
-            'operation.power': rig.operation.power}
-
-
-def _apply(p: ModelParameters, values: dict[str, float]) -> ModelParameters:
-    """``p`` with the fitted values (fit units) replaced."""
-    kw: dict[str, float] = {}
-    for key, v in values.items():
-        if key == 'model.mesh_damping_ratio':
-            kw['zeta_m'] = v
-        elif key == 'model.bearing_damping_ratio':
-            kw['zeta_b'] = v
-        elif key == 'model.mesh_error_amplitude':
-            kw['e0'] = v
-        elif key == 'model.mesh_error_phase_deg':
-            kw['phi_e'] = v
-        elif key == 'pinion.mass':
-            kw['m_p'] = v
-        elif key == 'gear.inertia':
-            kw['i_g'] = v
-        elif key == 'operation.power':
-            kw['torque_p'] = v / p.omega_p
-        else:
-            raise KeyError(key)
-    return replace(p, **kw)
-
-
-def _rig_values(values: dict[str, float]) -> dict[str, float]:
-    """Fit-unit values as ``rig.with_values`` keys (phase wrapped to (-180, 180] deg)."""
-    out = dict(values)
-    if 'model.mesh_error_phase_deg' in out:
-        deg = math.degrees(out['model.mesh_error_phase_deg'])
-        out['model.mesh_error_phase_deg'] = (deg + 180.0) % 360.0 - 180.0 \
-            if (deg + 180.0) % 360.0 != 0.0 else 180.0
-    return out
-
-
-# --------------------------------------------------------------------------- signals
-
-
-def orders(x: NDArray[np.float64], max_order: int) -> NDArray[np.complex128]:
-    """Orders 1..max_order of a measured (chain) revolution (rfft / size)."""
-    arr = np.asarray(x, dtype=np.float64)
-    return np.fft.rfft(arr)[1:max_order + 1] / arr.size
-
-
-FIT_STEPS = 7200
-"""RK4 steps per revolution of the fast model, as the curves' steady state (7200)."""
-
-
-def _periodic(t: NDArray[np.float64], grid: NDArray[np.float64], values: NDArray[np.float64],
-              period: float) -> NDArray[np.float64]:
-    """Linear interpolation of a ``period``-periodic signal sampled on ``grid`` (from 0)."""
-    g = np.append(grid, period)
-    v = np.append(values, values[0])
-    return np.interp(np.mod(t, period), g, v)
-
-
-def _edge_times(phi: NDArray[np.float64], omega: float, grid: NDArray[np.float64],
-                dev: NDArray[np.float64], period: float) -> NDArray[np.float64]:
-    """Times at which omega t + dev(t) reaches the angles ``phi`` (fixed point, 4 passes)."""
-    t = phi / omega
-    for _ in range(4):
-        t = (phi - _periodic(t, grid, dev, period)) / omega
-    return t
-
-
-def chain_tsa(response: object, lines: int, te_mode: str) -> NDArray[np.float64]:
-    """The eq.-20 TE speed of one steady revolution as the encoders and chain measure it.
-
-    The chain's own arithmetic on noise-free edges, vectorised for one revolution: pinion
-    edges where the encoder angle Omega_p t + dev_p(t) reaches k 2 pi / lines, the pinion
-    term R_p Delta theta / Delta t_1; gear edges likewise, gear knots Delta theta / Delta t_2
-    at their time midpoints, interpolated linearly at the pinion interval midpoints (eq. 20,
-    ``te_core``/``te_gear``). The static and dynamic angle deviations thus shift and modulate
-    the sample times exactly as in the encoders (a mean pinion deviation of 5e-4 rad alone
-    turns the mesh harmonic's phase by 1.2 deg, a 3 % misfit, if it is ignored).
-
-    Args:
-        response: A one-revolution :class:`gear_sim.dynamics.Response` (steady state).
-        lines: Encoder lines of both shafts.
-        te_mode: ``mesh`` or ``kinematic`` (what the encoders replay).
-
-    Returns:
-        TE speed [m/s] at the ``lines`` pinion intervals of the revolution (sample i at
-        pinion angle (i + 1/2) 2 pi / lines).
-    """
-    ea = response.encoder_angles(te_mode)  # type: ignore[attr-defined]
-    prm = response.params  # type: ignore[attr-defined]
-    dth = 2.0 * math.pi / lines
-    period = ea.period
-    tp = _edge_times(np.arange(lines + 1) * dth, ea.omega_p, ea.t, ea.dev_p, period)
-    dt1 = np.diff(tp)
-    tm = tp[:-1] + 0.5 * dt1
-    lo = (ea.omega_g * tm[0] + ea.dev_g.min()) / dth - 3.0
-    hi = (ea.omega_g * tm[-1] + ea.dev_g.max()) / dth + 3.0
-    tg = _edge_times(np.arange(math.floor(lo), math.ceil(hi) + 1) * dth, ea.omega_g, ea.t,
-                     ea.dev_g, period)
-    dt2 = np.diff(tg)
-    wg = np.interp(tm, tg[:-1] + 0.5 * dt2, dth / dt2)
-    return prm.r_p * dth / dt1 - prm.r_g * wg
-
-
-def model_tsa(p: ModelParameters, km: NDArray[np.float64], max_order: int,
-              te_mode: str, lines: int) -> NDArray[np.complex128]:
-    """The noise-free healthy TSA of the model, as orders 1..max_order of the chain.
-
-    Args:
-        p: Model parameters (coupling inside).
-        km: Healthy K_m on the solver's grid of ``FIT_STEPS`` steps
-            (``gear_sim.equations.km_grid(..., FIT_STEPS)``).
-        max_order: Highest order.
-        te_mode: ``mesh`` or ``kinematic``.
-        lines: Encoder lines.
-
-    Raises:
-        FloatingPointError: The model has no stable steady state for ``p``.
-    """
-    from gear_sim.dynamics import steady_state
-
-    steps = km.size // 2
-    try:
-        with np.errstate(all='raise'):
-            r = steady_state(params=replace(p, te_mode=te_mode), km=km, steps_per_rev=steps,
-                             store_every=1)
-            te = chain_tsa(r, lines, te_mode)
-    except (np.linalg.LinAlgError, FloatingPointError, ValueError) as exc:
-        raise FloatingPointError(str(exc)) from exc
-    return orders(te, max_order)
-
-
-def _to_real(z: NDArray[np.complex128]) -> NDArray[np.float64]:
-    return np.concatenate([z.real, z.imag])
-
-
-# --------------------------------------------------------------------------- healthy TSA
-
-
-@dataclass(frozen=True)
-class HealthyBaseline:
-    """The healthy recording as the monitor's chain sees it.
-
-    Attributes:
-        tsa: TSA of the TE speed over every complete revolution [m/s] (M samples).
-        revolutions: Revolutions averaged into it.
-        pinion_speed_rpm: Mean measured pinion speed [rpm].
-        speed_spread: Relative rms spread of the per-revolution speed [-].
-        counters: The pipeline's input counters.
-    """
-
-    tsa: NDArray[np.float64]
-    revolutions: int
-    pinion_speed_rpm: float
-    speed_spread: float
-    counters: dict = field(default_factory=dict)
-
-
-def healthy_baseline(batches: Iterable[EncoderBatch | tuple[str, EncoderBatch]], rig: Rig,
-                     revolutions: int = 10, max_order: int | None = None) -> HealthyBaseline:
-    """Feed a healthy recording through :class:`MonitorPipeline` and check it is healthy.
-
-    The pipeline averages ``revolutions`` (the monitor's average) and diagnoses the last of
-    them as the monitor would; every complete revolution is kept for the baseline TSA.
-
-    Args:
-        batches: The recording's batches (or ``(encoder_id, batch)`` pairs).
-        rig: The base rig (teeth, lines, contact zones).
-        revolutions: The monitor's average; fewer complete revolutions are refused.
-        max_order: Band limit of the chain; None = 4 N1.
-
-    Raises:
-        CalibrationError: input fault, too short, crack zone found, speed outside
-            :data:`SPEED_RANGE_RPM`.
-    """
-    from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
-    from gear_te_monitor.tsa import tsa
-
-    settings = MonitorSettings(revolutions=revolutions, indicator_max_order=max_order)
-    pipe = MonitorPipeline(rig, settings)
-    revs: list = []
-    restarts = pipe.source_restarts
-    for item in batches:
-        batch = item[1] if isinstance(item, tuple) else item
-        got = pipe.feed(batch)
-        if pipe.source_restarts != restarts:
-            restarts, revs = pipe.source_restarts, []
-        if got:
-            revs.extend(got)
-            pipe.fault_reason()
-    analysis = pipe.evaluate()
-    state = analysis.estimate.state_name
-    if state == 'fault':
-        raise CalibrationError(f'not a usable recording: {analysis.message}')
-    if state == 'collecting' or len(revs) < revolutions:
-        raise CalibrationError(
-            f'recording too short: {len(revs)} complete revolutions, at least {revolutions} '
-            '(the monitor\'s average) needed')
-    if state == 'crack':
-        e = analysis.estimate
-        raise CalibrationError(
-            f'not a healthy recording: crack zone at {e.zone_start_deg:.0f}-'
-            f'{e.zone_end_deg:.0f} deg (tooth {e.tooth_id})')
-    speeds = np.array([r.mean_speed_rad_s for r in revs]) * 60.0 / (2.0 * math.pi)
-    speed = float(np.mean(speeds))
-    lo, hi = SPEED_RANGE_RPM
-    if not lo <= speed <= hi or not _model_runs(rig, speed):
-        raise CalibrationError(f'pinion speed {speed:.1f} rpm is outside the calibration '
-                               f'range {lo:g}-{hi:g} rpm')
-    x = tsa(np.stack([r.te_speed for r in revs]))
-    if not np.all(np.isfinite(x)):
-        raise CalibrationError('the healthy TSA has missing samples (pulse loss in every '
-                               'revolution at the same angle)')
-    return HealthyBaseline(np.asarray(x, dtype=np.float64), len(revs), speed,
-                           float(np.std(speeds) / speed), pipe.counters())
-
-
-def _model_runs(rig: Rig, speed_rpm: float) -> bool:
-    """True when the rig's steady state can be solved at ``speed_rpm``."""
-    from gear_sim.dynamics import steady_state
-
-    try:
-        with np.errstate(all='ignore'):
-            x = steady_state(rig.with_values({'operation.pinion_speed_rpm': speed_rpm}))
-        return bool(np.all(np.isfinite(x.te_speed())))
-    except (np.linalg.LinAlgError, ValueError, FloatingPointError):
-        return False
 
 
 # --------------------------------------------------------------------------- the fit
@@ -457,8 +181,8 @@ def _linear_error_start(meas: NDArray[np.complex128], p: ModelParameters,
                        lines) - x0
     except FloatingPointError:
         return p.e0, p.phi_e, math.inf
-    a_mat = np.column_stack([_to_real(xs), _to_real(xc)])
-    rhs = _to_real(meas - x0 - corr)
+    a_mat = np.column_stack([to_real(xs), to_real(xc)])
+    rhs = to_real(meas - x0 - corr)
     (a, b), *_ = np.linalg.lstsq(a_mat, rhs, rcond=None)
     e0 = 1e-5 * math.hypot(a, b)
     misfit = float(np.linalg.norm(rhs - a_mat @ np.array([a, b])))
@@ -504,7 +228,7 @@ def _fit_one(meas: NDArray[np.complex128], p0: ModelParameters, km: NDArray[np.f
     # The prior (module docstring, "Priors"): rows sigma_c (u - u_base) / prior, sigma_c the
     # noise of one residual component, measured at the orders that are not mesh harmonics.
     k = np.arange(1, max_order + 1)
-    noise = _to_real(meas[k % p0.n1 != 0]) / scale
+    noise = to_real(meas[k % p0.n1 != 0]) / scale
     sigma_c = float(np.sqrt(np.mean(noise ** 2))) if noise.size else 0.0
     u_base = to_u(base)
     w_prior = np.array([sigma_c / fp.prior if fp.prior else 0.0 for fp in params])
@@ -512,10 +236,10 @@ def _fit_one(meas: NDArray[np.complex128], p0: ModelParameters, km: NDArray[np.f
 
     def resid(u: NDArray[np.float64]) -> NDArray[np.float64]:
         try:
-            z = model_tsa(_apply(p0, to_values(u)), km, max_order, te_mode, lines) + corr
+            z = model_tsa(apply_values(p0, to_values(u)), km, max_order, te_mode, lines) + corr
         except FloatingPointError:
             return failed
-        return np.concatenate([_to_real(z - meas) / scale, w_prior * (u - u_base)])
+        return np.concatenate([to_real(z - meas) / scale, w_prior * (u - u_base)])
 
     start = dict(start)
     keys = {fp.key for fp in params}
@@ -534,7 +258,7 @@ def _fit_one(meas: NDArray[np.complex128], p0: ModelParameters, km: NDArray[np.f
                     trials.append(t)
         best = math.inf
         for t in trials:
-            e0, phi, misfit = _linear_error_start(meas, _apply(p0, t), km, max_order,
+            e0, phi, misfit = _linear_error_start(meas, apply_values(p0, t), km, max_order,
                                                   te_mode, lines, corr)
             if misfit < best:
                 best = misfit
@@ -586,7 +310,7 @@ def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
     meas = orders(baseline.tsa, order)
     km = km_grid(stiffness_function(at_speed, None, None), FIT_STEPS)
     lines = rig.encoder.lines
-    base = _base_values(at_speed)
+    base = base_values(at_speed)
     evals = 0
     fits: dict[tuple[str, str], tuple[dict[str, float], float]] = {}
     # Screening: every candidate from its damping grid, a short fit; then the full fit of
@@ -614,21 +338,21 @@ def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
     # Defect correction with the exact noise-free chain (module docstring): one pass, the
     # fast chain is within 0.1 % of it.
     for _ in range(1):
-        fitted = at_speed.with_values({**_rig_values(values), 'model.te_mode': te_mode,
+        fitted = at_speed.with_values({**rig_values(values), 'model.te_mode': te_mode,
                                        'model.coupling': coupling})
         exact = orders(simulated_tsa(fitted, 0.0, 1, 0, counter=CounterSettings.ideal()),
                        order)
-        fast = model_tsa(_apply(p0, values), km, order, te_mode, lines)
+        fast = model_tsa(apply_values(p0, values), km, order, te_mode, lines)
         values, r, jac, n = _fit_one(meas, p0, km, order, te_mode, lines, params, base,
                                      values, exact - fast)
         evals += n
     assert r is not None and jac is not None
-    fitted = at_speed.with_values({**_rig_values(values), 'model.te_mode': te_mode,
+    fitted = at_speed.with_values({**rig_values(values), 'model.te_mode': te_mode,
                                    'model.coupling': coupling})
     residual = float(np.linalg.norm(r))
     cov = _covariance(r, jac)
     sig = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    shown = _rig_values(values)
+    shown = rig_values(values)
     unc: dict[str, float] = {}
     for fp, s in zip(params, sig):
         unc[fp.key] = float(values[fp.key] * s) if fp.log else float(math.degrees(s))

@@ -213,12 +213,12 @@ def test_speed_outside_the_range(monkeypatch):
     to test the lower bound directly.
     """
     from gear_sim.encoder import EncoderStream
-    from gear_te_monitor import calibration
+    from gear_te_monitor import calibration_baseline
 
     rig = load_rig()
     batches = list(EncoderStream(rig, None, batch_size=1800, revolutions=11, seed=44))
-    monkeypatch.setattr(calibration, 'SPEED_RANGE_RPM', (1500.0, 20000.0))
-    with pytest.raises(calibration.CalibrationError,
+    monkeypatch.setattr(calibration_baseline, 'SPEED_RANGE_RPM', (1500.0, 20000.0))
+    with pytest.raises(calibration_baseline.CalibrationError,
                        match='pinion speed 1000.0 rpm is outside the calibration range'):
-        calibration.healthy_baseline(batches, rig)
-    assert not calibration._model_runs(rig, 150.0)
+        calibration_baseline.healthy_baseline(batches, rig)
+    assert not calibration_baseline.model_runs(rig, 150.0)
