@@ -15,7 +15,12 @@ Three sections:
    file's 1000 rpm and *after* at the recording's own operating point. Bias, seed-to-seed
    spread (sd) and worst |error|, plus the tooth hit rate.
 
-Usage: ``python bench/bench_operating_point.py [--seeds N] [--binning]``.
+``--revolutions N`` averages N revolutions (TSA and curves) instead of the monitor's 10: at
+1500 rpm the CF curve is nearly flat below q = 0.4, and a longer average is what resolves it
+there (a 20-revolution recording holds 19 complete revolutions; 18 leaves one to spare).
+
+Usage: ``python bench/bench_operating_point.py [--seeds N] [--binning] [--revolutions N]
+[--speeds RPM ...] [--depths Q ...]``.
 """
 from __future__ import annotations
 
@@ -41,12 +46,14 @@ def build_time(cache: Path) -> None:
     """Section 1: a new operating point, built then read back from the cache."""
     from gear_rig.rig import load_rig
     from gear_te_monitor.cli import curves_for
+    from gear_te_monitor.curves import DEFAULT_SEEDS
     from gear_te_monitor.operating_point import OperatingPoint
     from gear_te_monitor.pipeline import MonitorSettings
 
     rig, settings = load_rig(), MonitorSettings()
     order = settings.max_order(rig.pinion.teeth)
-    print('1. curves for a new operating point (21 depths x 3 seeds, 10-rev TSA)')
+    print(f'1. curves for a new operating point (21 depths x {len(DEFAULT_SEEDS)} seeds, '
+          '10-rev TSA)')
     for op in (OperatingPoint(1205.0, 2700.0), OperatingPoint(805.0, 2100.0)):
         t0 = time.perf_counter()
         _, path, built = curves_for(rig, order, settings.revolutions, str(cache), False, op=op)
@@ -90,7 +97,8 @@ def binning_cost() -> None:
           f'{far:g} rpm off -> at most {worst * far:.4f} in depth (budget 0.01)')
 
 
-def depth_errors(root: Path, cache: Path, seeds: int) -> None:
+def depth_errors(root: Path, cache: Path, seeds: int, revolutions: int = 10,
+                 speeds: tuple = SPEEDS, depths: tuple = DEPTHS) -> None:
     """Section 3: the error table before and after, over speeds x depths x seeds."""
     from gear_io.sources import open_recording
     from gear_rig.rig import load_rig
@@ -99,20 +107,21 @@ def depth_errors(root: Path, cache: Path, seeds: int) -> None:
     from gear_te_monitor.operating_point import nominal_operating_point
     from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
 
-    rig, settings = load_rig(), MonitorSettings()
+    rig, settings = load_rig(), MonitorSettings(revolutions=revolutions)
     order = settings.max_order(rig.pinion.teeth)
 
     def curves_at(op):  # noqa: ANN001, ANN202 - OperatingPoint -> IndicatorCurves
         return curves_for(rig, order, settings.revolutions, str(cache), False, op=op)[0]
 
     nominal = curves_at(nominal_operating_point(rig))
-    print(f'3. depth error, {seeds} seeds per cell (make_bag, tooth {TOOTH}, 20 revolutions); '
+    print(f'3. depth error, {seeds} seeds per cell (make_bag, tooth {TOOTH}, 20 revolutions, '
+          f'{revolutions} averaged); '
           'before: curves at the rig file\'s 1000 rpm, after: at the recording\'s speed')
     print(f'   {"rpm":>5} {"q":>4}  {"before bias":>11} {"sd":>6} {"max":>6}   '
           f'{"after bias":>10} {"sd":>6} {"max":>6}  tooth')
     all_after, all_before = [], []
-    for speed in SPEEDS:
-        for depth in DEPTHS:
+    for speed in speeds:
+        for depth in depths:
             before, after, hits = [], [], 0
             for k in range(seeds):
                 seed = 1000 + 97 * k
@@ -161,13 +170,20 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--seeds', type=int, default=6, help='seeds per cell of the error table')
     ap.add_argument('--binning', action='store_true', help='also measure the binning cost')
+    ap.add_argument('--revolutions', type=int, default=10,
+                    help='revolutions averaged for the error table (TSA and curves)')
+    ap.add_argument('--speeds', type=float, nargs='+', default=list(SPEEDS))
+    ap.add_argument('--depths', type=float, nargs='+', default=list(DEPTHS))
+    ap.add_argument('--no-build-time', action='store_true', help='skip section 1')
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix='bench_op_') as tmp:
         root = Path(tmp)
-        build_time(root / 'cache_build')
+        if not args.no_build_time:
+            build_time(root / 'cache_build')
         if args.binning:
             binning_cost()
-        depth_errors(root, root / 'cache', args.seeds)
+        depth_errors(root, root / 'cache', args.seeds, args.revolutions, tuple(args.speeds),
+                     tuple(args.depths))
 
 
 if __name__ == '__main__':

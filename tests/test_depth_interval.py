@@ -2,7 +2,7 @@
 
 Every recording: gear_sim's ``make_bag`` with the default noisy chain, 20 revolutions, crack
 on tooth 15, the default rig, read back and diagnosed by ``MonitorPipeline`` over the last 10
-revolutions, with the default curves (5 seeds over different windows, built once per
+revolutions, with the default curves (10 seeds over different windows, built once per
 module). ``bench/bench_depth_interval.py`` prints the same figures over more depths.
 """
 import math
@@ -57,6 +57,30 @@ def test_90_percent_interval_contains_the_truth_in_10_of_12(tmp_path_factory, ri
         inside += e.depth_low <= 0.6 <= e.depth_high
         messages.append(a.message)
     assert inside >= 10, messages
+
+
+def test_deep_crack_interval_holds_the_truth_and_the_depth_is_unbiased(tmp_path_factory, rig,
+                                                                      curves):
+    """Depth 0.8, seeds 1-12: the interval holds the truth in at least 10 of 12, no bias.
+
+    The deep end is where the interval is narrowest (about +-0.022), so an error the curve
+    mean shares with every diagnosis shows there first: with 5 curve seeds the fit lay 0.7
+    measurement spreads off and only 9 of these 12 intervals held 0.8. The mean error over
+    the 12 must stay within 3 standard errors of zero (the seed-to-seed sd is about 0.017,
+    so 3 x 0.017 / sqrt(12) = 0.015) and inside a quarter of the mean interval width.
+    """
+    inside, errors, widths, messages = 0, [], [], []
+    for seed in SEEDS:
+        a = diagnose(tmp_path_factory, rig, curves, 0.8, seed)
+        e = a.estimate
+        assert e.state == CRACK and e.tooth_id == 15, a.message
+        inside += e.depth_low <= 0.8 <= e.depth_high
+        errors.append(e.depth_ratio - 0.8)
+        widths.append(e.depth_high - e.depth_low)
+        messages.append(a.message)
+    bias = sum(errors) / len(errors)
+    assert inside >= 10, messages
+    assert abs(bias) <= min(0.015, 0.25 * sum(widths) / len(widths)), (bias, messages)
 
 
 @pytest.mark.parametrize('seed', [1, 2, 3])

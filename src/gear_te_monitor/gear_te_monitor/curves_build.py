@@ -34,9 +34,15 @@ so the seeds sample windows as well as counter noise."""
 
 #: Default depth grid q = 0, 0.05, ..., 1 (21 simulations, section 7).
 DEFAULT_DEPTHS: NDArray[np.float64] = np.linspace(0.0, 1.0, 21)
-DEFAULT_SEEDS = (101, 202, 303, 404, 505)
-"""Noise seeds per depth: five, so that the stored seed-to-seed spread (4 dof per depth,
-12 pooled over three depths) is good to about 20 % (model.md 7; three seeds gave 2 dof)."""
+DEFAULT_SEEDS = (101, 202, 303, 404, 505, 606, 707, 808, 909, 1010)
+"""Noise seeds per depth (model.md 7): ten, each over its own window of revolutions
+(:data:`SEED_SKIP`). The window part of a seed's noise is the same at every depth, so the
+local quadratic does not average it away and the curve mean carries it as an error common to
+every diagnosis: with five seeds the fit at q = 0.8 lay 0.7 measurement spreads below the
+recordings' mean (a depth bias of +0.008 and 9/12 of the 90 % intervals over the truth at
+0.8); with ten it lies within 0.1 of a spread (bias +0.001, 12/12 on seeds not tuned on),
+for 0.9 s more build time (2.4 s for 21 depths). The spread is then good to about 12 %
+(9 dof per depth, 45 pooled over five depths)."""
 DEFAULT_AVERAGED = 10
 DEFAULT_TOOTH = 15
 CHAIN_VERSION = 'chain-2'  # 2: seeds average over different windows of revolutions

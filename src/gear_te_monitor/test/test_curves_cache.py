@@ -172,7 +172,7 @@ def test_spec_key_and_path_are_the_default_ones(rig, tmp_path: Path) -> None:
     spec = CurvesSpec(rig, 176, tmp_path, n_avg=10)
     assert spec.key == default_curves_key(rig, 176, 10)
     assert spec.path == curves_cache_path(tmp_path, default_curves_key(rig, 176, 10))
-    assert spec.simulations == 21 * len(DEFAULT_SEEDS) == 21 * 5
+    assert spec.simulations == 21 * len(DEFAULT_SEEDS) == 21 * 10
     assert CurvesSpec(rig, 176, None).directory == curves_module.default_cache_dir()
 
 
@@ -181,7 +181,7 @@ def test_spec_get_builds_once_then_hits_and_force_rebuilds(rig, tmp_path: Path,
     spec = CurvesSpec(rig, 176, tmp_path, n_avg=10)
     first = spec.get()
     assert first.built and first.path == spec.path and spec.path.is_file()
-    assert fake_build == [(176, tuple(DEFAULT_DEPTHS.tolist()), 10, (101, 202, 303, 404, 505), 15)]
+    assert fake_build == [(176, tuple(DEFAULT_DEPTHS.tolist()), 10, tuple(DEFAULT_SEEDS), 15)]
     second = spec.get()
     assert not second.built and len(fake_build) == 1
     assert_same_curves(first.curves, second.curves)
