@@ -54,6 +54,14 @@ def _stream(rig, depth, seed, revolutions=20):
     return EncoderStream(rig, crack, batch_size=1800, revolutions=revolutions, seed=seed)
 
 
+def _true_value(rig: object, key: str) -> float:
+    """The rig's value of a dotted key (``pinion.mass`` -> rig.pinion.mass)."""
+    obj = rig
+    for part in key.split('.'):
+        obj = getattr(obj, part)
+    return float(obj)
+
+
 def main() -> None:
     """Print the before/after table and the calibrate wall times."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -107,6 +115,18 @@ def main() -> None:
               f'{np.nanmean(a):>+7.3f}/{np.nanstd(a):.3f} {np.nanmax(np.abs(a)):>10.3f} '
               f'{rep["status"]:>6} {rep["residual"]:>8.4f} {rep["noise_floor"]:>6.4f} '
               f'{rep["te_mode"] + "/" + rep["coupling"]:>13} {wall:>7.1f} {tc:>8.1f}')
+    print('fitted / true value of the mass, inertia and load (1 sigma of the fit):')
+    for name, q, _, _, rep, _, _ in rows:
+        if q != DEPTHS[0]:
+            continue
+        true = base.with_values(rigs[name])
+        parts = []
+        for key in ('pinion.mass', 'gear.inertia', 'operation.power'):
+            par = rep.get('parameters', {}).get(key)
+            if par:
+                ref = _true_value(true, key)
+                parts.append(f'{key} {par["value"] / ref:.3f} (+-{par["uncertainty"] / ref:.3f})')
+        print(f'   {name:<20} ' + ', '.join(parts))
     if times:
         print(f'calibrate wall time, 20-revolution healthy recording: mean {np.mean(times):.1f} s,'
               f' max {np.max(times):.1f} s (target {TARGET_S:g} s)')
