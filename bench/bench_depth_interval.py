@@ -9,8 +9,10 @@ resolution. Also: the time to build the curves with the default seeds, and with 
 (the old default) for comparison.
 
 Run with ``make bench`` or ``source scripts/env.sh && python bench/bench_depth_interval.py
-[DEPTH ...]`` (default depths 0.1 0.3 0.6 0.8 1.0).
+[--first-seed K] [DEPTH ...]`` (default depths 0.1 0.3 0.6 0.8 1.0; seeds K..K+11, default
+1: the tests' seeds; 13 and above are seeds no test uses).
 """
+import argparse
 import math
 from pathlib import Path
 import sys
@@ -26,12 +28,17 @@ from gear_sim.make_bag import main as make_bag  # noqa: E402
 from gear_te_monitor.curves import DEFAULT_SEEDS, build_curves  # noqa: E402
 from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings  # noqa: E402
 
-SEEDS = range(1, 13)
+N_SEEDS = 12
 
 
 def main() -> None:
     """Print the figures."""
-    depths = [float(a) for a in sys.argv[1:]] or [0.1, 0.3, 0.6, 0.8, 1.0]
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--first-seed', type=int, default=1, help='first make_bag seed (12 used)')
+    ap.add_argument('depths', type=float, nargs='*', default=[0.1, 0.3, 0.6, 0.8, 1.0])
+    args = ap.parse_args()
+    depths = args.depths
+    seeds = range(args.first_seed, args.first_seed + N_SEEDS)
     rig = load_rig()
     settings = MonitorSettings()
     order = settings.max_order(rig.pinion.teeth)
@@ -46,7 +53,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for depth in depths:
             rows = []
-            for seed in SEEDS:
+            for seed in seeds:
                 out = Path(tmp) / f'q{depth}_s{seed}'
                 assert make_bag([str(out), '--crack-tooth', '15', '--crack-depth', str(depth),
                                  '--revolutions', '20', '--seed', str(seed)]) == 0

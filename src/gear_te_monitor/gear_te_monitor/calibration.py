@@ -41,6 +41,17 @@ right model the residual is the noise floor itself (measured 0.65-1.05 x on the 
 perturbed rigs of issue 9), so twice the floor leaves room for its seed-to-seed spread while
 a misfit as large as the noise is already flagged.
 
+Noise weights
+-------------
+The counter's noise in the TSA is not white over the orders: a quantised interval is the
+difference of two quantised edge times, so the noise rises with the order, and the upper
+mesh harmonics, where the masses, the inertia and the load show, are up to 1.7 x noisier
+than the rms over all orders. Each order's residual is therefore divided by its own noise,
+the rms of the non-mesh orders within +-N1/2 of it (:func:`order_noise`), times the overall
+rms (so the weighted residual keeps the scale of the unweighted one): a weighted least
+squares whose Gauss-Newton covariance below holds at the orders that carry the information.
+``residual`` stays the unweighted misfit.
+
 Priors
 ------
 Seven unknowns against the few mesh harmonics of a healthy TSA are not all identifiable
@@ -202,11 +213,17 @@ def _fit_one(meas: NDArray[np.complex128], p0: ModelParameters, km: NDArray[np.f
              max_order: int, te_mode: str, lines: int, params: Sequence[FitParameter],
              base: dict[str, float], start: dict[str, float],
              correction: NDArray[np.complex128] | None, max_nfev: int = 100
-             ) -> tuple[dict[str, float], NDArray[np.float64], NDArray[np.float64], int]:
-    """Least squares of one model; returns (values, residual vector, Jacobian, evaluations).
+             ) -> tuple[dict[str, float], NDArray[np.float64], NDArray[np.float64],
+                        NDArray[np.float64], int]:
+    """Weighted least squares of one model (module docstring, "Noise weights").
 
     ``correction`` None starts from the damping grid (first fit of a candidate); an array
     (zeros included) is the defect-correction term and the fit starts at ``start``.
+
+    Returns:
+        (values, data residual relative to ||X_meas|| (unweighted), the same weighted by
+        the orders' noise, Jacobian of the weighted residual with the prior rows,
+        evaluations).
     """
     from scipy.optimize import least_squares
 
@@ -226,10 +243,15 @@ def _fit_one(meas: NDArray[np.complex128], p0: ModelParameters, km: NDArray[np.f
                          for fp in params])
 
     # The prior (module docstring, "Priors"): rows sigma_c (u - u_base) / prior, sigma_c the
-    # noise of one residual component, measured at the orders that are not mesh harmonics.
+    # noise of one residual component, measured at the orders that are not mesh harmonics;
+    # each order's residual weighted by sigma_c / its own noise ("Noise weights").
     k = np.arange(1, max_order + 1)
     noise = to_real(meas[k % p0.n1 != 0]) / scale
     sigma_c = float(np.sqrt(np.mean(noise ** 2))) if noise.size else 0.0
+    sigma_k = order_noise(meas, p0.n1) / scale
+    w_data = np.ones(2 * meas.size)
+    if sigma_c > 0 and np.all(sigma_k > 0):
+        w_data = np.tile(sigma_c / sigma_k, 2)
     u_base = to_u(base)
     w_prior = np.array([sigma_c / fp.prior if fp.prior else 0.0 for fp in params])
     failed = np.concatenate([failed, np.zeros(len(params))])
@@ -239,7 +261,7 @@ def _fit_one(meas: NDArray[np.complex128], p0: ModelParameters, km: NDArray[np.f
             z = model_tsa(apply_values(p0, to_values(u)), km, max_order, te_mode, lines) + corr
         except FloatingPointError:
             return failed
-        return np.concatenate([to_real(z - meas) / scale, w_prior * (u - u_base)])
+        return np.concatenate([w_data * to_real(z - meas) / scale, w_prior * (u - u_base)])
 
     start = dict(start)
     keys = {fp.key for fp in params}
@@ -270,7 +292,44 @@ def _fit_one(meas: NDArray[np.complex128], p0: ModelParameters, km: NDArray[np.f
     sol = least_squares(resid, u0, bounds=(lo, hi), diff_step=1e-4, xtol=1e-6,
                         ftol=1e-8, max_nfev=max_nfev)
     evals = int(sol.nfev) + int(sol.njev or 0) * len(params)
-    return to_values(sol.x), sol.fun[:-len(params)], sol.jac, evals
+    r_w = sol.fun[:-len(params)]
+    return to_values(sol.x), r_w / w_data, r_w, sol.jac, evals
+
+
+NOISE_HALF_WIDTH = 0.5
+"""Half width of the window of orders whose rms is an order's noise, in mesh orders N1."""
+
+
+def order_noise(meas: NDArray[np.complex128], n1: int,
+                half_width: float = NOISE_HALF_WIDTH) -> NDArray[np.float64]:
+    """Noise of one real component of each measured order 1..K (module docstring).
+
+    The rms of the real and imaginary parts of the orders that are not mesh harmonics within
+    +-``half_width`` N1 of the order (the window shifted inward at the ends): the counter's
+    noise rises with the order (a quantised interval is a difference of two quantised
+    times), so one rms over all orders understates it at the upper mesh harmonics, where the
+    fit's information lies, by up to 1.7 x.
+
+    Args:
+        meas: Orders 1..K of the measured TSA (:func:`orders`).
+        n1: Pinion teeth (mesh harmonics are the multiples of n1).
+        half_width: Window half width in mesh orders.
+
+    Returns:
+        (K,) noise per real component, in the units of ``meas``.
+    """
+    n = meas.size
+    k = np.arange(1, n + 1)
+    off = k % n1 != 0
+    power = np.where(off, 0.5 * np.abs(meas) ** 2, 0.0)
+    c_pow = np.concatenate([[0.0], np.cumsum(power)])
+    c_cnt = np.concatenate([[0], np.cumsum(off)])
+    half = max(int(round(half_width * n1)), 1)
+    width = min(2 * half + 1, n)
+    lo = np.clip(np.arange(n) - half, 0, n - width)
+    hi = lo + width
+    count = c_cnt[hi] - c_cnt[lo]
+    return np.sqrt((c_pow[hi] - c_pow[lo]) / np.maximum(count, 1))
 
 
 def _covariance(r: NDArray[np.float64], jac: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -317,16 +376,16 @@ def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
     # those within SCREEN_RATIO of the best (a wrong TE model stays far off: 0.11 vs 0.016).
     for te_mode, coupling in models:
         p0 = replace(ModelParameters.from_rig(at_speed), coupling=coupling)
-        values, r, _, n = _fit_one(meas, p0, km, order, te_mode, lines, params, base,
-                                   base, None, max_nfev=SCREEN_NFEV)
+        values, r, _, _, n = _fit_one(meas, p0, km, order, te_mode, lines, params, base,
+                                      base, None, max_nfev=SCREEN_NFEV)
         evals += n
         fits[(te_mode, coupling)] = (values, float(np.linalg.norm(r)))
     best = min(res for _, res in fits.values())
     for (te_mode, coupling), (values, res) in list(fits.items()):
         if res <= SCREEN_RATIO * best:
             p0 = replace(ModelParameters.from_rig(at_speed), coupling=coupling)
-            values, r, _, n = _fit_one(meas, p0, km, order, te_mode, lines, params, base,
-                                       values, np.zeros_like(meas))
+            values, r, _, _, n = _fit_one(meas, p0, km, order, te_mode, lines, params,
+                                          base, values, np.zeros_like(meas))
             evals += n
             fits[(te_mode, coupling)] = (values, float(np.linalg.norm(r)))
         if progress:
@@ -334,7 +393,7 @@ def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
     (te_mode, coupling), (values, _) = min(fits.items(), key=lambda kv: kv[1][1])
     p0 = replace(ModelParameters.from_rig(at_speed), coupling=coupling)
     fitted = at_speed
-    r = jac = None
+    r = r_w = jac = None
     # Defect correction with the exact noise-free chain (module docstring): one pass, the
     # fast chain is within 0.1 % of it.
     for _ in range(1):
@@ -343,14 +402,14 @@ def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
         exact = orders(simulated_tsa(fitted, 0.0, 1, 0, counter=CounterSettings.ideal()),
                        order)
         fast = model_tsa(apply_values(p0, values), km, order, te_mode, lines)
-        values, r, jac, n = _fit_one(meas, p0, km, order, te_mode, lines, params, base,
-                                     values, exact - fast)
+        values, r, r_w, jac, n = _fit_one(meas, p0, km, order, te_mode, lines, params,
+                                          base, values, exact - fast)
         evals += n
-    assert r is not None and jac is not None
+    assert r is not None and r_w is not None and jac is not None
     fitted = at_speed.with_values({**rig_values(values), 'model.te_mode': te_mode,
                                    'model.coupling': coupling})
     residual = float(np.linalg.norm(r))
-    cov = _covariance(r, jac)
+    cov = _covariance(r_w, jac)
     sig = np.sqrt(np.maximum(np.diag(cov), 0.0))
     shown = rig_values(values)
     unc: dict[str, float] = {}

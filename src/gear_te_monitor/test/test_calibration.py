@@ -222,3 +222,46 @@ def test_speed_outside_the_range(monkeypatch):
                        match='pinion speed 1000.0 rpm is outside the calibration range'):
         calibration_baseline.healthy_baseline(batches, rig)
     assert not calibration_baseline.model_runs(rig, 150.0)
+
+
+def test_order_noise_follows_a_noise_that_rises_with_the_order():
+    """order_noise tracks a noise whose amplitude rises with the order (the counter's).
+
+    Noise of sd 1e-6 k at order k: at the mesh harmonics 2, 3 and 4 N1 the local estimate
+    is within 20 % of the truth (about 88 real components each: 8 % standard error),
+    where one rms over all orders is 1.15 / 1.7 x off at 2 / 4 N1.
+    """
+    from gear_te_monitor.calibration import order_noise
+
+    n1, k = 44, np.arange(1, 177)
+    rng = np.random.default_rng(5)
+    sd = 1e-6 * k
+    meas = sd * (rng.standard_normal(k.size) + 1j * rng.standard_normal(k.size))
+    got = order_noise(meas, n1)
+    for m in (2, 3, 4):
+        assert got[m * n1 - 1] == pytest.approx(sd[m * n1 - 1], rel=0.2)
+    flat = math.sqrt(np.mean(np.abs(meas[k % n1 != 0]) ** 2) / 2)
+    assert flat < 0.65 * sd[-1]
+
+
+def test_fitted_mass_inertia_and_load_lie_within_3_sigma_of_the_truth():
+    """The fit's uncertainty is honest where the healthy TSA decides the value.
+
+    A healthy recording of the nominal rig (seed 13, not a calibration seed of the other
+    tests): the fitted pinion mass, gear inertia and load each lie within 3 of their
+    reported sigmas of the truth. Weighting the orders by one noise for all left the
+    inertia 3.9 and the load 3.4 sigmas off on this recording: the counter's noise rises
+    with the order, and the upper mesh harmonics, which carry these parameters, are noisier
+    than the overall rms said.
+    """
+    from gear_sim.encoder import EncoderStream
+    from gear_te_monitor.calibration import fit_rig, healthy_baseline
+
+    rig = load_rig()
+    batches = list(EncoderStream(rig, None, batch_size=1800, revolutions=20, seed=13))
+    res = fit_rig(healthy_baseline(batches, rig), rig)
+    assert res.status == 'ok'
+    for key, truth in (('pinion.mass', rig.pinion.mass), ('gear.inertia', rig.gear.inertia),
+                       ('operation.power', rig.operation.power)):
+        pull = (res.values[key] - truth) / res.uncertainties[key]
+        assert abs(pull) <= 3.0, (key, res.values[key], truth, res.uncertainties[key])
