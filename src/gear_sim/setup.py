@@ -1,4 +1,6 @@
 """Build description of the gear_sim ament_python package."""
+from glob import glob
+
 from setuptools import find_packages, setup
 
 PACKAGE = 'gear_sim'
@@ -11,6 +13,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

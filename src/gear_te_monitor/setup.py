@@ -1,5 +1,7 @@
 """Build description of the gear_te_monitor ament_python package."""
 
+from glob import glob
+
 from setuptools import find_packages, setup
 
 PACKAGE = 'gear_te_monitor'
@@ -12,6 +14,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
 
     ],
     install_requires=['setuptools'],

@@ -35,7 +35,7 @@ from gear_encoder_bridge.live import FrameTracker, link_health
 from gear_io.frame import MAX_COUNTS, MAX_FRAME_BYTES
 from gear_msgs_py.batch import EncoderBatch
 from gear_msgs_py.codecs import encoder_intervals_msg
-from gear_msgs_py.diagnosis import number_string
+from gear_msgs_py.diagnosis import number_string, status_name
 from gear_msgs_py.topics import DIAGNOSIS_QOS, DIAGNOSTICS_TOPIC, ENCODER_QOS, ENCODER_TOPICS
 from gear_runtime.node_main import descriptor, run_node
 
@@ -251,7 +251,8 @@ class LiveNode(Node):
             now = copy.deepcopy(self.tracker.counters)
         level, message, values = link_health(now, self._diag_before, 1.0)
         self._diag_before = now
-        status = DiagnosticStatus(name=f'gear_encoder_bridge: {self.get_name()}',
+        status = DiagnosticStatus(name=status_name(self.get_name(), self.get_namespace(),
+                                                   'gear_encoder_bridge: '),
                                   hardware_id=self._where, message=message)
         status.level = bytes([level])
         status.values = [KeyValue(key=k, value=number_string(v)) for k, v in values.items()]
@@ -276,7 +277,8 @@ def _short(err: BaseException) -> str:
 
 def main(args: list[str] | None = None) -> int:
     """Run the live node (Jazzy idiom, see :mod:`node_main`); returns the exit code."""
-    return run_node(LiveNode, 'live', (LiveError,), args)
+    return run_node(LiveNode, 'live', (LiveError,), args, parameters=lambda: PARAMETERS,
+                    summary=__doc__.split('\n\n')[0])
 
 
 if __name__ == '__main__':

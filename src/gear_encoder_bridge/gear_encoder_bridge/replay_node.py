@@ -296,7 +296,8 @@ class ReplayNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the replay node (Jazzy idiom, see :mod:`node_main`); returns the exit code."""
-    return run_node(ReplayNode, 'replay', (RecordingError, ReplayError), args, fast_acks=True)
+    return run_node(ReplayNode, 'replay', (RecordingError, ReplayError), args, fast_acks=True,
+                    parameters=lambda: PARAMETERS, summary=__doc__.split('\n\n')[0])
 
 
 if __name__ == '__main__':

@@ -22,7 +22,7 @@ import tempfile
 import numpy as np
 
 from gear_msgs_py.batch import EncoderBatch, edge_times
-from gear_msgs_py.topics import ENCODER_TOPICS
+from gear_msgs_py.topics import RECORDED_ENCODER_TOPICS
 from gear_msgs_py.typestore import ENCODER_INTERVALS, encoder_intervals_record, gear_typestore
 
 STORAGES = ('mcap', 'sqlite3')
@@ -74,7 +74,7 @@ def replaceable_problem(out: Path) -> str | None:
     if extra:
         more = f' and {len(extra) - 1} more' if len(extra) > 1 else ''
         return f'{not_ours} (it also holds {extra[0][:80]!r}{more})'
-    if not topics <= set(ENCODER_TOPICS.values()):
+    if not topics <= set(RECORDED_ENCODER_TOPICS.values()):
         return f'{not_ours} (topics other than the encoder topics)'
     return None
 
@@ -157,7 +157,7 @@ def write_bag(out: str | Path, batches: Iterable[EncoderBatch], storage: str = '
     _check_replaceable(out, force, shown)
     store = gear_typestore()
     plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
-    counts = {topic: 0 for topic in ENCODER_TOPICS.values()}
+    counts = {topic: 0 for topic in RECORDED_ENCODER_TOPICS.values()}
     # A private (0700) directory beside out, on the same file system: the bag is written
     # at staging/<out.name> (the storage file is named after its directory) and renamed
     # into place when complete.
@@ -168,14 +168,14 @@ def write_bag(out: str | Path, batches: Iterable[EncoderBatch], storage: str = '
         tmp = staging / out.name
         with Writer(tmp, version=9, storage_plugin=plugin) as writer:
             conns = {enc: writer.add_connection(topic, ENCODER_INTERVALS, typestore=store)
-                     for enc, topic in ENCODER_TOPICS.items()}
+                     for enc, topic in RECORDED_ENCODER_TOPICS.items()}
             for batch in batches:
                 record = encoder_intervals_record(batch, store)
                 # Log time: when the batch is complete (its last edge), in rig time.
                 t_end = batch.stamp_s + float(np.sum(batch.intervals))
                 data = store.serialize_cdr(record, ENCODER_INTERVALS)
                 writer.write(conns[batch.encoder_id], int(round(t_end * 1e9)), data)
-                counts[ENCODER_TOPICS[batch.encoder_id]] += 1
+                counts[RECORDED_ENCODER_TOPICS[batch.encoder_id]] += 1
                 if progress is not None:
                     progress(len(batch.intervals))
         if _check_replaceable(out, force, shown):  # again: it may have changed meanwhile

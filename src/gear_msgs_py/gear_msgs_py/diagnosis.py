@@ -1,15 +1,28 @@
 """The ``DiagnosticArray`` the monitor publishes on ``/gear/diagnosis`` and ``/diagnostics``.
 
 Contract: one ``DiagnosticStatus`` per monitored gearbox, named
-``gear_te_monitor: <gearbox name>``, ``hardware_id`` the rig id, level OK (healthy), WARN
-(crack found), ERROR (input fault), STALE (no data or still collecting), a one-line message
-a person reads, and one ``KeyValue`` per number whose value is a plain number string
-(``nan`` where there is no value), keys as in ``CrackEstimate``.
+``gear_te_monitor: <gearbox name>`` (``gear_te_monitor: <gearbox name> (/rig_a)`` for a
+monitor in the namespace ``/rig_a``, so several rigs on the one absolute ``/diagnostics``
+stay apart: :func:`status_name`), ``hardware_id`` the rig id, level OK (healthy, or still
+collecting: "collecting 4/10 revolutions"), WARN (crack found), ERROR (input fault), STALE
+(no data: silence only), a one-line message a person reads, and one ``KeyValue`` per number
+whose value is a plain number string (``nan`` where there is no value), keys as in
+``CrackEstimate``.
+
+Levels follow diagnostic_msgs' convention: STALE is what diagnostic_aggregator gives an item
+that stopped reporting (its analyzers' ``timeout``), so a monitor that is collecting, i.e.
+working as it should, reports OK with its progress in the message.
+
+``/gear/diagnosis`` carries every KeyValue at each update; ``/diagnostics`` (the system-wide
+topic, read at about 1 Hz by the aggregator and rqt_robot_monitor, diagnostic_updater's
+default period) carries the same status with the :data:`ESSENTIAL_KEYS` only
+(:func:`essential_status`).
 """
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 import math
+import re
 from typing import TYPE_CHECKING, Any
 
 from gear_msgs_py.estimate import COLLECTING, CRACK, FAULT, HEALTHY, INT_KEYS, CrackEstimate
@@ -19,8 +32,34 @@ if TYPE_CHECKING:
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 LEVEL_NAMES = {OK: 'OK', WARN: 'WARN', ERROR: 'ERROR', STALE: 'STALE'}
-STATE_LEVEL = {HEALTHY: OK, CRACK: WARN, FAULT: ERROR, COLLECTING: STALE}
+STATE_LEVEL = {HEALTHY: OK, CRACK: WARN, FAULT: ERROR, COLLECTING: OK}
 STATUS_PREFIX = 'gear_te_monitor: '
+ESSENTIAL_KEYS = ('state', 'tooth_id', 'depth_ratio', 'depth_low', 'depth_high',
+                  'runner_up_tooth', 'tooth_confidence', 'revolutions', 'pinion_speed_rpm',
+                  'pulse_loss_fraction', 'lost_pulses', 'bad_messages', 'curves_ready')
+"""The KeyValues ``/diagnostics`` carries (the full set stays on ``/gear/diagnosis``)."""
+_NAMESPACED = re.compile(r'^(?P<gearbox>.*) \((?P<namespace>/[^()\s]+)\)$')
+
+
+def status_name(gearbox_name: str, namespace: str = '/', prefix: str = STATUS_PREFIX) -> str:
+    """The status name of a gearbox monitored in ``namespace`` (the node's namespace).
+
+    ``gear_te_monitor: <gearbox name>`` in the root namespace (the contract's name), and
+    ``gear_te_monitor: <gearbox name> (/rig_a)`` in ``/rig_a``. Other nodes of the suite
+    that report on ``/diagnostics`` pass their own ``prefix`` (``gear_encoder_bridge: ``).
+    """
+    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    return prefix + gearbox_name + (f' ({ns})' if ns else '')
+
+
+def essential_status(status: DiagnosticStatus) -> DiagnosticStatus:
+    """A copy of ``status`` with only the :data:`ESSENTIAL_KEYS` among its values."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    keep = set(ESSENTIAL_KEYS)
+    return DiagnosticStatus(level=status.level, name=status.name, message=status.message,
+                            hardware_id=status.hardware_id,
+                            values=[kv for kv in status.values if kv.key in keep])
 
 
 def number_string(value: float) -> str:
@@ -82,8 +121,8 @@ def summary_line(est: CrackEstimate, reason: str = '') -> str:
 
 
 def diagnosis_status(est: CrackEstimate, gearbox_name: str, hardware_id: str, message: str,
-                     level: int | None = None, extra: Mapping[str, float] | None = None
-                     ) -> DiagnosticStatus:
+                     level: int | None = None, extra: Mapping[str, float] | None = None,
+                     namespace: str = '/') -> DiagnosticStatus:
     """Build one ``diagnostic_msgs/DiagnosticStatus`` for a gearbox.
 
     Args:
@@ -93,6 +132,7 @@ def diagnosis_status(est: CrackEstimate, gearbox_name: str, hardware_id: str, me
         message: The one-line message (see :func:`summary_line`).
         level: Override of the level derived from ``est.state`` (e.g. STALE when silent).
         extra: More numbers (counters, speeds) to publish as ``KeyValue`` pairs.
+        namespace: The monitor's namespace, named in the status name (:func:`status_name`).
     """
     from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
@@ -101,7 +141,7 @@ def diagnosis_status(est: CrackEstimate, gearbox_name: str, hardware_id: str, me
         raise ValueError(f'level: {level!r} is not OK, WARN, ERROR or STALE')
     status = DiagnosticStatus()
     status.level = bytes([level])
-    status.name = STATUS_PREFIX + gearbox_name
+    status.name = status_name(gearbox_name, namespace)
     status.hardware_id = hardware_id
     status.message = message
     numbers = est.numbers()
@@ -126,8 +166,10 @@ def parse_status(status: Any) -> dict[str, Any]:
     """Parse a ``DiagnosticStatus`` (rclpy or rosbags, duck-typed) into a plain dict.
 
     Returns:
-        ``{'name', 'gearbox', 'hardware_id', 'level', 'message', 'values'}`` where
-        ``values`` maps each key to a float (int for the integer keys).
+        ``{'name', 'gearbox', 'namespace', 'hardware_id', 'level', 'message', 'values'}``
+        where ``namespace`` is the monitor's (``/`` in the root namespace, see
+        :func:`status_name`) and ``values`` maps each key to a float (int for the integer
+        keys).
 
     Raises:
         ValueError: If a value is not a plain number string.
@@ -142,8 +184,12 @@ def parse_status(status: Any) -> dict[str, Any]:
             raise ValueError(f'KeyValue {kv.key!r}: {kv.value!r} is not a number') from None
         values[kv.key] = int(number) if kv.key in INT_KEYS and math.isfinite(number) else number
     name = status.name
-    return {'name': name,
-            'gearbox': name[len(STATUS_PREFIX):] if name.startswith(STATUS_PREFIX) else name,
+    gearbox = name[len(STATUS_PREFIX):] if name.startswith(STATUS_PREFIX) else name
+    namespace = '/'
+    match = _NAMESPACED.match(gearbox)
+    if match:
+        gearbox, namespace = match['gearbox'], match['namespace']
+    return {'name': name, 'gearbox': gearbox, 'namespace': namespace,
             'hardware_id': status.hardware_id, 'level': level, 'message': status.message,
             'values': values}
 

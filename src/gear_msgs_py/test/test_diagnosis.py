@@ -5,11 +5,13 @@ import pytest
 
 from gear_msgs_py.diagnosis import (
     ERROR,
+    ESSENTIAL_KEYS,
     OK,
     STALE,
     WARN,
     diagnosis_array,
     diagnosis_status,
+    essential_status,
     estimate_from_status,
     number_string,
     parse_status,
@@ -49,7 +51,7 @@ def test_crack_message_below_resolution_and_beyond_the_curves():
 
 
 @pytest.mark.parametrize('state,level', [(HEALTHY, OK), (CRACK, WARN), (FAULT, ERROR),
-                                         (COLLECTING, STALE)])
+                                         (COLLECTING, OK)])
 def test_level_follows_state(state, level):
     est = CrackEstimate(state=state)
     st = diagnosis_status(est, 'rig A', 'rig-a', summary_line(est, 'lines mismatch'))
@@ -102,3 +104,40 @@ def test_non_numeric_keyvalue_is_reported():
     st = DiagnosticStatus(values=[KeyValue(key='tooth_id', value='fifteen')])
     with pytest.raises(ValueError, match='tooth_id'):
         parse_status(st)
+
+
+def test_collecting_is_ok_and_stale_is_only_asked_for():
+    # diagnostic_aggregator marks an item STALE when it stops reporting: a monitor that is
+    # collecting is working, so OK with its progress; STALE only by override (silence).
+    est = CrackEstimate(state=COLLECTING, revolutions=4)
+    st = diagnosis_status(est, 'g', 'h', 'collecting 4/10 revolutions')
+    assert parse_status(st)['level'] == OK
+    assert parse_status(st)['message'] == 'collecting 4/10 revolutions'
+
+
+@pytest.mark.parametrize('namespace,name,parsed_ns', [
+    ('/', 'gear_te_monitor: rig A', '/'), ('', 'gear_te_monitor: rig A', '/'),
+    ('/rig_a', 'gear_te_monitor: rig A (/rig_a)', '/rig_a'),
+    ('/plant/rig_b/', 'gear_te_monitor: rig A (/plant/rig_b)', '/plant/rig_b')])
+def test_status_name_names_the_namespace_and_parses_back(namespace, name, parsed_ns):
+    st = diagnosis_status(CRACKED, 'rig A', 'rig-a', 'x', namespace=namespace)
+    assert st.name == name
+    parsed = parse_status(st)
+    assert parsed['gearbox'] == 'rig A'
+    assert parsed['namespace'] == parsed_ns
+
+
+def test_essential_status_keeps_level_name_message_and_the_essential_keys():
+    st = diagnosis_status(CRACKED, 'g', 'h', summary_line(CRACKED), namespace='/rig_b',
+                          extra={'lost_pulses': 12, 'pulse_loss_fraction': 0.001,
+                                 'processing_ms_p95': 3.0, 'curves_ready': 1})
+    small = essential_status(st)
+    assert (small.level, small.name, small.message, small.hardware_id) == (
+        st.level, st.name, st.message, st.hardware_id)
+    keys = [kv.key for kv in small.values]
+    assert set(keys) <= set(ESSENTIAL_KEYS) and len(keys) < len(st.values) / 2
+    full = parse_status(st)['values']
+    for key in ('state', 'tooth_id', 'depth_ratio', 'revolutions', 'lost_pulses',
+                'curves_ready'):
+        assert parse_status(small)['values'][key] == full[key]
+    assert 'processing_ms_p95' not in keys and 'crest_factor' not in keys

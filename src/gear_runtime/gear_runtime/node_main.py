@@ -10,12 +10,13 @@ signal interrupts at once.
 from __future__ import annotations
 
 import atexit
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 import os
 from pathlib import Path
 import shutil
 import signal
 import stat
+import sys
 import tempfile
 import threading
 from types import FrameType
@@ -25,7 +26,13 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 import rclpy
 from rclpy.exceptions import InvalidParameterValueException, ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
+
+Parameters = Mapping[str, tuple[Any, ParameterDescriptor]]
+"""A node's parameter declarations: name -> (default value or ``Parameter.Type``,
+descriptor). The node declares them (:func:`declare_all`) and ``--help`` prints them
+(:func:`parameters_help`): one table, one source of truth."""
 
 
 def descriptor(description: str, *, read_only: bool = False,
@@ -40,6 +47,61 @@ def descriptor(description: str, *, read_only: bool = False,
         d.integer_range = [IntegerRange(
             from_value=int(int_range[0]), to_value=int(int_range[1]), step=1)]
     return d
+
+
+def declare_all(node: Any, parameters: Parameters) -> None:
+    """Declare every parameter of ``parameters`` on ``node``, in the table's order."""
+    for name, (default, desc) in parameters.items():
+        node.declare_parameter(name, default, desc)
+
+
+_TYPE_NAMES = {bool: 'bool', int: 'int', float: 'float', str: 'string'}
+
+
+def _type_name(default: Any) -> str:
+    """The ROS parameter type of a default (a value, or a ``Parameter.Type`` for none)."""
+    if isinstance(default, Parameter.Type):
+        return default.name.lower()
+    if isinstance(default, (list, tuple)):
+        inner = {_TYPE_NAMES.get(type(v), 'string') for v in default}
+        return f'{inner.pop() if len(inner) == 1 else "string"}_array'
+    return _TYPE_NAMES.get(type(default), type(default).__name__)
+
+
+def _range_text(desc: ParameterDescriptor) -> str:
+    """``[lo, hi]`` from a descriptor's float or integer range, '' when it has none."""
+    if desc.floating_point_range:
+        r = desc.floating_point_range[0]
+        return f'[{r.from_value:g}, {r.to_value:g}]'
+    if desc.integer_range:
+        r = desc.integer_range[0]
+        return f'[{r.from_value}, {r.to_value}]'
+    return ''
+
+
+def parameters_help(executable: str, summary: str, parameters: Parameters) -> str:
+    """The ``--help`` text of a node: usage, what it is, and every parameter.
+
+    One line per parameter: name, type, range (when it has one), default, then the
+    descriptor's description and whether it is read-only (set at start only).
+    """
+    lines = [f'usage: {executable} [--help] [--ros-args -p NAME:=VALUE ... '
+             f'--params-file FILE -r __ns:=/NAMESPACE ...]', '', summary.strip(), '',
+             'parameters (name, type, range, default: description):']
+    for name, (default, desc) in parameters.items():
+        default_text = 'none' if isinstance(default, Parameter.Type) else repr(default)
+        bits = [_type_name(default), _range_text(desc), f'default {default_text}']
+        note = ' (read-only: set at start)' if desc.read_only else ''
+        lines.append(f'  {name} ({", ".join(b for b in bits if b)}): {desc.description}{note}')
+    return '\n'.join(lines) + '\n'
+
+
+def wants_help(args: Sequence[str] | None) -> bool:
+    """Whether the command line (before any ``--ros-args``) asks for ``-h``/``--help``."""
+    argv = list(sys.argv[1:] if args is None else args)
+    if '--ros-args' in argv:
+        argv = argv[:argv.index('--ros-args')]
+    return '-h' in argv or '--help' in argv
 
 
 FASTDDS_WRITER_PROFILE = '''<?xml version="1.0" encoding="UTF-8" ?>
@@ -133,8 +195,12 @@ def one_line(err: BaseException) -> str:
 
 def run_node(factory: Callable[[], object], name: str,
              user_errors: tuple[type[BaseException], ...], args: list[str] | None = None,
-             fast_acks: bool = False, events: bool = False) -> int:
+             fast_acks: bool = False, events: bool = False,
+             parameters: Callable[[], Parameters] | None = None, summary: str = '') -> int:
     """Create, start and spin a node until it is done or stopped.
+
+    With ``-h``/``--help`` on the command line (before ``--ros-args``) nothing is started:
+    :func:`parameters_help` of ``parameters()`` is printed to stdout and the exit code is 0.
 
     Args:
         factory: Builds the node; it may have ``start()``, ``stop()``, ``done`` and
@@ -145,10 +211,15 @@ def run_node(factory: Callable[[], object], name: str,
         fast_acks: Apply :func:`use_fast_acknowledgements` first.
         events: Spin with rclpy's EventsExecutor (several times the message rate of the
             SingleThreadedExecutor on a busy subscription, ros-env.md).
+        parameters: Gives the node's parameter table (the one it declares) for ``--help``.
+        summary: What the node is, for ``--help``.
 
     Returns:
-        The process exit code: the node's, 2 for bad input, 0 after a signal.
+        The process exit code: the node's, 2 for bad input, 0 after a signal or ``--help``.
     """
+    if parameters is not None and wants_help(args):
+        sys.stdout.write(parameters_help(name, summary, parameters()))
+        return 0
     ack_note = use_fast_acknowledgements() if fast_acks else ''
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()

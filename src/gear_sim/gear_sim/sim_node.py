@@ -20,8 +20,8 @@ from rclpy.parameter import Parameter
 
 from gear_msgs_py.codecs import encoder_intervals_msg
 from gear_msgs_py.topics import ENCODER_QOS, ENCODER_TOPICS
-from gear_rig.rig import RigError, load_rig
-from gear_runtime.node_main import descriptor, run_node
+from gear_rig.rig import Rig, RigError, load_rig
+from gear_runtime.node_main import Parameters, declare_all, descriptor, run_node
 from gear_sim.encoder import CounterSettings, EncoderStream, SpeedDrift
 from gear_sim.scenario import MAX_SPEED_RPM, MIN_SPEED_RPM, Scenario, scenario_problem, scenario_rig
 
@@ -37,41 +37,56 @@ def _int(desc: str, lo: int, hi: int, read_only: bool = False) -> ParameterDescr
     return descriptor(desc, read_only=read_only, int_range=(lo, hi))
 
 
+RIG_PARAMETER = {'rig': ('', ParameterDescriptor(
+    description="rig YAML file; '' = the paper's Table 1 rig", read_only=True))}
+
+
+def sim_parameters(rig: Rig) -> Parameters:
+    """The sim's parameters after ``rig`` (their defaults and ranges come from the rig)."""
+    enc = rig.encoder
+    return {
+        'crack_tooth': (15, _int('cracked pinion tooth (1-based)', 1, rig.pinion.teeth)),
+        'crack_depth': (0.0, _float(
+            'crack depth ratio rho (model.md 2); 0 = healthy; changes at the next revolution',
+            0.0, 1.0)),
+        'speed_rpm': (float(rig.operation.pinion_speed_rpm), _float(
+            'pinion speed [rpm]; changes at the next revolution', MIN_SPEED_RPM,
+            MAX_SPEED_RPM)),
+        'power': (float(rig.operation.power), _float(
+            'transmitted power (load) [W]', 1.0, 1e7, read_only=True)),
+        'rate': (1.0, _float('playback rate: 1.0 = real time', 0.01, 1000.0)),
+        'seed': (0, _int('noise seed', 0, 2**31 - 1, read_only=True)),
+        'batch_size': (1800, _int('intervals per message', 1, 1_000_000, read_only=True)),
+        'clock_hz': (float(enc.clock_hz), _float(
+            'counter clock [Hz]; 0 = ideal timing (no quantisation or jitter)', 0.0, 10e9,
+            read_only=True)),
+        'clock_ppm': (float(enc.clock_ppm), _float(
+            'counter clock offset [ppm], unknown to the receiver', -1e4, 1e4, read_only=True)),
+        'jitter_s': (float(enc.jitter_s), _float(
+            'rms edge jitter [s]', 0.0, 1e-3, read_only=True)),
+        'speed_fluctuation': (0.0, _float(
+            'slow speed fluctuation amplitude, e.g. 0.02 for +-2 % (0 = none)', 0.0, 0.49,
+            read_only=True)),
+        'fluctuation_period_s': (10.0, _float(
+            'period of the speed fluctuation [s]', 0.1, 3600.0, read_only=True)),
+    }
+
+
+def _help_parameters() -> Parameters:
+    """The parameter table for ``--help`` (defaults of the default rig)."""
+    return {**RIG_PARAMETER, **sim_parameters(load_rig())}
+
+
 class SimNode(Node):
     """Thin node over :class:`gear_sim.encoder.EncoderStream`."""
 
     def __init__(self) -> None:
         super().__init__('sim')
-        self.declare_parameter('rig', '', ParameterDescriptor(
-            description="rig YAML file; '' = the paper's Table 1 rig", read_only=True))
+        declare_all(self, RIG_PARAMETER)
         rig_path = self.get_parameter('rig').value or None
         self.rig = load_rig(rig_path)
         enc = self.rig.encoder
-        n1 = self.rig.pinion.teeth
-        self.declare_parameter('crack_tooth', 15, _int('cracked pinion tooth (1-based)', 1, n1))
-        self.declare_parameter('crack_depth', 0.0, _float(
-            'crack depth ratio rho (model.md 2); 0 = healthy; changes at the next revolution',
-            0.0, 1.0))
-        self.declare_parameter('speed_rpm', float(self.rig.operation.pinion_speed_rpm), _float(
-            'pinion speed [rpm]; changes at the next revolution', MIN_SPEED_RPM, MAX_SPEED_RPM))
-        self.declare_parameter('power', float(self.rig.operation.power), _float(
-            'transmitted power (load) [W]', 1.0, 1e7, read_only=True))
-        self.declare_parameter('rate', 1.0, _float('playback rate: 1.0 = real time', 0.01, 1000.0))
-        self.declare_parameter('seed', 0, _int('noise seed', 0, 2**31 - 1, read_only=True))
-        self.declare_parameter('batch_size', 1800, _int(
-            'intervals per message', 1, 1_000_000, read_only=True))
-        self.declare_parameter('clock_hz', float(enc.clock_hz), _float(
-            'counter clock [Hz]; 0 = ideal timing (no quantisation or jitter)', 0.0, 10e9,
-            read_only=True))
-        self.declare_parameter('clock_ppm', float(enc.clock_ppm), _float(
-            'counter clock offset [ppm], unknown to the receiver', -1e4, 1e4, read_only=True))
-        self.declare_parameter('jitter_s', float(enc.jitter_s), _float(
-            'rms edge jitter [s]', 0.0, 1e-3, read_only=True))
-        self.declare_parameter('speed_fluctuation', 0.0, _float(
-            'slow speed fluctuation amplitude, e.g. 0.02 for +-2 % (0 = none)', 0.0, 0.49,
-            read_only=True))
-        self.declare_parameter('fluctuation_period_s', 10.0, _float(
-            'period of the speed fluctuation [s]', 0.1, 3600.0, read_only=True))
+        declare_all(self, sim_parameters(self.rig))
         p = {name: self.get_parameter(name).value for name in (
             'crack_tooth', 'crack_depth', 'speed_rpm', 'power', 'rate', 'seed', 'batch_size',
             'clock_hz', 'clock_ppm', 'jitter_s', 'speed_fluctuation', 'fluctuation_period_s')}
@@ -167,4 +182,6 @@ class SimNode(Node):
 
 def main(args: Sequence[str] | None = None) -> int:
     """Run the node until Ctrl-C (Jazzy idiom, :mod:`gear_runtime.node_main`)."""
-    return run_node(SimNode, 'sim', (RigError, ValueError, OSError), args)
+    return run_node(SimNode, 'sim', (RigError, ValueError, OSError), args,
+                    parameters=_help_parameters,
+                    summary=__doc__.split('\n\n')[0] + ' (defaults of the Table 1 rig)')

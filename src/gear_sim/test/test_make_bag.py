@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from gear_msgs_py.topics import ENCODER_TOPICS
+from gear_msgs_py.topics import RECORDED_ENCODER_TOPICS
 from gear_msgs_py.typestore import ENCODER_INTERVALS, deserialize_encoder_intervals
 from gear_sim.make_bag import main as make_bag
 
@@ -28,7 +28,7 @@ def read_rosbags(path):
 
     from gear_msgs_py.typestore import gear_typestore
 
-    out = {t: [] for t in ENCODER_TOPICS.values()}
+    out = {t: [] for t in RECORDED_ENCODER_TOPICS.values()}
     with AnyReader([Path(path)], default_typestore=gear_typestore()) as reader:
         for conn, _, raw in reader.messages():
             assert conn.msgtype == ENCODER_INTERVALS
@@ -38,7 +38,7 @@ def read_rosbags(path):
 
 def test_reads_back_with_rosbags(bag):
     msgs = read_rosbags(bag)
-    pinion, gear = msgs[ENCODER_TOPICS['pinion']], msgs[ENCODER_TOPICS['gear']]
+    pinion, gear = msgs[RECORDED_ENCODER_TOPICS['pinion']], msgs[RECORDED_ENCODER_TOPICS['gear']]
     assert len(pinion) == 3  # 3 revolutions of 3600 pinion pulses, one message each
     total_gear = sum(len(b.intervals) for b in gear)
     assert abs(total_gear - 3 * 3600 * 44 / 59) <= 3600  # gear lines per pinion rev: 2684.75
@@ -63,11 +63,11 @@ def test_reads_back_with_the_mcap_library(bag):
         assert schemas == {'gear_msgs/msg/EncoderIntervals'}
         counts = {summary.channels[c].topic: n
                   for c, n in summary.statistics.channel_message_counts.items()}
-        assert counts[ENCODER_TOPICS['pinion']] == 3
+        assert counts[RECORDED_ENCODER_TOPICS['pinion']] == 3
         n = 0
         for _, channel, message in reader.iter_messages():
             b = deserialize_encoder_intervals(message.data)
-            assert ENCODER_TOPICS[b.encoder_id] == channel.topic
+            assert RECORDED_ENCODER_TOPICS[b.encoder_id] == channel.topic
             n += 1
     assert n == sum(counts.values())
 
@@ -77,7 +77,7 @@ def test_sqlite3_storage(tmp_path):
     assert run(out, '--crack-depth', 0, '--revolutions', 2, '--storage', 'sqlite3') == 0
     assert list(out.glob('*.db3'))
     msgs = read_rosbags(out)
-    assert sum(len(b.intervals) for b in msgs[ENCODER_TOPICS['pinion']]) == 2 * 3600
+    assert sum(len(b.intervals) for b in msgs[RECORDED_ENCODER_TOPICS['pinion']]) == 2 * 3600
 
 
 def test_refuses_to_overwrite_without_force(bag, capsys):
@@ -91,7 +91,8 @@ def test_force_replaces(tmp_path):
     out = tmp_path / 'b'
     assert run(out, '--revolutions', 1) == 0
     assert run(out, '--revolutions', 2, '--force') == 0
-    assert sum(len(b.intervals) for b in read_rosbags(out)[ENCODER_TOPICS['pinion']]) == 7200
+    pinion = read_rosbags(out)[RECORDED_ENCODER_TOPICS['pinion']]
+    assert sum(len(b.intervals) for b in pinion) == 7200
 
 
 @pytest.mark.parametrize('args,needle', [
@@ -128,7 +129,7 @@ def test_malformed_rig_yaml_is_one_line(tmp_path, capsys):
 def test_dropped_pulses_leave_index_gaps(tmp_path):
     out = tmp_path / 'lossy'
     assert run(out, '--revolutions', 3, '--drop-pulses', 0.001, '--seed', 3) == 0
-    msgs = read_rosbags(out)[ENCODER_TOPICS['pinion']]
+    msgs = read_rosbags(out)[RECORDED_ENCODER_TOPICS['pinion']]
     got = sum(len(b.intervals) for b in msgs)
     lost = 3 * 3600 - got
     assert 0 < lost < 40  # 10.8 expected, Poisson

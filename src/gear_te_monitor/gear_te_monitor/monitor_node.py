@@ -1,12 +1,16 @@
 """``monitor`` node: live crack location and depth from the two shaft encoders.
 
-Subscribes ``/gear/encoder/pinion`` and ``/gear/encoder/gear``; publishes ``/gear/te_speed``
-(one per revolution), ``/gear/tsa``, ``/gear/moving_average``, ``/gear/crack`` and the
-``DiagnosticArray`` on ``/gear/diagnosis`` and ``/diagnostics`` (each update and at least
-once a second). All the processing is :class:`gear_te_monitor.pipeline.MonitorPipeline`,
-when to diagnose and publish is :class:`gear_te_monitor.update_policy.UpdatePolicy` and the depth
-curves come from :class:`gear_te_monitor.curves.CurvesLoader` (all ROS-free); this node only
-declares and validates parameters, converts messages, calls those and publishes.
+Subscribes ``/gear/encoder/pinion`` and ``/gear/encoder/gear``; publishes
+``/gear/te_speed`` (one per revolution), ``/gear/tsa``, ``/gear/moving_average``,
+``/gear/crack`` and the ``DiagnosticArray`` on ``/gear/diagnosis`` (every KeyValue, each
+update and at least once a second) and on ``/diagnostics`` (the same status with the
+essential KeyValues, once a second: diagnostic_updater's rate). The topic names are
+relative (gear_msgs_py.topics), so ``-r __ns:=/rig_a`` moves the whole monitor; its status
+name then ends in ``(/rig_a)``. All the processing is
+:class:`gear_te_monitor.pipeline.MonitorPipeline`, when to diagnose and publish is
+:class:`gear_te_monitor.update_policy.UpdatePolicy` and the depth curves come from
+:class:`gear_te_monitor.curves.CurvesLoader` (all ROS-free); this node only declares and
+validates parameters, converts messages, calls those and publishes.
 
 Operating point: the depth curves are simulated at the measured pinion speed (its bin,
 :mod:`gear_te_monitor.operating_point`) and at the load ``power_w`` (<= 0: the rig's
@@ -16,11 +20,12 @@ new operating point are requested in the background, and until they are ready th
 has no depth and says so ("depth: curves for 1500 rpm not ready yet"). Curves of another
 operating point are never inverted.
 
-States: COLLECTING ("k/N revolutions") until the TSA is full; HEALTHY or CRACK; FAULT with a
-reason for broken input, also when one encoder is silent for ``stale_timeout_s`` while the
-other runs ("gear encoder silent"); STALE when both are silent for ``stale_timeout_s``. The
-node keeps running in every case; bad messages are counted and reported, and an exception
-in the update path is logged once and published as FAULT "internal error: <reason>".
+States: COLLECTING ("collecting k/N revolutions", level OK) until the TSA is full; HEALTHY
+or CRACK; FAULT with a reason for broken input, also when one encoder is silent for
+``stale_timeout_s`` while the other runs ("gear encoder silent"); STALE when both are
+silent for ``stale_timeout_s``. The node keeps running in every case; bad messages are
+counted and reported, and an exception in the update path is logged once and published as
+FAULT "internal error: <reason>".
 """
 from __future__ import annotations
 
@@ -37,7 +42,7 @@ from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from gear_msgs_py.codecs import angle_signal_msg, encoder_batch_from_msg
-from gear_msgs_py.diagnosis import STALE, diagnosis_array, diagnosis_status
+from gear_msgs_py.diagnosis import STALE, diagnosis_array, diagnosis_status, essential_status
 from gear_msgs_py.estimate import COLLECTING, CrackEstimate, crack_estimate_msg
 from gear_msgs_py.topics import (
     CRACK_QOS,
@@ -56,7 +61,7 @@ from gear_msgs_py.topics import (
 )
 from gear_rig.rig import RigError, load_rig
 from gear_runtime.feedback import ConsumerFeedback
-from gear_runtime.node_main import descriptor, run_node
+from gear_runtime.node_main import Parameters, declare_all, descriptor, run_node
 from gear_te_monitor.curves import CurvesLoader, CurvesSpec
 from gear_te_monitor.estimator import IndicatorCurves
 from gear_te_monitor.operating_point import (
@@ -70,6 +75,8 @@ from gear_te_monitor.pipeline import Analysis, MonitorPipeline, MonitorSettings
 from gear_te_monitor.update_policy import HEARTBEAT_S, ErrorBoundary, UpdatePolicy
 
 MM_PER_M = 1e3
+DIAGNOSTICS_PERIOD_S = 1.0
+"""``/diagnostics`` period [s] (diagnostic_updater's default, ``diagnostic_updater.period``)."""
 SETTING_PARAMETERS = ('revolutions', 'update_every', 'indicator_max_order', 'detect_sigma',
                       'detect_rel', 'thresh_sigma', 'thresh_rel', 'max_pulse_loss',
                       'speed_ratio_tolerance', 'power_w')
@@ -86,6 +93,49 @@ def _int(desc: str, lo: int, hi: int, read_only: bool = False) -> ParameterDescr
     return descriptor(desc, read_only=read_only, int_range=(lo, hi))
 
 
+def monitor_parameters() -> Parameters:
+    """The monitor's parameters: name -> (default, descriptor), declared in this order."""
+    d = MonitorSettings()
+    return {
+        'rig': ('', ParameterDescriptor(
+            description="rig YAML file; '' = the paper's Table 1 rig", read_only=True)),
+        'revolutions': (d.revolutions, _int(
+            'revolutions averaged in the TSA (the paper: 10); a change restarts averaging',
+            1, 1000)),
+        'update_every': (d.update_every, _int(
+            'revolutions between diagnoses', 1, 1000)),
+        'indicator_max_order': (-1, _int(
+            'shaft orders kept for indicators and moving average; -1 = 4 N1, 0 = raw TSA',
+            -1, 100000)),
+        'detect_sigma': (d.detect_sigma, _float(
+            'crack detection threshold in MAD spreads of the moving average', 0.5, 100)),
+        'detect_rel': (d.detect_rel, _float(
+            'crack detection threshold relative to the moving-average baseline', 0.0, 10)),
+        'thresh_sigma': (d.thresh_sigma, _float(
+            'zone threshold in MAD spreads', 0.0, 100)),
+        'thresh_rel': (d.thresh_rel, _float(
+            'zone threshold relative to the peak height', 0.0, 1.0)),
+        'max_pulse_loss': (d.max_pulse_loss, _float(
+            'pulse-loss fraction above which the input is a FAULT', 0.0, 1.0)),
+        'speed_ratio_tolerance': (d.speed_ratio_tolerance, _float(
+            'allowed relative deviation of the speed ratio from N2/N1', 1e-4, 1.0)),
+        'power_w': (d.power_w, _float(
+            "transmitted power the depth curves are simulated at [W]; <= 0 = the rig's "
+            'operation.power; a change requests curves for the new load', -1.0, MAX_POWER_W)),
+        'max_update_hz': (20.0, _float(
+            'at most this many diagnoses a second (a replay faster than real time would '
+            'otherwise ask for one per revolution); 0 = no limit', 0.0, 1000.0)),
+        'stale_timeout_s': (1.0, _float(
+            'encoders silent this long -> STALE', 0.05, 3600)),
+        'curves_cache': ('', ParameterDescriptor(
+            description="directory of cached depth curves; '' = ~/.cache/gear_te_monitor",
+            read_only=True)),
+        'build_curves': (True, ParameterDescriptor(
+            description='simulate the depth curves in the background when not cached',
+            read_only=True)),
+    }
+
+
 class MonitorNode(Node):
     """Thin ROS face of :class:`MonitorPipeline`."""
 
@@ -96,43 +146,7 @@ class MonitorNode(Node):
         overrides); the executable passes none.
         """
         super().__init__('monitor', **node_kwargs)
-        d = MonitorSettings()
-        self.declare_parameter('rig', '', ParameterDescriptor(
-            description="rig YAML file; '' = the paper's Table 1 rig", read_only=True))
-        self.declare_parameter('revolutions', d.revolutions, _int(
-            'revolutions averaged in the TSA (the paper: 10); a change restarts averaging',
-            1, 1000))
-        self.declare_parameter('update_every', d.update_every, _int(
-            'revolutions between diagnoses', 1, 1000))
-        self.declare_parameter('indicator_max_order', -1, _int(
-            'shaft orders kept for indicators and moving average; -1 = 4 N1, 0 = raw TSA',
-            -1, 100000))
-        self.declare_parameter('detect_sigma', d.detect_sigma, _float(
-            'crack detection threshold in MAD spreads of the moving average', 0.5, 100))
-        self.declare_parameter('detect_rel', d.detect_rel, _float(
-            'crack detection threshold relative to the moving-average baseline', 0.0, 10))
-        self.declare_parameter('thresh_sigma', d.thresh_sigma, _float(
-            'zone threshold in MAD spreads', 0.0, 100))
-        self.declare_parameter('thresh_rel', d.thresh_rel, _float(
-            'zone threshold relative to the peak height', 0.0, 1.0))
-        self.declare_parameter('max_pulse_loss', d.max_pulse_loss, _float(
-            'pulse-loss fraction above which the input is a FAULT', 0.0, 1.0))
-        self.declare_parameter('speed_ratio_tolerance', d.speed_ratio_tolerance, _float(
-            'allowed relative deviation of the speed ratio from N2/N1', 1e-4, 1.0))
-        self.declare_parameter('power_w', d.power_w, _float(
-            "transmitted power the depth curves are simulated at [W]; <= 0 = the rig's "
-            'operation.power; a change requests curves for the new load', -1.0, MAX_POWER_W))
-        self.declare_parameter('max_update_hz', 20.0, _float(
-            'at most this many diagnoses a second (a replay faster than real time would '
-            'otherwise ask for one per revolution); 0 = no limit', 0.0, 1000.0))
-        self.declare_parameter('stale_timeout_s', 1.0, _float(
-            'encoders silent this long -> STALE', 0.05, 3600))
-        self.declare_parameter('curves_cache', '', ParameterDescriptor(
-            description="directory of cached depth curves; '' = ~/.cache/gear_te_monitor",
-            read_only=True))
-        self.declare_parameter('build_curves', True, ParameterDescriptor(
-            description='simulate the depth curves in the background when not cached',
-            read_only=True))
+        declare_all(self, monitor_parameters())
         self.rig = load_rig(self.get_parameter('rig').value or None)
         self.settings = self._settings_from({})
         self.pipeline = MonitorPipeline(self.rig, self.settings)
@@ -156,6 +170,8 @@ class MonitorNode(Node):
         self.feedback = ConsumerFeedback(self)
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_timer(0.05, self._on_timer)
+        self._last_status = None
+        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
 
         self._analysis = None
         self._message = f'collecting 0/{self.settings.revolutions} revolutions'
@@ -338,11 +354,22 @@ class MonitorNode(Node):
         except Exception:  # noqa: BLE001
             extra = {}
         status = diagnosis_status(est, self.rig.gearbox_name, self.rig.rig_id,
-                                  message or self._message, level=level, extra=extra)
-        arr = diagnosis_array([status], now)
-        self.pub_diag.publish(arr)
-        self.pub_diags.publish(arr)
+                                  message or self._message, level=level, extra=extra,
+                                  namespace=self.get_namespace())
+        self.pub_diag.publish(diagnosis_array([status], now))
+        self._last_status = status
         self.policy.published(time.monotonic())
+
+    def _publish_diagnostics(self) -> None:
+        """Once a second: the last status, its essential KeyValues only, on /diagnostics."""
+        if self._last_status is None:
+            return
+        try:
+            self.pub_diags.publish(diagnosis_array([essential_status(self._last_status)],
+                                                   self._now_s()))
+        except Exception as exc:  # noqa: BLE001 - a failing publication must not kill it
+            self.get_logger().error(f'/diagnostics not published: {type(exc).__name__}: '
+                                    f'{exc}', throttle_duration_sec=5.0)
 
     def _on_timer(self) -> None:
         """Every 50 ms: what the policy says (update, FAULT, STALE or heartbeat).
@@ -377,4 +404,5 @@ class MonitorNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the monitor until Ctrl-C (Jazzy idiom, :mod:`gear_runtime.node_main`)."""
-    return run_node(MonitorNode, 'monitor', (RigError, OSError), args, events=True)
+    return run_node(MonitorNode, 'monitor', (RigError, OSError), args, events=True,
+                    parameters=monitor_parameters, summary=__doc__.split('\n\n')[0])
