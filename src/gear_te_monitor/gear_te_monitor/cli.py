@@ -7,6 +7,8 @@
 * :func:`load_rig_or_fail`, :func:`curves_for`: the rig and its cached indicator curves,
   built with a progress bar on a cache miss, at an operating point (:func:`rig_at_or_fail`;
   ``--power`` / ``--speed-rpm``: :func:`add_operating_point_arguments`).
+* :func:`progress_bar`: a tqdm bar on a terminal, progress lines in a log
+  (:mod:`gear_te_monitor.progress`).
 * :func:`write_json`: NaN and infinities become ``null``; numpy scalars become numbers; the
   file is replaced atomically and its mode follows the umask. :class:`StagedJson` is its
   two-step form, for a CLI that puts several outputs in place together.
@@ -22,6 +24,8 @@ from pathlib import Path
 import sys
 import tempfile
 from typing import TYPE_CHECKING, NoReturn
+
+from gear_te_monitor.progress import LineProgress
 
 if TYPE_CHECKING:
     from tqdm import tqdm
@@ -193,13 +197,20 @@ def load_rig_or_fail(path: str | None) -> Rig:
         raise CliError(one_line(exc)) from None
 
 
-def progress_bar(total: int | None, desc: str, unit: str, enabled: bool | None) -> tqdm:
-    """A tqdm bar on stderr; ``enabled`` None = only when stderr is a terminal."""
+def progress_bar(total: int | None, desc: str, unit: str,
+                 enabled: bool | None) -> tqdm | LineProgress:
+    """Progress on stderr: a tqdm bar on a terminal, else log lines (``enabled`` None).
+
+    ``enabled`` None: a bar when stderr is a terminal, a :class:`LineProgress` (a line at the
+    start, every few seconds and at the end) when it is not (a log file, a CI job); True: a
+    bar; False: nothing (``--no-progress``).
+    """
     from tqdm import tqdm
 
-    disable = (not sys.stderr.isatty()) if enabled is None else not enabled
-    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, disable=disable,
-                leave=False, dynamic_ncols=True)
+    if enabled is None and not sys.stderr.isatty():
+        return LineProgress(total, desc, unit, sys.stderr)
+    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, disable=not enabled
+                if enabled is not None else False, leave=False, dynamic_ncols=True)
 
 
 def curves_for(rig: Rig, max_order: int, n_avg: int, cache_dir: str | None,
@@ -288,6 +299,11 @@ def umask() -> int:
     return mask
 
 
+def json_text(payload: dict) -> str:
+    """The JSON text of ``payload`` as the CLIs write it (:func:`json_safe`, indented)."""
+    return json.dumps(json_safe(payload), indent=2, allow_nan=False) + '\n'
+
+
 class StagedJson:
     """A JSON file written beside its destination, put in place only by :meth:`commit`.
 
@@ -304,7 +320,7 @@ class StagedJson:
         """
         dest = Path(path).expanduser()
         self.dest = dest
-        text = json.dumps(json_safe(payload), indent=2, allow_nan=False) + '\n'
+        text = json_text(payload)
         if dest.is_dir():
             raise CliError(f'{dest}: --json names a directory, expected a file')
         try:

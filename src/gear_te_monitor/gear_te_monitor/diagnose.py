@@ -5,6 +5,8 @@ Usage (contract)::
     diagnose BAG --json FILE [--figures DIR] [--rig FILE] [--revolutions N] [--power W]
              [--curves-cache DIR] [--no-progress]
 
+``--json -`` writes the JSON to stdout (the one-line result then goes to stderr).
+
 BAG is anything :func:`gear_io.sources.open_recording` reads: a rosbag2
 directory (mcap or sqlite3 storage), a bare ``.mcap`` file, or a CSV/NPZ DAQ export. Every
 batch goes through :class:`gear_te_monitor.pipeline.MonitorPipeline`, the live node's own
@@ -17,7 +19,9 @@ bar) and cached per operating point, then the final TSA is analysed: one pass ov
 
 Exit status and output:
 
-* 0: a diagnosis, state ``healthy`` or ``crack``; the JSON is written.
+* 0: a diagnosis, state ``healthy`` or ``crack``; the JSON is written and the result is
+  printed as one line (``crack on pinion tooth 15, depth ratio 0.81 (0.76-0.86)``) on
+  stdout, or on stderr with ``--json -``.
 * 2 with one line on stderr, the JSON written: the recording is readable but gives no
   diagnosis. State ``collecting``: too short (the line says how many complete revolutions it
   had and how many are needed); state ``fault``: broken input (mismatched encoder lines, a
@@ -36,6 +40,10 @@ directory and the JSON into a temporary file, and only then put in place. After 
 figures folder holds exactly this run's figures (an earlier run's figure this run does not
 draw is removed; files with other names are left alone), and every file's mode follows the
 umask.
+
+Progress goes to stderr: a bar on a terminal, else (a log, a CI job) a line at the start,
+every few seconds and at the end of the replay, of a curves simulation and of the figure
+writing (:mod:`gear_te_monitor.progress`); ``--no-progress`` silences both.
 
 JSON keys: the contract's (state, tooth_id, zone_start_deg, zone_end_deg, depth_ratio, depth,
 indicators, revolutions, pinion_speed_rpm; NaN written as null) plus ``operating_point``
@@ -69,6 +77,7 @@ from gear_te_monitor.cli import (
     add_operating_point_arguments,
     add_rig_argument,
     curves_for,
+    json_text,
     load_rig_or_fail,
     positive_int,
     progress_bar,
@@ -88,6 +97,8 @@ CurvesAt = Callable[['OperatingPoint'], 'tuple[IndicatorCurves, Path | None]']
 
 PROG = 'diagnose'
 DEFAULT_REVOLUTIONS = 10
+STDOUT = Path('-')
+"""``--json -``: the JSON goes to stdout."""
 
 
 def build_parser() -> Parser:
@@ -96,7 +107,9 @@ def build_parser() -> Parser:
                'write its diagnosis as JSON (and, with --figures, the paper\'s figures).')
     p.add_argument('bag', metavar='BAG',
                    help='rosbag2 directory (mcap or sqlite3), bare .mcap, or .csv/.npz DAQ file')
-    p.add_argument('--json', metavar='FILE', required=True, help='diagnosis JSON to write')
+    p.add_argument('--json', metavar='FILE', required=True,
+                   help='diagnosis JSON to write; - = stdout (the one-line result then goes '
+                        'to stderr)')
     p.add_argument('--figures', metavar='DIR', default=None,
                    help='write PNG figures (paper Figs 5-7, 9-11) into DIR')
     add_rig_argument(p)
@@ -105,7 +118,9 @@ def build_parser() -> Parser:
                         f'(default {DEFAULT_REVOLUTIONS})')
     add_operating_point_arguments(p, speed=False)
     add_cache_argument(p)
-    p.add_argument('--no-progress', action='store_true', help='no progress bar on stderr')
+    p.add_argument('--no-progress', action='store_true',
+                   help='no progress on stderr (default: a bar on a terminal, else a line '
+                        'every few seconds)')
     return p
 
 
@@ -205,7 +220,7 @@ def _inside(path: Path, root: Path) -> bool:
 def _check_outputs(bag: Path, json_path: Path, figures: Path | None) -> None:
     """Refuse any output inside the recording (or replacing it)."""
     for what, out in (('--json', json_path), ('--figures', figures)):
-        if out is None or not bag.exists():
+        if out is None or out == STDOUT or not bag.exists():
             continue
         if (bag.is_dir() and _inside(out, bag)) or out.resolve() == bag.resolve():
             raise CliError(f'{what} {out}: refusing to write into the recording {bag}')
@@ -316,6 +331,8 @@ def _run(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
     bag = Path(args.bag).expanduser()
     json_path = Path(args.json).expanduser()
+    to_stdout = json_path == STDOUT
+    where = 'stdout' if to_stdout else str(json_path)
     fig_dir = Path(args.figures).expanduser() if args.figures else None
     _check_outputs(bag, json_path, fig_dir)
     rig = load_rig_or_fail(args.rig)
@@ -342,7 +359,9 @@ def _run(args: argparse.Namespace) -> int:
         from gear_te_monitor.figures import StagedFigures
 
         try:
-            staged_figures = StagedFigures(fig_dir, run, rig, settings, curves)
+            with progress_bar(None, f'{PROG}: figures', 'figure', show) as bar:
+                staged_figures = StagedFigures(fig_dir, run, rig, settings, curves)
+                bar.update(len(staged_figures.names))
         except OSError as exc:
             raise CliError(f'{fig_dir}: cannot write the figures '
                            f'({exc.strerror or exc})') from None
@@ -350,7 +369,7 @@ def _run(args: argparse.Namespace) -> int:
         figures = staged_figures.paths if staged_figures is not None else []
         payload = diagnosis_json(run, rig, settings, rec.info, curves_path, figures)
         payload['timing_s']['total'] = time.perf_counter() - t_start
-        staged_json = StagedJson(json_path, payload)
+        staged_json = None if to_stdout else StagedJson(json_path, payload)
     except BaseException:
         if staged_figures is not None:
             staged_figures.discard()
@@ -359,26 +378,34 @@ def _run(args: argparse.Namespace) -> int:
         try:
             staged_figures.commit()
         except OSError as exc:
-            staged_json.discard()
+            if staged_json is not None:
+                staged_json.discard()
             staged_figures.discard()
             raise CliError(f'{fig_dir}: cannot write the figures '
                            f'({exc.strerror or exc})') from None
-    staged_json.commit()
+    if staged_json is not None:
+        staged_json.commit()
+    else:
+        sys.stdout.write(json_text(payload))
+        sys.stdout.flush()
     if state == 'collecting':
         print(f'{PROG}: {bag}: too short: {run.revolutions_complete} complete revolutions, '
               f'{settings.revolutions} needed (--revolutions {settings.revolutions}); state '
-              f'collecting written to {json_path}', file=sys.stderr)
+              f'collecting written to {where}', file=sys.stderr)
         return 2
     if state == 'fault':
-        print(f'{PROG}: {bag}: {run.analysis.message}; state fault written to {json_path}',
+        print(f'{PROG}: {bag}: {run.analysis.message}; state fault written to {where}',
               file=sys.stderr)
         return 2
     wanted = run.pipeline.operating_point()
     problem = speed_problem(wanted.pinion_speed_rpm) if wanted is not None else None
     if problem:
-        print(f'{PROG}: {bag}: {problem}: no depth; state {state} written to {json_path}',
+        print(f'{PROG}: {bag}: {problem}: no depth; state {state} written to {where}',
               file=sys.stderr)
         return 2
+    figs = f', {len(figures)} figures in {fig_dir}' if fig_dir is not None else ''
+    print(f'{run.analysis.message} (JSON {where}{figs})',
+          file=sys.stderr if to_stdout else sys.stdout)
     return 0
 
 

@@ -22,13 +22,13 @@ def cli_env() -> dict:
     return env
 
 
-def run_cli(module: str, *args, timeout: float = 300):
-    """Run ``python -m gear_te_monitor.<module> args`` in a subprocess."""
+def run_cli(module: str, *args, timeout: float = 300, env: dict | None = None):
+    """Run ``python -m gear_te_monitor.<module> args`` in a subprocess (``env``: more vars)."""
     import subprocess
 
     return subprocess.run([sys.executable, '-m', f'gear_te_monitor.{module}',
-                           *map(str, args)], capture_output=True, text=True, env=cli_env(),
-                          timeout=timeout)
+                           *map(str, args)], capture_output=True, text=True,
+                          env={**cli_env(), **(env or {})}, timeout=timeout)
 
 
 def one_line_error(result) -> str:

@@ -38,7 +38,8 @@ def cracked(bags, cli, curves_cache, tmp_path_factory):
     """Run diagnose (a subprocess, as a user runs it) on tooth 15, depth 0.8, 20 revolutions."""
     out = tmp_path_factory.mktemp('diag')
     result = cli('diagnose', bags('cracked'), '--json', out / 'd.json', '--figures',
-                 out / 'figs', '--curves-cache', curves_cache)
+                 out / 'figs', '--curves-cache', curves_cache,
+                 env={'GEAR_PROGRESS_PERIOD_S': '0'})  # a progress line at every update
     return result, out
 
 
@@ -46,10 +47,35 @@ def is_number(x):
     return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
-def test_cracked_recording_exit_0_silent(cracked):
-    result, _ = cracked
+def test_cracked_recording_exit_0_one_line_result_and_progress_lines(cracked):
+    result, out = cracked
     assert result.returncode == 0, result.stderr
-    assert result.stderr == ''  # stderr is not a terminal: no progress bar either
+    # The result as one line on stdout, as estimate_depth prints its own.
+    assert result.stdout.splitlines() == [
+        result.stdout.strip()], result.stdout
+    line = result.stdout.strip()
+    assert line.startswith('crack on pinion tooth 15, depth ratio 0.'), line
+    assert f'(JSON {out / "d.json"}, {len(FIGURES)} figures in {out / "figs"})' in line
+    # stderr is not a terminal: progress as plain lines (no bar, no carriage returns),
+    # for the replay and for the figure writing, each ending with its "done" line.
+    err = result.stderr.splitlines()
+    assert '\r' not in result.stderr and err, result.stderr
+    assert all(ln.startswith('diagnose: ') for ln in err), err
+    assert any(ln.startswith('diagnose: done, ') and ln.endswith(' s') for ln in err), err
+    assert f'diagnose: figures: done, {len(FIGURES)} figures' in '\n'.join(err), err
+
+
+def test_json_dash_writes_the_json_to_stdout_and_the_result_to_stderr(
+        bags, curves_cache, tmp_path, capsys):
+    bag = bags('cracked')
+    capsys.readouterr()
+    assert diagnose_main([bag, '--json', '-', '--curves-cache', curves_cache,
+                          '--no-progress']) == 0
+    got = capsys.readouterr()
+    data = json.loads(got.out)
+    assert CONTRACT_KEYS <= set(data) and data['state'] == 'crack' and data['tooth_id'] == 15
+    assert got.err.splitlines() == [f'{data["message"]} (JSON stdout)']
+    assert not (Path.cwd() / '-').exists()
 
 
 def test_cracked_recording_json_follows_the_contract(cracked):
@@ -121,7 +147,11 @@ def test_healthy_recording(bags, curves_cache, tmp_path, capsys):
     assert data['depth_ratio'] is None and all(v is None for v in data['depth'].values())
     assert all(is_number(v) for v in data['indicators'].values())
     assert len(list((tmp_path / 'f').glob('*.png'))) == len(FIGURES)
-    assert capsys.readouterr().err == ''
+    got = capsys.readouterr()
+    assert got.err == ''  # --no-progress
+    assert got.out.splitlines() == [f'{data["message"]} (JSON {out}, {len(FIGURES)} figures '
+                                    f'in {tmp_path / "f"})']
+    assert got.out.startswith('healthy: no localised fault over 10 revolutions')
 
 
 def test_fewer_revolutions_uses_the_last_n(bags, curves_cache, tmp_path):

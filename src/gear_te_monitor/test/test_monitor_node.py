@@ -8,7 +8,7 @@ import pytest
 pytest.importorskip('gear_msgs.msg', reason='gear_msgs is not built (run make build)')
 
 
-from gear_msgs_py.diagnosis import ERROR, STALE, WARN  # noqa: E402
+from gear_msgs_py.diagnosis import ERROR, OK, STALE, WARN  # noqa: E402
 
 
 def test_diagnosis_numbers_agree_with_crack_topic(processes, ros_node, diagnosis_log,
@@ -34,8 +34,10 @@ def test_diagnosis_numbers_agree_with_crack_topic(processes, ros_node, diagnosis
         return any(d['level'] == WARN and d['values']['curves_ready'] == 1 for d in diag)
 
     assert ros_node.spin_until(cracked, timeout=60), [d['message'] for d in diag[-5:]]
-    assert any('collecting' in d['message'] and '/10 revolutions' in d['message']
-               for d in diag), 'no COLLECTING k/N state before the first estimate'
+    collecting = [d for d in diag if d['message'].startswith('collecting')]
+    assert any('/10 revolutions' in d['message'] for d in collecting), \
+        'no COLLECTING k/N state before the first estimate'
+    assert all(d['level'] == OK for d in collecting)  # working, not STALE (silence only)
     processes.stop(sim)
     # Silent encoders: the monitor keeps publishing its last estimate (level STALE) and
     # /gear/crack holds the same estimate (latched).
