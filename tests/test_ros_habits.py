@@ -203,3 +203,30 @@ def test_two_rigs_on_one_domain_each_under_its_namespace(processes, ros_node, cu
         assert {'state', 'tooth_id', 'depth_ratio', 'revolutions'} <= set(diags[-1]['values'])
         updates = len(seen.diagnosis[ns]) - n0[ns]
         assert updates >= 2 * len(diags), (ns, updates, len(diags))
+
+
+def test_encoder_stamps_share_the_nodes_clock_and_rig_time_stays_in_rig_stamp(
+        processes, ros_node):
+    from gear_msgs.msg import EncoderIntervals
+
+    from gear_msgs_py.codecs import time_to_stamp
+    from gear_msgs_py.topics import ENCODER_QOS, ENCODER_TOPICS
+
+    got = []
+    ros_node.create_subscription(
+        EncoderIntervals, ENCODER_TOPICS['pinion'],
+        lambda m: got.append((time.time(), time_to_stamp(m.header.stamp),
+                              time_to_stamp(m.rig_stamp), float(sum(m.intervals)))),
+        ENCODER_QOS)
+    processes.node('gear_sim', 'sim', '--ros-args', '-p', 'rate:=2.0')
+    assert ros_node.spin_until(lambda: len(got) >= 20, timeout=60)
+    for received, header, _, _ in got:
+        # Wall time, like every other stamp (not 1970): published before it was received,
+        # and within a few seconds of it on a busy machine.
+        assert 0.0 <= received - header < 5.0, (received, header)
+    rig = [g[2] for g in got]
+    # Model time starts at 0 and is continuous: each batch starts where the last one ended
+    # (to the stamps' resolution: each is rounded to the nanosecond, +-0.5 ns).
+    assert 0.0 <= rig[0] < 60.0
+    for (_, _, t0, span), t1 in zip(got, rig[1:]):
+        assert t1 == pytest.approx(t0 + span, abs=1.01e-9)

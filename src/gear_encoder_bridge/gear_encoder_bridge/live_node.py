@@ -180,7 +180,9 @@ class LiveNode(Node):
     # ------------------------------------------------------------------ reading
     def _publish(self, batches: Iterable[EncoderBatch]) -> None:
         for b in batches:
-            self.publishers_[b.encoder_id].publish(encoder_intervals_msg(b))
+            # header.stamp: this node's clock; rig_stamp: the counter's time of the batch.
+            self.publishers_[b.encoder_id].publish(encoder_intervals_msg(
+                b, self.get_clock().now().nanoseconds * 1e-9))
         events = self.tracker.pop_events()
         for line in events:
             if line.split(': ', 1)[-1].startswith('first frame'):

@@ -258,7 +258,9 @@ class ReplayNode(Node):
         return 0
 
     def _publish(self, item: PlayItem) -> None:
-        self.publishers_[item.encoder_id].publish(encoder_intervals_msg(item.batch))
+        # header.stamp: this node's clock (wall or sim time); rig_stamp: the recorded time.
+        self.publishers_[item.encoder_id].publish(encoder_intervals_msg(
+            item.batch, self.get_clock().now().nanoseconds * 1e-9))
 
     def _acked(self, encoder_id: str, timeout_s: float) -> bool:
         return self.publishers_[encoder_id].wait_for_all_acked(Duration(seconds=timeout_s))

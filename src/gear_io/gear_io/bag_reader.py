@@ -35,6 +35,7 @@ from gear_msgs_py.batch import EncoderBatch
 from gear_msgs_py.typestore import (
     ENCODER_INTERVALS,
     deserialize_encoder_intervals,
+    first_release_text,
     gear_typestore,
     msg_definitions,
 )
@@ -55,15 +56,25 @@ def _normalise_msgdef(text: str) -> list[tuple[str, str]]:
     return fields
 
 
-def _check_msgdef(path: Path, topic: str, text: str | None) -> None:
-    """Reject a recorded EncoderIntervals definition that differs from gear_msgs' own."""
+def _check_msgdef(path: Path, topic: str, text: str | None) -> bool | None:
+    """Which EncoderIntervals definition a topic was recorded with; reject any other.
+
+    Returns:
+        False: gear_msgs' own; True: its first release (no ``rig_stamp``, rig time in
+        ``header.stamp``, :func:`gear_msgs_py.typestore.first_release_text`); None: the
+        recording holds no definition (each record is then decoded as either).
+    """
     if not text or not text.strip():
-        return
-    ours = _normalise_msgdef(msg_definitions()[ENCODER_INTERVALS])
+        return None
+    current = msg_definitions()[ENCODER_INTERVALS]
+    ours = _normalise_msgdef(current)
     theirs = _normalise_msgdef(text)
-    if theirs != ours:
-        raise fail(path, f'{topic}: the recorded {ENCODER_INTERVALS} definition differs from '
-                          f'gear_msgs ({theirs} != {ours})')
+    if theirs == ours:
+        return False
+    if theirs == _normalise_msgdef(first_release_text(current)):
+        return True
+    raise fail(path, f'{topic}: the recorded {ENCODER_INTERVALS} definition differs from '
+                      f'gear_msgs ({theirs} != {ours})')
 
 
 def _topics_line(topics: dict[str, str]) -> str:
@@ -72,10 +83,19 @@ def _topics_line(topics: dict[str, str]) -> str:
 
 
 def _decode(path: Path, topic: str, expected_id: str | None, index: int, raw: bytes,
-            store: Any) -> EncoderBatch:
-    """Decode one record strictly: readable CDR, a known encoder id, valid intervals."""
+            store: Any, first_release: bool | None = False) -> EncoderBatch:
+    """Decode one record strictly: readable CDR, a known encoder id, valid intervals.
+
+    ``first_release`` as :func:`_check_msgdef` found it: False the current definition, True
+    the first release's, None unknown (the current one, then the first release's).
+    """
     try:
-        batch = deserialize_encoder_intervals(raw, store)
+        try:
+            batch = deserialize_encoder_intervals(raw, store, bool(first_release))
+        except Exception:  # noqa: BLE001
+            if first_release is not None:
+                raise
+            batch = deserialize_encoder_intervals(raw, store, True)
     except Exception as exc:  # noqa: BLE001 - any decoder failure is a corrupt record
         raise fail(path, f'{topic} message {index}: cannot decode {ENCODER_INTERVALS} '
                           f'({one_line(exc)})') from None
@@ -114,6 +134,7 @@ class _BagRecording(RecordingBase):
         self._store = gear_typestore()
         self._wanted = set(topics) if topics else None
         self._topic_ids: dict[str, str] = {}      # topic -> encoder id
+        self._first_release: dict[str, bool | None] = {}  # topic -> _check_msgdef's answer
         self._counts: dict[str, int] = {}         # encoder id -> records
         self._firsts: list[float] = []            # stamps of each topic's first record
         try:
@@ -139,7 +160,8 @@ class _BagRecording(RecordingBase):
         """Register an encoder topic from its first record (None: no records) and count."""
         if first is None:
             return
-        batch = _decode(self.path, topic, None, 0, first, self._store)
+        batch = _decode(self.path, topic, None, 0, first, self._store,
+                        self._first_release.get(topic, False))
         other = [t for t, e in self._topic_ids.items() if e == batch.encoder_id]
         if other:
             raise fail(self.path, f'topics {other[0]} and {topic} both carry encoder '
@@ -174,7 +196,8 @@ class _BagRecording(RecordingBase):
             with closing(self._records()) as records:
                 for topic, raw in records:
                     eid = self._topic_ids[topic]
-                    batch = _decode(self.path, topic, eid, seen[topic], raw, self._store)
+                    batch = _decode(self.path, topic, eid, seen[topic], raw, self._store,
+                                    self._first_release.get(topic, False))
                     seen[topic] += 1
                     if batch.stamp_s in window:
                         yield eid, batch
@@ -213,7 +236,8 @@ class Rosbag2Recording(_BagRecording):
                 raise self._no_encoder_topics(all_topics, '')
             storage = _storage_identifier(self.path)
             for conn in conns:
-                _check_msgdef(self.path, conn.topic, conn.msgdef.data if conn.msgdef else None)
+                self._first_release[conn.topic] = _check_msgdef(
+                    self.path, conn.topic, conn.msgdef.data if conn.msgdef else None)
                 first = next(iter(reader.messages(connections=[conn])), None)
                 self._add_topic(conn.topic, None if first is None else first[2], conn.msgcount)
             self.info = self._info(all_topics, storage,
@@ -266,8 +290,9 @@ class McapRecording(_BagRecording):
                 raise self._no_encoder_topics(all_topics, ' (cdr)')
             for ch in enc:
                 schema = schemas[ch.schema_id]
-                if schema.encoding == 'ros2msg':
+                self._first_release[ch.topic] = (
                     _check_msgdef(path, ch.topic, schema.data.decode('utf-8', 'replace'))
+                    if schema.encoding == 'ros2msg' else None)
             stats = summary.statistics
             for ch in enc:
                 first = next(iter(reader.iter_messages(topics=[ch.topic])), None)

@@ -11,6 +11,7 @@ import numpy as np
 from gear_msgs_py.batch import EncoderBatch
 from gear_msgs_py.typestore import (
     ENCODER_INTERVALS,
+    first_release_text,
     gear_typestore,
     msg_definitions,
     serialize_encoder_intervals,
@@ -69,32 +70,54 @@ def write_rosbag2(path: Path, batches, storage: str = 'mcap', extra_topics=()) -
     return path
 
 
-def full_msgdef() -> str:
-    """EncoderIntervals' definition with its dependencies, as ``ros2 bag record`` stores it."""
+def full_msgdef(first_release: bool = False) -> str:
+    """EncoderIntervals' definition with its dependencies, as ``ros2 bag record`` stores it.
+
+    ``first_release``: the definition before ``rig_stamp`` was appended.
+    """
     sep = '=' * 80
     header = ('builtin_interfaces/Time stamp\nstring frame_id\n')
     time = 'int32 sec\nuint32 nanosec\n'
-    return (f'{msg_definitions()[ENCODER_INTERVALS]}\n{sep}\nMSG: std_msgs/Header\n{header}'
+    text = msg_definitions()[ENCODER_INTERVALS]
+    if first_release:
+        text = first_release_text(text)
+    return (f'{text}\n{sep}\nMSG: std_msgs/Header\n{header}'
             f'{sep}\nMSG: builtin_interfaces/Time\n{time}')
 
 
-def write_mcap_ros2(path: Path, batches, extra_topics=()) -> Path:
-    """Write a bare ROS 2 ``.mcap`` with the independent mcap_ros2 writer."""
+WALL_S = 1.7e9
+"""A wall-clock time [s] the recorder's header stamps start at (rig time starts at 0)."""
+
+
+def _time(stamp_s: float) -> dict:
+    """``builtin_interfaces/Time`` as the mcap_ros2 writer takes it."""
+    sec = int(stamp_s)
+    nsec = int(round((stamp_s - sec) * 1e9))
+    if nsec >= 1_000_000_000:
+        sec, nsec = sec + 1, nsec - 1_000_000_000
+    return {'sec': sec, 'nanosec': nsec}
+
+
+def write_mcap_ros2(path: Path, batches, extra_topics=(), first_release: bool = False) -> Path:
+    """Write a bare ROS 2 ``.mcap`` with the independent mcap_ros2 writer.
+
+    As ``ros2 bag record`` of a live rig stores it: header stamps in wall time
+    (:data:`WALL_S` on), the rig time in ``rig_stamp``; ``first_release``: the definition
+    of the first release, with the rig time in the header stamps.
+    """
     from mcap_ros2.writer import Writer
 
     with path.open('wb') as f:
         writer = Writer(f)
-        schema = writer.register_msgdef(ENCODER_INTERVALS, full_msgdef())
+        schema = writer.register_msgdef(ENCODER_INTERVALS, full_msgdef(first_release))
         for b in sorted(batches, key=log_time_ns):
-            sec = int(b.stamp_s)
-            nsec = int(round((b.stamp_s - sec) * 1e9))
-            if nsec >= 1_000_000_000:
-                sec, nsec = sec + 1, nsec - 1_000_000_000
-            msg = {'header': {'stamp': {'sec': sec, 'nanosec': nsec},
+            msg = {'header': {'stamp': _time(b.stamp_s + (0.0 if first_release else WALL_S)),
                               'frame_id': b.frame_id},
                    'encoder_id': b.encoder_id, 'pulses_per_rev': b.pulses_per_rev,
                    'first_pulse_index': b.first_pulse_index,
                    'intervals': b.intervals.tolist()}
+            if not first_release:
+                msg['rig_stamp'] = _time(b.stamp_s)
             writer.write_message(f'/gear/encoder/{b.encoder_id}', schema, msg,
                                  log_time=log_time_ns(b))
         if extra_topics:

@@ -67,6 +67,25 @@ def test_mcap_ros2_writer_round_trip(tmp_path, batches):
     assert_same_batches(list(rec), in_log_order(batches))
 
 
+def test_first_release_recording_keeps_its_rig_time_in_the_header(tmp_path, batches):
+    # Recorded before rig_stamp was appended to EncoderIntervals: still read, rig time from
+    # header.stamp; the wall-clock header stamps of a current recording are not used.
+    old = open_recording(write_mcap_ros2(tmp_path / 'v1.mcap', batches, first_release=True))
+    assert_same_batches(list(old), in_log_order(batches))
+    new = open_recording(write_mcap_ros2(tmp_path / 'v2.mcap', batches))
+    assert_same_batches(list(new), in_log_order(batches))
+
+
+def test_a_definition_that_is_neither_release_is_refused(tmp_path, batches):
+    from gear_io.sources import RecordingError
+
+    path = write_mcap_ros2(tmp_path / 'v1.mcap', batches, first_release=True)
+    data = path.read_bytes().replace(b'float64[] intervals', b'float32[] intervals')
+    (tmp_path / 'odd.mcap').write_bytes(data)
+    with pytest.raises(RecordingError, match='definition differs from gear_msgs'):
+        open_recording(tmp_path / 'odd.mcap')
+
+
 def test_rosbag2_mcap_file_opened_bare(tmp_path, batches):
     bag = write_rosbag2(tmp_path / 'bag', batches, 'mcap')
     (mcap_file,) = bag.glob('*.mcap')

@@ -78,8 +78,15 @@ def _float64_field(values: np.ndarray) -> array:
     return array('d', values.tobytes())
 
 
-def encoder_intervals_msg(batch: EncoderBatch) -> EncoderIntervals:
-    """Build a ``gear_msgs/EncoderIntervals`` from an :class:`EncoderBatch` (strict)."""
+def encoder_intervals_msg(batch: EncoderBatch, stamp_s: float | None = None
+                          ) -> EncoderIntervals:
+    """Build a ``gear_msgs/EncoderIntervals`` from an :class:`EncoderBatch` (strict).
+
+    ``rig_stamp`` is the batch's rig time (``batch.stamp_s``, the time base of its
+    intervals); ``header.stamp`` is ``stamp_s``, the publisher's clock [s] (wall or sim
+    time, ``node.get_clock()``), so encoder stamps share the time base of every other
+    topic. ``stamp_s`` None puts the rig time in both (a recording in rig time).
+    """
     from gear_msgs.msg import EncoderIntervals
 
     intervals = check_float64(batch.intervals, 'intervals', positive=True)
@@ -90,7 +97,8 @@ def encoder_intervals_msg(batch: EncoderBatch) -> EncoderIntervals:
     if not 0 <= int(batch.first_pulse_index) < 2**64:
         raise ValueError(f'first_pulse_index: {batch.first_pulse_index!r} must be >= 0')
     msg = EncoderIntervals()
-    msg.header.stamp = stamp_to_time(batch.stamp_s)
+    msg.header.stamp = stamp_to_time(batch.stamp_s if stamp_s is None else stamp_s)
+    msg.rig_stamp = stamp_to_time(batch.stamp_s)
     msg.header.frame_id = batch.frame_id or f'{batch.encoder_id}_encoder'
     msg.encoder_id = batch.encoder_id
     msg.pulses_per_rev = int(batch.pulses_per_rev)
@@ -102,13 +110,17 @@ def encoder_intervals_msg(batch: EncoderBatch) -> EncoderIntervals:
 def encoder_batch_from_msg(msg: Any) -> EncoderBatch:
     """View a received ``EncoderIntervals`` (rclpy or rosbags) as an :class:`EncoderBatch`.
 
-    The intervals are a zero-copy float64 view; their values are not checked here.
+    The batch's ``stamp_s`` is the rig time: ``rig_stamp``, or ``header.stamp`` for a
+    message of the first release (recorded before ``rig_stamp`` existed, whose header held
+    the rig time). The intervals are a zero-copy float64 view; their values are not checked
+    here.
     """
+    rig_stamp = getattr(msg, 'rig_stamp', None)
     return EncoderBatch(
         encoder_id=msg.encoder_id,
         pulses_per_rev=int(msg.pulses_per_rev),
         first_pulse_index=int(msg.first_pulse_index),
-        stamp_s=time_to_stamp(msg.header.stamp),
+        stamp_s=time_to_stamp(msg.header.stamp if rig_stamp is None else rig_stamp),
         intervals=np.frombuffer(msg.intervals, dtype=np.float64),
         frame_id=msg.header.frame_id)
 

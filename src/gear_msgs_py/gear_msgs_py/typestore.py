@@ -20,6 +20,10 @@ if TYPE_CHECKING:
 
 GEAR_MSG_TYPES = ('EncoderIntervals', 'AngleSignal', 'CrackEstimate')
 ENCODER_INTERVALS = 'gear_msgs/msg/EncoderIntervals'
+ENCODER_INTERVALS_V1 = 'gear_msgs/msg/EncoderIntervalsV1'
+"""The first release's EncoderIntervals (no ``rig_stamp``: rig time in ``header.stamp``),
+registered under this name to decode recordings made with it (:func:`first_release_text`)."""
+RIG_STAMP_FIELD = 'builtin_interfaces/Time rig_stamp'
 ANGLE_SIGNAL = 'gear_msgs/msg/AngleSignal'
 CRACK_ESTIMATE = 'gear_msgs/msg/CrackEstimate'
 
@@ -51,6 +55,17 @@ def msg_definitions() -> dict[str, str]:
     return {f'gear_msgs/msg/{name}': (d / f'{name}.msg').read_text() for name in GEAR_MSG_TYPES}
 
 
+def first_release_text(text: str) -> str:
+    """The first release's EncoderIntervals definition: ``text`` up to ``rig_stamp``.
+
+    Derived from the current ``.msg`` (fields are only ever appended), so the ``.msg`` file
+    stays the one source of truth.
+    """
+    lines = text.splitlines()
+    cut = next(i for i, ln in enumerate(lines) if ln.startswith(RIG_STAMP_FIELD))
+    return '\n'.join(lines[:cut]) + '\n'
+
+
 @lru_cache(maxsize=1)
 def gear_typestore() -> Typestore:
     """The ROS 2 Jazzy typestore of rosbags with the gear_msgs types registered."""
@@ -60,6 +75,8 @@ def gear_typestore() -> Typestore:
     types = {}
     for name, text in msg_definitions().items():
         types.update(get_types_from_msg(text, name))
+    types.update(get_types_from_msg(
+        first_release_text(msg_definitions()[ENCODER_INTERVALS]), ENCODER_INTERVALS_V1))
     store.register(types)
     return store
 
@@ -84,7 +101,8 @@ def encoder_intervals_record(batch: EncoderBatch, store: Typestore | None = None
     return store.types[ENCODER_INTERVALS](
         header=_header(store, batch.stamp_s, batch.frame_id or f'{batch.encoder_id}_encoder'),
         encoder_id=batch.encoder_id, pulses_per_rev=int(batch.pulses_per_rev),
-        first_pulse_index=int(batch.first_pulse_index), intervals=intervals)
+        first_pulse_index=int(batch.first_pulse_index), intervals=intervals,
+        rig_stamp=_time(store, batch.stamp_s))
 
 
 def serialize_encoder_intervals(batch: EncoderBatch, store: Typestore | None = None) -> bytes:
@@ -113,13 +131,18 @@ def deserialize_cdr(data: bytes, typename: str, store: Typestore | None = None) 
         raise
 
 
-def deserialize_encoder_intervals(data: bytes, store: Typestore | None = None
-                                  ) -> EncoderBatch:
-    """Decode CDR bytes of an ``EncoderIntervals`` into an :class:`EncoderBatch`."""
+def deserialize_encoder_intervals(data: bytes, store: Typestore | None = None,
+                                  first_release: bool = False) -> EncoderBatch:
+    """Decode CDR bytes of an ``EncoderIntervals`` into an :class:`EncoderBatch`.
+
+    ``first_release``: the bytes follow the first release's definition (no ``rig_stamp``;
+    the rig time is ``header.stamp``), as recordings made with it do.
+    """
     from gear_msgs_py.codecs import encoder_batch_from_msg
 
     store = store or gear_typestore()
-    msg = deserialize_cdr(data, ENCODER_INTERVALS, store)
+    msg = deserialize_cdr(data, ENCODER_INTERVALS_V1 if first_release else ENCODER_INTERVALS,
+                          store)
     batch = encoder_batch_from_msg(msg)
     return EncoderBatch(batch.encoder_id, batch.pulses_per_rev, batch.first_pulse_index,
                         batch.stamp_s, np.asarray(batch.intervals, dtype=np.float64),

@@ -100,3 +100,15 @@ def test_angle_signal_may_mark_missing_samples_with_nan_but_never_inf():
     with pytest.raises(ValueError, match=r'values\[1\]'):
         angle_signal_msg('te_speed', 'mm/s', np.array([0.0, np.inf]), 0.0, 0.1, 1, 0.0,
                          allow_nan=True)
+
+
+def test_header_stamp_is_the_publishers_clock_and_rig_stamp_the_rig_time():
+    wall = 1_765_800_000.25  # the publisher's clock (wall time), 2025
+    msg = encoder_intervals_msg(batch(np.full(4, 1e-5)), stamp_s=wall)
+    assert time_to_stamp(msg.header.stamp) == pytest.approx(wall, abs=1e-6)
+    assert time_to_stamp(msg.rig_stamp) == pytest.approx(12.345678901, abs=1e-9)
+    # The receiver's batch lives in rig time, the time base of its intervals.
+    assert encoder_batch_from_msg(msg).stamp_s == pytest.approx(12.345678901, abs=1e-9)
+    # No publisher clock given (a recording written in rig time): rig time in both.
+    rec = encoder_intervals_msg(batch(np.full(4, 1e-5)))
+    assert time_to_stamp(rec.header.stamp) == time_to_stamp(rec.rig_stamp)

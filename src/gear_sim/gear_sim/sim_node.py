@@ -166,7 +166,9 @@ class SimNode(Node):
             batch, t_end = self._pending
             if t_end > horizon:
                 break
-            self.pubs[batch.encoder_id].publish(encoder_intervals_msg(batch))
+            # header.stamp: this node's clock (wall or sim time); rig_stamp: model time.
+            self.pubs[batch.encoder_id].publish(encoder_intervals_msg(
+                batch, self.get_clock().now().nanoseconds * 1e-9))
             self._published += len(batch.intervals)
             self._pending = None
             if time.monotonic() > deadline:
