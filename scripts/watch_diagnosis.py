@@ -1,7 +1,9 @@
 """Print /gear/diagnosis to the terminal as it updates (used by `make demo`).
 
-Usage: watch_diagnosis.py [--seconds S] [--until-crack]. One line when the level or the
-tooth changes, and at most one line a second otherwise. Exits 0 after ``S`` seconds or on
+Usage: watch_diagnosis.py [--seconds S] [--until-crack] [--namespace NS]. One line when the
+level or the tooth changes, and at most one line a second otherwise. ``--namespace /rig_a``
+follows the monitor of that rig (``/rig_a/gear/diagnosis``). COLLECTING shows as OK
+("collecting 4/10 revolutions"); STALE means silence. Exits 0 after ``S`` seconds or on
 Ctrl-C; with ``--until-crack`` it exits as soon as a crack with a depth estimate is shown.
 """
 import argparse
@@ -14,7 +16,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 
 from gear_msgs_py.diagnosis import LEVEL_NAMES, parse_status
-from gear_msgs_py.topics import DIAGNOSIS_QOS, DIAGNOSIS_TOPIC
+from gear_msgs_py.topics import DIAGNOSIS_QOS, DIAGNOSIS_TOPIC, resolved
 
 
 def line(status: dict, t: float) -> str:
@@ -31,8 +33,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--seconds', type=float, default=0.0, help='stop after S s (0: Ctrl-C)')
     ap.add_argument('--until-crack', action='store_true')
+    ap.add_argument('--namespace', default='/', help="the rig's namespace (default: /)")
     args = ap.parse_args()
-    rclpy.init()
+    rclpy.init(args=[])
     node = rclpy.create_node('watch_diagnosis')
     t0 = time.monotonic()
     state = {'last': None, 'printed': 0.0, 'done': False}
@@ -50,7 +53,8 @@ def main() -> int:
             if args.until_crack and status['level'] == 1 and math.isfinite(depth):
                 state['done'] = True
 
-    node.create_subscription(DiagnosticArray, DIAGNOSIS_TOPIC, on_array, DIAGNOSIS_QOS)
+    node.create_subscription(DiagnosticArray, resolved(DIAGNOSIS_TOPIC, args.namespace),
+                             on_array, DIAGNOSIS_QOS)
     try:
         while rclpy.ok() and not state['done']:
             rclpy.spin_once(node, timeout_sec=0.1)

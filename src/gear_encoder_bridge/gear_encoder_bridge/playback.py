@@ -5,7 +5,7 @@
 acknowledgement window) and hands it to a publish callback. The ``replay`` node supplies
 the callbacks (publisher, graph queries, logger) and runs the player in a thread.
 
-Offsets select batches by header stamp (see :meth:`sources.Recording.batches`). Batches are
+Offsets select batches by rig stamp (see :meth:`sources.Recording.batches`). Batches are
 played whole; their original ``first_pulse_index`` is kept, so edge ``k`` stays at shaft
 angle ``k mod pulses_per_rev`` even when playback starts mid-recording.
 

@@ -23,7 +23,7 @@ acknowledged all of them. It also waits, before the first message, until each to
 ``wait_for_subscribers`` matched subscriptions (default 1), and at the end until everything
 published is acknowledged, so nothing is lost to discovery or to the writer going away.
 At ``rate`` 0 this acknowledgement window is the only limit: the replay runs as fast as the
-transport delivers into the subscribers. At ``rate`` > 0 it is paced by the header stamps and
+transport delivers into the subscribers. At ``rate`` > 0 it is paced by the rig stamps and
 the window only slows it if a subscriber falls behind.
 
 DDS acknowledges a sample once it is in the subscriber's history, not once the application
@@ -80,7 +80,7 @@ PARAMETERS = {
         'file (.csv with encoder,interval_s or encoder,counts rows; .npz with pinion and gear '
         'interval arrays)', read_only=True)),
     'rate': (1.0, _descriptor(
-        'Playback speed: 1.0 = recorded speed (header stamps), N = N times faster, 0 = as '
+        'Playback speed: 1.0 = recorded speed (rig stamps), N = N times faster, 0 = as '
         'fast as the subscribers acknowledge, without loss', float_range=(0.0, MAX_RATE))),
     'loop': (False, _descriptor(
         'Replay the window endlessly; the window is cut to whole pinion revolutions so '

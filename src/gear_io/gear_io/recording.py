@@ -50,7 +50,7 @@ class RecordingInfo:
             encoder streams as ``daq:<encoder_id>``).
         encoder_topics: Encoder id -> the topic (or DAQ stream) that carries it.
         message_counts: Encoder id -> number of batches.
-        start_s: Header stamp of the earliest batch [s] (offsets count from here).
+        start_s: Rig stamp of the earliest batch [s] (offsets count from here).
         duration_s: Time span of the recording [s]: container log times for bags, the
             stream length for DAQ files.
         interval_dtype: The numpy type the intervals were stored in (``float64`` for bags
@@ -184,7 +184,7 @@ def one_line(exc: BaseException) -> str:
 
 
 class Window:
-    """Header-stamp window [start_s + start_offset, start_s + end_offset)."""
+    """Rig-stamp window [start_s + start_offset, start_s + end_offset)."""
 
     def __init__(self, info: RecordingInfo, start_offset_s: float,
                  end_offset_s: float) -> None:
