@@ -1,5 +1,9 @@
 """The ``main()`` shared by the suite's nodes (Jazzy idiom, graceful stop), and descriptors.
 
+Each node's parameters are one table (:data:`Parameters`: name -> (default, descriptor)):
+the node declares it (:func:`declare_all`) and ``--help`` prints it (:func:`parameters_help`,
+via :func:`run_node`), so the help text cannot drift from the declarations.
+
 The Jazzy idiom (``rclpy.init``; ``try: spin`` / ``except (KeyboardInterrupt,
 ExternalShutdownException)`` / ``finally: destroy_node(); rclpy.try_shutdown()``) is kept, with
 one refinement: SIGINT and SIGTERM first ask the node to stop (its worker thread finishes the
