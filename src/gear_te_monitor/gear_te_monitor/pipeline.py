@@ -31,6 +31,14 @@ from gear_msgs_py.estimate import (
     HEALTHY,
     CrackEstimate,
 )
+from gear_te_monitor.detection import (
+    DETECT_FALSE_ALARM,
+    DETECT_REVOLUTIONS,
+    Detection,
+    OrderAccumulator,
+    crack_decision,
+    long_detection,
+)
 from gear_te_monitor.estimator import RATIO_KEYS, DepthEstimate, IndicatorCurves, estimate_depth
 from gear_te_monitor.indicators import INDICATOR_KEYS, indicators
 from gear_te_monitor.localiser import (
@@ -94,6 +102,9 @@ class MonitorSettings:
             (FM0, FM4, NA4, M6A, M8A, kurtosis, RMS; reported, not used for the estimate).
         power_w: Transmitted power [W] the depth curves are simulated at; <= 0 = the rig's
             ``operation.power`` (:func:`gear_te_monitor.operating_point.resolve_power`).
+        detect_revolutions: Revolutions of the long detection average (0 = the localiser's
+            peak rule decides, as before; :mod:`gear_te_monitor.detection`).
+        detect_false_alarm: Stated false-alarm probability of one detection window.
     """
 
     revolutions: int = 10
@@ -107,6 +118,8 @@ class MonitorSettings:
     speed_ratio_tolerance: float = 0.01
     metrics_every: int = 10
     power_w: float = 0.0
+    detect_revolutions: int = DETECT_REVOLUTIONS
+    detect_false_alarm: float = DETECT_FALSE_ALARM
 
     def max_order(self, n_teeth: int) -> int:
         """The band limit in shaft orders for a pinion of ``n_teeth``."""
@@ -125,13 +138,15 @@ class Analysis:
     indicators: dict = field(default_factory=dict)
     metrics: dict = field(default_factory=dict)
     depth: DepthEstimate | None = None
+    detection: Detection | None = None
 
 
 def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
             settings: MonitorSettings, curves: IndicatorCurves | None, revolutions: int,
             speed_rpm: float, stamp_s: float = 0.0, metrics: dict | None = None,
             missing_depth: str = 'curves not ready yet',
-            power_w: float = math.nan) -> Analysis:
+            power_w: float = math.nan, detection: Detection | None = None,
+            locate_x: np.ndarray | None = None) -> Analysis:
     """Diagnose one TSA of TE speed [m/s] (sample i at pinion angle (i + 1/2) 2 pi / M).
 
     Args:
@@ -149,10 +164,13 @@ def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
         missing_depth: Why there is no depth when ``curves`` is None (the message says
             ``depth: <note>``).
         power_w: Load of the curves' operating point [W] (``CrackEstimate.power_w``).
+        detection: The long average's decision (:func:`gear_te_monitor.detection.detect`).
+        locate_x: The long average's TSA, for the zone and tooth; None = ``tsa_x``.
     """
     x = band_limit(tsa_x, settings.max_order(n_teeth))
     step = 2.0 * math.pi / x.size
-    loc = localise(x, n_teeth, contact_zones, angle_start=0.5 * step,
+    x_loc = x if locate_x is None else band_limit(locate_x, settings.max_order(n_teeth))
+    loc = localise(x_loc, n_teeth, contact_zones, angle_start=0.5 * step,
                    detect_sigma=settings.detect_sigma, detect_rel=settings.detect_rel,
                    thresh_sigma=settings.thresh_sigma, thresh_rel=settings.thresh_rel)
     try:
@@ -166,22 +184,24 @@ def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
                         stamp_s=stamp_s, power_w=float(power_w),
                         **{k: float(ind[k]) for k in INDICATOR_KEYS})
     depth = estimate_depth(curves, ind) if curves is not None and not degenerate else None
-    if loc.detected and loc.tooth_id > 0:
+    crack, tooth, note = crack_decision(detection, loc)
+    if crack:
         est.state = CRACK
-        est.tooth_id = int(loc.tooth_id)
+        est.tooth_id = tooth
         est.zone_start_deg = math.degrees(float(loc.zone[0]))
         est.zone_end_deg = math.degrees(float(loc.zone[1]))
         extra = '' if depth is not None else f'depth: {missing_depth}'
         if depth is not None:
             fill_depth(est, depth)
             extra = depth_note(depth)
+        extra = '; '.join(n for n in (extra, note) if n)
         from gear_msgs_py.diagnosis import summary_line
 
         message = summary_line(est, extra)
     else:
         est.state = HEALTHY
-        message = f'healthy: no localised fault over {revolutions} revolutions'
-    return Analysis(est, message, tsa_x, x, loc, ind, metrics, depth)
+        message = note or f'healthy: no localised fault over {revolutions} revolutions'
+    return Analysis(est, message, tsa_x, x, loc, ind, metrics, depth, detection)
 
 
 def fill_depth(est: CrackEstimate, depth: DepthEstimate) -> None:
@@ -268,6 +288,8 @@ class MonitorPipeline:
         """Restart the averaging and forget the input history (e.g. after a gear change)."""
         self.te = TeSpeedStream(*self._radii, self.lines, self.lines)
         self.accumulator = TsaAccumulator(self.settings.revolutions, self.lines)
+        self.detector = OrderAccumulator(max(self.settings.detect_revolutions, 1),
+                                         np.arange(self.settings.max_order(self.n_teeth) + 1))
         self._speeds: deque = deque(maxlen=self.settings.revolutions)
         self._since_update = 0
         # Per encoder, (pulse index, edge time) samples of its recent batches (ratio window).
@@ -310,6 +332,8 @@ class MonitorPipeline:
                                    c.pinion.pulses_lost + c.gear.pulses_lost))
         for rev in revs:
             self.accumulator.add(rev.te_speed)
+            if self.settings.detect_revolutions > 0:
+                self.detector.add(rev.te_speed, rev.mean_speed_rad_s)
             self._speeds.append(rev.mean_speed_rad_s)
             self._since_update += 1
             self.last_revolution = rev
@@ -535,9 +559,12 @@ class MonitorPipeline:
             reuse, self._metrics_age = self._metrics, self._metrics_age + 1
         curves, curves_op, note = self.depth_curves()
         power = curves_op.power_w if curves_op is not None else self.power_w
+        detection, long_tsa = long_detection(self.detector, self.rig, self.curves_op,
+                                             self.power_w, self.settings.max_order(self.n_teeth),
+                                             self.lines, self.settings.detect_false_alarm)
         a = analyse(self.accumulator.mean, self.n_teeth, self.zones, self.settings,
                     curves, n, self.speed_rpm, stamp_s, metrics=reuse, missing_depth=note,
-                    power_w=power)
+                    power_w=power, detection=detection, locate_x=long_tsa)
         if reuse is None:
             self._metrics, self._metrics_age = a.metrics, 0
         return a

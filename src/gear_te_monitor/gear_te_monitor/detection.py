@@ -1,0 +1,432 @@
+"""Crack detection against the TSA's own noise (model.md section 6, "Detection").
+
+The localiser's rule (a moving-average peak of 6 robust spreads, section 6) measures the
+peak against the spread of the moving average itself, so a longer average does not lower
+what it can find relative to its false alarms. Here the decision is a hypothesis test on the
+TSA's non-mesh shaft orders ``1..max_order`` (mesh orders ``N1 m`` excluded: a healthy
+gear's TSA is mesh-periodic, model.md 6, Fig. 8 argument):
+
+* **Noise of the TSA.** The per-order variance of a TSA of N revolutions is the
+  revolution-to-revolution scatter of each order's coefficient divided by N, pooled over
+  :data:`NOISE_BAND` neighbouring orders (``2 (N - 1)`` degrees of freedom per order). This
+  is the textbook bound for independent revolutions; the counter's quantisation pattern
+  drifts by a fraction of a tick per revolution (model.md 5), so the true TSA noise is
+  smaller and the test conservative.
+* **Matched filter.** With the model's crack signature ``S`` (:func:`crack_signature`, the
+  TSA of a crack of depth :data:`SIGNATURE_DEPTH` minus the healthy TSA, noise-free, at the
+  operating point) shifted to each pinion tooth, the whitened correlation
+  ``z_j = sum Re(conj(S_j) X) / (v/2) / sqrt(sum |S_j|^2 / (v/2))`` is N(0, 1) for a healthy
+  gear (Student t with the variance's dof). The crack is detected when ``max_j z_j`` exceeds
+  the one-sided quantile of ``false_alarm / N1`` (Bonferroni over the teeth): a stated false
+  alarm probability per independent window, not a tuned threshold.
+* **Energy statistic** (no signature, e.g. before the model has been run):
+  ``T = sum 2 |X|^2 / v``, chi-square with ``2K`` dof for a healthy gear, thresholded at its
+  ``false_alarm`` quantile (F-corrected for the estimated variance).
+* **Not a crack.** A pinion-synchronous pattern that is not a crack (a pinion encoder
+  graduation error, run-out) also correlates with the signature. The energy the best
+  signature does not explain, ``T - z^2``, is then itself significant (above the energy
+  threshold) and larger than the explained part ``z^2``: the decision is "pinion-synchronous
+  pattern, not a crack signature (graduation error or run-out suspected: calibrate)", never a
+  crack with a depth. A healthy baseline from ``calibrate`` removes such a pattern first.
+
+All spectra are ``np.fft.rfft`` coefficients of the M-sample revolution [m/s]. The module
+imports no ROS code; the statistic is a function of a TSA spectrum, its noise and a
+signature, so other tooth decisions can reuse it.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gear_te_monitor.tsa import fill_missing
+
+if TYPE_CHECKING:
+    from gear_rig.rig import Rig
+    from gear_te_monitor.localiser import LocaliserResult
+    from gear_te_monitor.operating_point import OperatingPoint
+
+DETECT_FALSE_ALARM = 1.0e-6
+"""Probability that a healthy gear's independent detection window reads crack [-]."""
+DETECT_REVOLUTIONS = 60
+"""Revolutions of the long detection average (reset on an operating-point change)."""
+MIN_DETECT_REVOLUTIONS = 5
+"""Fewer revolutions give no noise estimate worth the name: the localiser's rule decides."""
+NOISE_BAND = 9
+"""Neighbouring non-mesh orders pooled for each order's noise variance."""
+SIGNATURE_DEPTH = 0.2
+"""Crack depth ratio of the matched filter's signature: the small cracks detection is for
+(the normalised statistic depends on the signature's shape only)."""
+SIGNATURE_TOOTH = 15
+"""Tooth the signature is simulated on; other teeth are phase shifts of it."""
+VARIANCE_FLOOR_REL = 1.0e-6
+"""Per-order noise rms floor relative to the TSA's rms, the noise-free chain's accuracy
+(model.md 5: the chain reproduces the TE speed to 0.04 mm/s rms of ~100 mm/s)."""
+
+
+def detection_orders(n_teeth: int, max_order: int, n_samples: int) -> NDArray[np.int64]:
+    """Shaft orders the detection uses: 1..max_order without the mesh orders N1 m.
+
+    Args:
+        n_teeth: Pinion teeth N1.
+        max_order: Highest order (the chain's band limit); <= 0 means all (M/2 - 1).
+        n_samples: Samples per revolution M.
+    """
+    top = n_samples // 2 - 1 if max_order <= 0 else min(int(max_order), n_samples // 2 - 1)
+    k = np.arange(1, top + 1)
+    return k[k % int(n_teeth) != 0]
+
+
+def order_coefficients(revolutions: ArrayLike, orders: NDArray[np.int64]) -> NDArray:
+    """The rfft coefficients at ``orders`` of each revolution (NaN samples filled), (N, K)."""
+    revs = np.atleast_2d(np.asarray(revolutions, dtype=np.float64))
+    if np.isnan(revs).any():
+        revs = np.array([fill_missing(r) if np.isnan(r).any() else r for r in revs])
+    return np.fft.rfft(revs, axis=1)[:, orders]
+
+
+def pooled_noise(coefficients: NDArray, band: int = NOISE_BAND,
+                 floor: float = 0.0) -> tuple[NDArray[np.float64], float]:
+    """Variance of the mean coefficient per order from the revolution scatter, and its dof.
+
+    Args:
+        coefficients: (N, K) complex order coefficients of N >= 2 revolutions.
+        band: Orders pooled (a centred running mean of the per-order variances).
+        floor: Lower bound of the returned variance (noise-free input).
+
+    Returns:
+        ``(v, dof)``: ``v[k] = E|mean_k - true_k|^2`` (real and imaginary part each v/2)
+        and the degrees of freedom of each pooled estimate, ``2 (N - 1) band``.
+    """
+    c = np.asarray(coefficients)
+    n = c.shape[0]
+    if n < 2:
+        raise ValueError('the noise needs at least two revolutions')
+    per = np.sum(np.abs(c - c.mean(axis=0)) ** 2, axis=0) / (n - 1) / n
+    band = max(1, min(int(band), per.size))
+    kernel = np.ones(band)
+    pooled = np.convolve(per, kernel, mode='same') / np.convolve(np.ones_like(per), kernel,
+                                                                 mode='same')
+    return np.maximum(pooled, floor), 2.0 * (n - 1) * band
+
+
+def tooth_shifts(signature: NDArray, orders: NDArray[np.int64], n_teeth: int,
+                 tooth: int = SIGNATURE_TOOTH) -> NDArray:
+    """The signature of ``tooth`` moved to every tooth 1..N1, (N1, K).
+
+    Tooth j meshes (j - tooth) mesh periods 2 pi / N1 later in pinion angle than ``tooth``,
+    so order k turns by ``exp(-i k 2 pi (j - tooth) / N1)``.
+    """
+    j = np.arange(1, int(n_teeth) + 1) - int(tooth)
+    return signature[None, :] * np.exp(-2j * np.pi * np.outer(j, orders) / int(n_teeth))
+
+
+def matched_statistics(mean: NDArray, variance: NDArray[np.float64],
+                       shifted: NDArray) -> NDArray[np.float64]:
+    """Whitened matched-filter statistic z_j of each candidate signature (N(0,1) if healthy).
+
+    Args:
+        mean: (K,) TSA order coefficients.
+        variance: (K,) their noise variance (:func:`pooled_noise`).
+        shifted: (J, K) candidate signatures (:func:`tooth_shifts`).
+    """
+    half = 0.5 * np.asarray(variance, dtype=np.float64)
+    num = np.sum((np.conj(shifted) * mean[None, :]).real / half, axis=1)
+    den = np.sqrt(np.sum(np.abs(shifted) ** 2 / half, axis=1))
+    return num / np.where(den > 0, den, np.inf)
+
+
+def energy_statistic(mean: NDArray, variance: NDArray[np.float64]) -> float:
+    """``T = sum 2 |X_k|^2 / v_k``: chi-square with 2K dof for a healthy gear."""
+    return float(np.sum(2.0 * np.abs(mean) ** 2 / np.asarray(variance, dtype=np.float64)))
+
+
+def matched_threshold(false_alarm: float, n_teeth: int, dof: float) -> float:
+    """One-sided threshold of max_j z_j: Student t quantile of ``false_alarm / N1``."""
+    from scipy.stats import t as student_t
+
+    return float(student_t.isf(false_alarm / int(n_teeth), dof))
+
+
+def energy_threshold(false_alarm: float, n_orders: int, dof: float) -> float:
+    """Threshold of T: ``2K`` times the F(2K, dof) quantile of ``false_alarm``."""
+    from scipy.stats import f as fisher_f
+
+    return float(2 * n_orders * fisher_f.isf(false_alarm, 2 * n_orders, dof))
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One detection decision.
+
+    Attributes:
+        detected: The statistic exceeds its threshold.
+        method: ``'signature'`` (matched filter), ``'energy'`` or ``'none'`` (too few
+            revolutions: the localiser's rule decides).
+        statistic: max_j z_j (signature) or T (energy).
+        threshold: The statistic's threshold at :attr:`false_alarm`.
+        revolutions: Revolutions behind the TSA.
+        false_alarm: The stated false-alarm probability.
+        best_tooth: Tooth of the largest z_j (1-based; 0 without a signature).
+        energy: T, reported with either method (NaN for ``'none'``).
+        energy_threshold: T's threshold at :attr:`false_alarm`.
+        pattern: A significant pinion-synchronous pattern the signature does not explain
+            (``T - z^2`` above the energy threshold and above ``z^2``): not a crack.
+    """
+
+    detected: bool
+    method: str
+    statistic: float
+    threshold: float
+    revolutions: int
+    false_alarm: float = DETECT_FALSE_ALARM
+    best_tooth: int = 0
+    energy: float = math.nan
+    energy_threshold: float = math.nan
+    pattern: bool = False
+
+    @property
+    def margin(self) -> float:
+        """Statistic over threshold (> 1: detected)."""
+        return self.statistic / self.threshold if self.threshold > 0 else math.nan
+
+    def to_json_dict(self) -> dict[str, object]:
+        """The decision for the diagnosis JSON (key ``detection``)."""
+        return {'detected': bool(self.detected), 'method': self.method,
+                'statistic': float(self.statistic), 'threshold': float(self.threshold),
+                'revolutions': int(self.revolutions), 'false_alarm': float(self.false_alarm),
+                'best_tooth': int(self.best_tooth), 'energy': float(self.energy),
+                'energy_threshold': float(self.energy_threshold),
+                'pattern': bool(self.pattern)}
+
+
+NOT_DECIDED = Detection(False, 'none', math.nan, math.nan, 0)
+
+
+def detect(coefficients: NDArray, n_teeth: int, orders: NDArray[np.int64],
+           signature: NDArray | None = None, false_alarm: float = DETECT_FALSE_ALARM,
+           rms: float = 0.0, n_samples: int = 0) -> Detection:
+    """Decide crack / healthy from the order coefficients of N revolutions.
+
+    Args:
+        coefficients: (N, K) order coefficients at ``orders`` (:func:`order_coefficients`).
+        n_teeth: Pinion teeth N1.
+        orders: The orders of the columns (:func:`detection_orders`).
+        signature: (K,) model crack signature on :data:`SIGNATURE_TOOTH`
+            (:func:`crack_signature`); None = energy statistic.
+        false_alarm: Stated false-alarm probability per independent window.
+        rms: The TSA's rms [m/s], for the noise floor (:data:`VARIANCE_FLOOR_REL`).
+        n_samples: Samples per revolution M (the floor's white-noise scale).
+    """
+    c = np.asarray(coefficients)
+    n = c.shape[0]
+    if n < MIN_DETECT_REVOLUTIONS:
+        return Detection(False, 'none', math.nan, math.nan, n, false_alarm)
+    floor = int(n_samples) * (VARIANCE_FLOOR_REL * rms) ** 2 / n
+    var, dof = pooled_noise(c, floor=floor)
+    mean = c.mean(axis=0)
+    t_energy = energy_statistic(mean, var)
+    th_energy = energy_threshold(false_alarm, orders.size, dof)
+    if signature is None or not np.any(signature):
+        return Detection(t_energy > th_energy, 'energy', t_energy, th_energy, n, false_alarm,
+                         0, t_energy, th_energy)
+    z = matched_statistics(mean, var, tooth_shifts(signature, orders, n_teeth))
+    best = int(np.argmax(z))
+    th = matched_threshold(false_alarm, n_teeth, dof)
+    unexplained = t_energy - max(float(z[best]), 0.0) ** 2
+    pattern = bool(unexplained > th_energy and unexplained > float(z[best]) ** 2)
+    return Detection(bool(z[best] > th), 'signature', float(z[best]), th, n, false_alarm,
+                     best + 1, t_energy, th_energy, pattern)
+
+
+def crack_signature(rig: Rig, orders: NDArray[np.int64], n_samples: int,
+                    depth: float = SIGNATURE_DEPTH, tooth: int = SIGNATURE_TOOTH) -> NDArray:
+    """The model's crack signature at ``orders``: noise-free TSA with minus without a crack.
+
+    Simulated through the monitor's chain (``curves_build.simulated_tsa`` with ideal
+    encoders, one revolution) for ``rig`` as given (its preset, te_mode, speed and load:
+    pass ``operating_point.rig_at`` for the measured operating point).
+
+    Returns:
+        (K,) rfft coefficients [m/s * samples].
+    """
+    from gear_sim.encoder import CounterSettings
+    from gear_te_monitor.curves_build import simulated_tsa
+
+    cache: dict = {}
+    ideal = CounterSettings.ideal()
+    cracked = simulated_tsa(rig, depth, 1, 0, tooth, counter=ideal, response_cache=cache)
+    healthy = simulated_tsa(rig, 0.0, 1, 0, tooth, counter=ideal, response_cache=cache)
+    if cracked.size != n_samples:
+        raise ValueError(f'signature has {cracked.size} samples, the chain {n_samples}')
+    return np.fft.rfft(cracked - healthy)[orders]
+
+
+class SignatureCache:
+    """Crack signatures per rig fingerprint and band (one simulation each, ~0.1 s)."""
+
+    def __init__(self, size: int = 8) -> None:
+        self._size = int(size)
+        self._items: dict = {}
+
+    def get(self, rig: Rig, orders: NDArray[np.int64], n_samples: int) -> NDArray:
+        """The signature of ``rig`` (simulated on first use)."""
+        key = (rig.fingerprint(), int(orders[-1]) if orders.size else 0, int(n_samples))
+        if key not in self._items:
+            self._items[key] = crack_signature(rig, orders, n_samples)
+            while len(self._items) > self._size:
+                self._items.pop(next(iter(self._items)))
+        return self._items[key]
+
+
+SIGNATURES = SignatureCache()
+"""Process-wide cache: the pipeline and the offline trials share one simulation per rig."""
+
+
+class OrderAccumulator:
+    """The long detection average: order coefficients of the last N revolutions.
+
+    Stores each revolution's coefficients at :func:`detection_orders` (one rfft when it is
+    added), so a 60-revolution decision costs no more than a 10-revolution one. The speed of
+    every revolution is kept: :meth:`add` resets the average when a revolution's speed leaves
+    ``tolerance`` of the held mean (the operating point changed; the signal is not
+    stationary across it).
+
+    Args:
+        capacity: Revolutions N held (:data:`DETECT_REVOLUTIONS`).
+        orders: Orders stored.
+        speed_tolerance: Relative speed change that restarts the average.
+    """
+
+    def __init__(self, capacity: int, orders: NDArray[np.int64],
+                 speed_tolerance: float = 0.005) -> None:
+        if capacity < 1:
+            raise ValueError('capacity must be >= 1')
+        self.orders = np.asarray(orders, dtype=np.int64)
+        self.capacity = int(capacity)
+        self.speed_tolerance = float(speed_tolerance)
+        self._coef = np.zeros((self.capacity, self.orders.size), dtype=np.complex128)
+        self._speed = np.zeros(self.capacity)
+        self._next = 0
+        self.count = 0
+        self.resets = 0
+
+    def reset(self) -> None:
+        """Forget the held revolutions."""
+        self._next = 0
+        self.count = 0
+
+    def add(self, revolution: ArrayLike, speed_rad_s: float = math.nan) -> None:
+        """Add one revolution (NaN samples filled) at mean speed ``speed_rad_s``."""
+        if self.count and math.isfinite(speed_rad_s):
+            held = float(np.mean(self.speeds))
+            if abs(speed_rad_s / held - 1.0) > self.speed_tolerance:
+                self.reset()
+                self.resets += 1
+        self._coef[self._next] = order_coefficients(revolution, self.orders)[0]
+        self._speed[self._next] = speed_rad_s
+        self._next = (self._next + 1) % self.capacity
+        self.count = min(self.count + 1, self.capacity)
+
+    @property
+    def speeds(self) -> NDArray[np.float64]:
+        """Mean speeds of the held revolutions [rad/s] (any order)."""
+        return self._speed[: self.count] if self.count < self.capacity else self._speed
+
+    @property
+    def coefficients(self) -> NDArray:
+        """(count, K) coefficients of the held revolutions (any order)."""
+        return self._coef[: self.count] if self.count < self.capacity else self._coef
+
+
+def detect_revolutions(revolutions: Sequence[ArrayLike] | NDArray, rig: Rig, max_order: int,
+                       false_alarm: float = DETECT_FALSE_ALARM,
+                       signature: bool = True) -> Detection:
+    """:func:`detect` over whole revolutions of a recording (offline trials, tests).
+
+    Args:
+        revolutions: (N, M) TE-speed revolutions [m/s].
+        rig: Rig at the recording's operating point (teeth; the signature's model).
+        max_order: Band limit in shaft orders.
+        false_alarm: Stated false-alarm probability.
+        signature: Use the model's signature (else the energy statistic).
+    """
+    revs = np.atleast_2d(np.asarray(revolutions, dtype=np.float64))
+    n1 = rig.geometry.N1
+    orders = detection_orders(n1, max_order, revs.shape[1])
+    sig = SIGNATURES.get(rig, orders, revs.shape[1]) if signature else None
+    rms = float(np.sqrt(np.nanmean(np.nanmean(revs, axis=0) ** 2)))
+    return detect(order_coefficients(revs, orders), n1, orders, sig, false_alarm, rms,
+                  revs.shape[1])
+
+
+def crack_decision(detection: Detection | None, loc: LocaliserResult) -> tuple[bool, int, str]:
+    """Crack or not, the tooth, and a note, from the detection and the localiser.
+
+    A signature decision (:func:`detect`) decides; its tooth is the localiser's when the
+    localiser found a zone, else the best signature match (note: "tooth from the signature
+    match"). Without one, the localiser's peak rule decides as before (model.md 6). A
+    healthy signature decision's note is the healthy message.
+    """
+    if detection is None or detection.method != 'signature':
+        found = bool(loc.detected and loc.tooth_id > 0)
+        return found, int(loc.tooth_id) if found else 0, ''
+    if detection.pattern:
+        return False, 0, (f'no crack signature over {detection.revolutions} revolutions: a '
+                          f'pinion-synchronous pattern that is not a crack (energy '
+                          f'{detection.energy:.3g} > {detection.energy_threshold:.3g}; graduation '
+                          f'error or run-out suspected: calibrate)')
+    if not detection.detected:
+        return False, 0, (f'healthy: no crack signature over {detection.revolutions} '
+                          f'revolutions (z {detection.statistic:.2f} < '
+                          f'{detection.threshold:.2f})')
+    if loc.detected and loc.tooth_id > 0:
+        return True, int(loc.tooth_id), ''
+    return True, int(detection.best_tooth), 'tooth from the signature match'
+
+
+def long_detection(accumulator: OrderAccumulator, rig: Rig, curves_op: OperatingPoint | None,
+                   power_w: float, max_order: int, n_samples: int,
+                   false_alarm: float = DETECT_FALSE_ALARM
+                   ) -> tuple[Detection | None, NDArray[np.float64] | None]:
+    """The decision of the long average and its band-limited TSA [m/s] (the pipeline's hook).
+
+    The signature is the model's at the held revolutions' operating point
+    (``operating_point.choose_operating_point``: the curves' while they serve the speed).
+
+    Args:
+        accumulator: Holds orders 0..max_order of each revolution.
+        rig: The monitor's rig.
+        curves_op: The operating point of the curves in use (None: none).
+        power_w: The load [W].
+        max_order: Band limit in shaft orders.
+        n_samples: Samples per revolution M.
+        false_alarm: Stated false-alarm probability.
+
+    Returns:
+        ``(detection, tsa)``; None, None below :data:`MIN_DETECT_REVOLUTIONS` revolutions or
+        when the model cannot run at the operating point (the localiser's rule decides).
+    """
+    from gear_te_monitor.operating_point import OperatingPointError, choose_operating_point, rig_at
+
+    if accumulator.count < MIN_DETECT_REVOLUTIONS:
+        return None, None
+    speed = float(np.mean(accumulator.speeds)) * 60.0 / (2.0 * math.pi)
+    try:
+        rig = rig_at(rig, choose_operating_point(curves_op, speed, power_w))
+    except OperatingPointError:
+        return None, None
+    coef = accumulator.coefficients
+    n1 = rig.geometry.N1
+    orders = detection_orders(n1, max_order, n_samples)
+    mean = np.zeros(n_samples // 2 + 1, dtype=np.complex128)
+    mean[accumulator.orders] = coef.mean(axis=0)
+    long_tsa = np.fft.irfft(mean, n_samples)
+    rms = float(np.sqrt(np.mean(long_tsa ** 2)))
+    signature = SIGNATURES.get(rig, orders, n_samples)
+    return detect(coef[:, orders], n1, orders, signature, false_alarm, rms,
+                  n_samples), long_tsa
