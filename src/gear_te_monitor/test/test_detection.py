@@ -1,0 +1,142 @@
+"""Crack detection by the long average (issue 10 item 4): the statistic and the pipeline.
+
+The statistic's tolerances follow from its definition: for a healthy TSA each tooth's z is
+N(0, 1) (Student t with the pooled variance's dof), so over many pure-noise trials its mean is
+0 and its std 1 to within the sampling error; a signature of known whitened size gives z of
+that size. The pipeline cases are a small fixed sample of the bench's trials
+(bench/bench_detection.py prints the rates over 40 seeds and 200 healthy trials): at 1000 rpm
+with the default 80 MHz chain and 60 revolutions, a 0.2-deep crack on teeth 1, 15 and 44 is
+found with the exact tooth, healthy gears stay healthy, a speed change restarts the long
+average, and a pinion graduation error without a baseline is not reported as a crack.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from gear_msgs_py.estimate import CRACK, HEALTHY
+from gear_rig.rig import load_rig
+from gear_sim.encoder import EncoderStream
+from gear_sim.stiffness import CrackSpec
+from gear_te_monitor.detection import (
+    DETECT_FALSE_ALARM,
+    NOISE_BAND,
+    OrderAccumulator,
+    detect,
+    detection_orders,
+    matched_threshold,
+    tooth_shifts,
+)
+from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
+
+N1, M, K_MAX = 44, 3600, 176
+
+
+def noise_coefficients(rng, n, orders, sigma=1.0):
+    """Order coefficients of n revolutions of white noise (sample std sigma)."""
+    return np.fft.rfft(rng.standard_normal((n, M)) * sigma, axis=1)[:, orders]
+
+
+def a_signature(orders):
+    """A smooth, localised test signature (a Gaussian pulse on tooth 15's angle)."""
+    theta = (np.arange(M) + 0.5) * 2 * math.pi / M
+    pulse = np.exp(-0.5 * ((theta - 2.1) / 0.05) ** 2)
+    return np.fft.rfft(pulse)[orders]
+
+
+def test_the_statistic_is_standard_normal_on_noise_and_never_alarms():
+    rng = np.random.default_rng(1)
+    orders = detection_orders(N1, K_MAX, M)
+    sig = a_signature(orders)
+    zs, alarms = [], 0
+    for _ in range(300):
+        c = noise_coefficients(rng, 20, orders)
+        var = np.sum(np.abs(c - c.mean(0)) ** 2, axis=0) / 19 / 20
+        mean = c.mean(0)
+        shifted = tooth_shifts(sig, orders, N1)
+        half = var / 2
+        zs.append(np.sum((np.conj(shifted[14]) * mean).real / half)
+                  / np.sqrt(np.sum(np.abs(shifted[14]) ** 2 / half)))
+        alarms += detect(c, N1, orders, sig).detected
+    zs = np.asarray(zs)
+    # 300 draws: the mean of N(0,1) is within 4/sqrt(300) = 0.23, the std within ~0.2.
+    assert abs(zs.mean()) < 0.23
+    assert zs.std() == pytest.approx(1.0, abs=0.2)
+    assert alarms == 0   # P(any of 300) <= 300 * 1e-6
+
+
+def test_a_signature_of_known_size_is_found_on_its_tooth():
+    rng = np.random.default_rng(2)
+    orders = detection_orders(N1, K_MAX, M)
+    sig = a_signature(orders)
+    n, sigma = 30, 1.0
+    c = noise_coefficients(rng, n, orders, sigma)
+    # Whitened size of the signature: sqrt(sum |S|^2 / (v/2)), v = M sigma^2 / n.
+    size = math.sqrt(np.sum(np.abs(sig) ** 2) / (M * sigma ** 2 / n / 2))
+    target = 12.0
+    on_tooth_7 = tooth_shifts(sig, orders, N1)[6] * (target / size)
+    d = detect(c + on_tooth_7[None, :], N1, orders, sig)
+    assert d.detected and not d.pattern
+    assert d.best_tooth == 7
+    assert d.statistic == pytest.approx(target, abs=4.0)   # +- 4 sigma of the noise
+    assert d.threshold == pytest.approx(
+        matched_threshold(DETECT_FALSE_ALARM, N1, 2 * (n - 1) * NOISE_BAND))
+
+
+def test_a_pattern_the_signature_does_not_explain_is_not_a_crack():
+    rng = np.random.default_rng(3)
+    orders = detection_orders(N1, K_MAX, M)
+    c = noise_coefficients(rng, 30, orders)
+    pattern = rng.standard_normal(orders.size) * 3.0 * math.sqrt(M / 30)  # 3 sigma per order
+    d = detect(c + pattern[None, :], N1, orders, a_signature(orders))
+    assert d.pattern
+    assert d.energy > d.energy_threshold
+
+
+def test_the_long_average_restarts_on_a_speed_change():
+    acc = OrderAccumulator(60, np.arange(5))
+    rev = np.ones(M)
+    for _ in range(40):
+        acc.add(rev, 104.72)
+    assert acc.count == 40
+    acc.add(rev, 104.72 * 1.004)   # within 0.5 %: the same operating point
+    assert acc.count == 41 and acc.resets == 0
+    acc.add(rev, 115.0)
+    assert acc.count == 1 and acc.resets == 1
+
+
+@pytest.fixture(scope='module')
+def rig():
+    return load_rig()
+
+
+def run(rig, crack, seed, revolutions=61, speed_change_at=None):
+    pipe = MonitorPipeline(rig, MonitorSettings())
+    stream = EncoderStream(rig, crack, batch_size=1800, revolutions=revolutions, seed=seed)
+    for b in stream:
+        pipe.feed(b)
+    return pipe, pipe.evaluate()
+
+
+@pytest.mark.parametrize('tooth', [1, 15, 44])
+def test_a_0_2_crack_at_1000_rpm_is_found_over_60_revolutions(rig, tooth):
+    pipe, a = run(rig, CrackSpec(tooth, 0.2), seed=900 + tooth)
+    assert pipe.detector.count == 60
+    assert a.estimate.state == CRACK, a.message
+    assert a.estimate.tooth_id == tooth, a.message
+    assert a.detection.statistic > a.detection.threshold
+
+
+@pytest.mark.parametrize('seed', [11, 12, 13])
+def test_healthy_stays_healthy_over_60_revolutions(rig, seed):
+    _, a = run(rig, None, seed)
+    assert a.estimate.state == HEALTHY, a.message
+    assert 'no crack signature over 60 revolutions' in a.message
+
+
+def test_a_graduation_pattern_without_a_baseline_is_no_crack_and_no_depth(rig):
+    r = rig.with_values({'encoder.graduation_error': 5e-6})
+    _, a = run(r, None, 21)
+    assert a.estimate.state == HEALTHY, a.message
+    assert math.isnan(a.estimate.depth_ratio) and a.estimate.tooth_id == 0
+    assert 'graduation error or run-out suspected: calibrate' in a.message
