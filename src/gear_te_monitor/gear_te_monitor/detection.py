@@ -37,6 +37,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 import math
 from typing import TYPE_CHECKING
 
@@ -145,6 +146,7 @@ def energy_statistic(mean: NDArray, variance: NDArray[np.float64]) -> float:
     return float(np.sum(2.0 * np.abs(mean) ** 2 / np.asarray(variance, dtype=np.float64)))
 
 
+@lru_cache(maxsize=64)
 def matched_threshold(false_alarm: float, n_teeth: int, dof: float) -> float:
     """One-sided threshold of max_j z_j: Student t quantile of ``false_alarm / N1``."""
     from scipy.stats import t as student_t
@@ -152,6 +154,7 @@ def matched_threshold(false_alarm: float, n_teeth: int, dof: float) -> float:
     return float(student_t.isf(false_alarm / int(n_teeth), dof))
 
 
+@lru_cache(maxsize=64)
 def energy_threshold(false_alarm: float, n_orders: int, dof: float) -> float:
     """Threshold of T: ``2K`` times the F(2K, dof) quantile of ``false_alarm``."""
     from scipy.stats import f as fisher_f

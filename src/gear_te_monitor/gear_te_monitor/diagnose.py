@@ -261,6 +261,8 @@ def diagnosis_json(run: Replay, rig: Rig, settings: MonitorSettings,
     cal = rig.calibration
     out['calibration'] = {'status': 'none' if cal is None else cal.status,
                           'residual': None if cal is None else cal.residual}
+    if a.detection is not None:
+        out['detection'] = a.detection.to_json_dict()
     out['metrics'] = dict(a.metrics)
     out['counters'] = run.pipeline.counters()
     if recording_info is not None:

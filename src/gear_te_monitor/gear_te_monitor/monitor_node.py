@@ -72,7 +72,8 @@ from gear_te_monitor.update_policy import HEARTBEAT_S, ErrorBoundary, UpdatePoli
 MM_PER_M = 1e3
 SETTING_PARAMETERS = ('revolutions', 'update_every', 'indicator_max_order', 'detect_sigma',
                       'detect_rel', 'thresh_sigma', 'thresh_rel', 'max_pulse_loss',
-                      'speed_ratio_tolerance', 'power_w')
+                      'speed_ratio_tolerance', 'power_w', 'detect_revolutions',
+                      'detect_false_alarm')
 POLICY_PARAMETERS = ('max_update_hz', 'stale_timeout_s')
 
 
@@ -122,6 +123,11 @@ class MonitorNode(Node):
         self.declare_parameter('power_w', d.power_w, _float(
             "transmitted power the depth curves are simulated at [W]; <= 0 = the rig's "
             'operation.power; a change requests curves for the new load', -1.0, MAX_POWER_W))
+        self.declare_parameter('detect_revolutions', d.detect_revolutions, _int(
+            'revolutions of the long detection average (restarted on a speed change); '
+            "0 = the moving-average peak rule decides", 0, 1000))
+        self.declare_parameter('detect_false_alarm', d.detect_false_alarm, _float(
+            'false-alarm probability of one detection window', 1e-12, 0.1))
         self.declare_parameter('max_update_hz', 20.0, _float(
             'at most this many diagnoses a second (a replay faster than real time would '
             'otherwise ask for one per revolution); 0 = no limit', 0.0, 1000.0))
@@ -191,6 +197,7 @@ class MonitorNode(Node):
         if names & set(SETTING_PARAMETERS):
             new = self._settings_from({})
             restart = (new.revolutions != self.settings.revolutions
+                       or new.detect_revolutions != self.settings.detect_revolutions
                        or new.max_order(self.pipeline.n_teeth)
                        != self.settings.max_order(self.pipeline.n_teeth))
             self.settings = new
