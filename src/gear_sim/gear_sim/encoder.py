@@ -79,12 +79,16 @@ class CounterSettings:
         clock_ppm: Actual clock offset delta_ppm [ppm], unknown to the receiver.
         jitter_s: rms Gaussian edge jitter sigma_j [s], fresh at every edge.
         graduation_error: rms of the fixed per-line angle error eps_k [rad] (0 = none).
+        graduation_seed: Which pair of encoders: the line errors are drawn from this seed,
+            not from the run's noise seed, so every recording made with the same encoders
+            (a healthy calibration run and a later one) carries the same pattern.
     """
 
     clock_hz: float | None = 80.0e6
     clock_ppm: float = 37.0
     jitter_s: float = 1.0e-9
     graduation_error: float = 0.0
+    graduation_seed: int = 0
 
     @classmethod
     def from_rig(cls, rig: Rig) -> CounterSettings:
@@ -224,7 +228,8 @@ class EncoderStream:
             crack: Initial pinion crack (None = healthy).
             batch_size: Intervals per batch (> 0).
             revolutions: Pinion revolutions to emit, None for an endless stream.
-            seed: Seed of the numpy Generator (clock phase, jitter, graduation errors).
+            seed: Seed of the numpy Generator (clock phase, jitter); the graduation errors
+                are the encoders' own (``counter.graduation_seed``).
             counter: Counter settings; default from ``rig.encoder``.
             te_mode: Angle replay mode ``"mesh"``/``"kinematic"``; default the rig's te_mode.
             speed_rpm: Initial pinion speed; default the rig's.
@@ -235,7 +240,7 @@ class EncoderStream:
             tables_cache: A dict shared by streams of the same rig, te_mode, response_fn
                 and store_every (e.g. the noise seeds of one curve point): their noise-free
                 edge tables depend on neither the seed nor the counter, so they are solved
-                once. Not used with graduation errors (those depend on the seed).
+                once. Not used with graduation errors.
         """
         if batch_size < 1:
             raise ValueError("batch_size must be >= 1")
@@ -254,7 +259,8 @@ class EncoderStream:
 
         self._response_fn = response_fn or default_response
         seq = np.random.SeedSequence(seed)
-        s_phase, s_grad, s_noise = seq.spawn(3)
+        s_phase, _, s_noise = seq.spawn(3)
+        s_grad = np.random.SeedSequence([int(self.counter.graduation_seed), 0x67726164])
         self._rng = np.random.default_rng(s_noise)
         sigma = self.counter.graduation_error
         grad = np.random.default_rng(s_grad).standard_normal((2, self.lines)) * sigma

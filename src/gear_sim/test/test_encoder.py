@@ -348,6 +348,27 @@ def test_graduation_error_is_fixed_and_survives_tsa(rig, healthy):
     assert rms(dev) == pytest.approx(math.sqrt(2) * sigma / p.omega_p, rel=0.1)
 
 
+def test_graduation_pattern_belongs_to_the_encoders_not_to_the_run(rig, healthy):
+    """Same encoders (graduation_seed), other run seed: the same line errors; other encoders differ.
+
+    A healthy calibration recording and a later one of the same rig must carry one pattern,
+    or no baseline could remove it (issue 10 item 3).
+    """
+    def dev(seed, encoders):
+        counter = CounterSettings(clock_hz=None, clock_ppm=0.0, jitter_s=0.0,
+                                  graduation_error=2e-6, graduation_seed=encoders)
+        a = stream_for(rig, healthy, revolutions=1, counter=counter, seed=seed).collect()
+        ideal = stream_for(rig, healthy, revolutions=1, counter=CounterSettings.ideal()).collect()
+        return a["pinion"] - ideal["pinion"], a["gear"] - ideal["gear"]
+
+    p1, g1 = dev(seed=1, encoders=7)
+    p2, g2 = dev(seed=2, encoders=7)
+    p3, _ = dev(seed=1, encoders=8)
+    np.testing.assert_allclose(p2, p1, atol=1e-15)
+    np.testing.assert_allclose(g2, g1, atol=1e-15)
+    assert abs(np.corrcoef(p1, p3)[0, 1]) < 0.1
+
+
 def test_fresh_jitter_each_revolution(rig, healthy):
     counter = CounterSettings(clock_hz=None, clock_ppm=0.0, jitter_s=1e-9)
     a = stream_for(rig, healthy, revolutions=2, counter=counter).collect()
