@@ -169,8 +169,11 @@ def baseline_sha256(tsa: np.ndarray) -> str:
 
 def write_baseline(path: str | os.PathLike[str], tsa: np.ndarray, *, lines: int,
                    pinion_teeth: int, gear_teeth: int, pinion_speed_rpm: float,
-                   power: float, revolutions: int) -> Path:
+                   power: float, revolutions: int, rig_id: str = "") -> Path:
     """Write a baseline file (the healthy TSA and what it was measured on).
+
+    ``rig_id`` names the rig (and so its encoders) the baseline belongs to: a graduation
+    pattern is a property of one pair of encoders.
 
     Returns:
         The path written.
@@ -182,7 +185,8 @@ def write_baseline(path: str | os.PathLike[str], tsa: np.ndarray, *, lines: int,
                  lines=np.array(int(lines)), pinion_teeth=np.array(int(pinion_teeth)),
                  gear_teeth=np.array(int(gear_teeth)),
                  pinion_speed_rpm=np.array(float(pinion_speed_rpm)),
-                 power=np.array(float(power)), revolutions=np.array(int(revolutions)))
+                 power=np.array(float(power)), revolutions=np.array(int(revolutions)),
+                 rig_id=np.array(str(rig_id)))
     return p
 
 
@@ -224,7 +228,7 @@ _KEYS = ("status", "residual", "noise_floor", "threshold", "te_mode", "coupling"
 
 
 def parse_calibration(raw: Any, src: str, *, lines: int, pinion_teeth: int,
-                      gear_teeth: int) -> Calibration:
+                      gear_teeth: int, rig_id: str = "") -> Calibration:
     """Validate a ``calibration:`` section and read its baseline file.
 
     Args:
@@ -234,6 +238,7 @@ def parse_calibration(raw: Any, src: str, *, lines: int, pinion_teeth: int,
         lines: The rig's encoder lines.
         pinion_teeth: The rig's N1.
         gear_teeth: The rig's N2.
+        rig_id: The rig's id; a baseline that names another rig (other encoders) is refused.
 
     Raises:
         RigError: One line naming the rig file (and the baseline file where it is the
@@ -287,14 +292,14 @@ def parse_calibration(raw: Any, src: str, *, lines: int, pinion_teeth: int,
     if not path.is_absolute():
         path = base_dir / path
     tsa = _read_baseline(path, cal, src, lines=lines, pinion_teeth=pinion_teeth,
-                         gear_teeth=gear_teeth)
+                         gear_teeth=gear_teeth, rig_id=rig_id)
     object.__setattr__(cal, "baseline_path", str(path.resolve()))
     object.__setattr__(cal, "baseline_tsa", tsa)
     return cal
 
 
 def _read_baseline(path: Path, cal: Calibration, src: str, *, lines: int,
-                   pinion_teeth: int, gear_teeth: int) -> np.ndarray:
+                   pinion_teeth: int, gear_teeth: int, rig_id: str = "") -> np.ndarray:
     """The baseline TSA of ``path``, checked against the rig and the section."""
     head = f"{src}: calibration baseline {path}"
     if not path.is_file():
@@ -314,6 +319,10 @@ def _read_baseline(path: Path, cal: Calibration, src: str, *, lines: int,
     if int(items["lines"]) != lines or tsa.shape != (lines,):
         raise RigError(f"{head}: measured with {int(items['lines'])} encoder lines "
                        f"({tsa.size} samples), the rig has {lines}")
+    owner = str(items["rig_id"]) if "rig_id" in items else ""
+    if owner and rig_id and owner != rig_id:
+        raise RigError(f"{head}: measured on rig {echo(owner)} (other encoders), the rig is "
+                       f"{echo(rig_id)}")
     if (int(items["pinion_teeth"]), int(items["gear_teeth"])) != (pinion_teeth, gear_teeth):
         raise RigError(f"{head}: measured on {int(items['pinion_teeth'])}/"
                        f"{int(items['gear_teeth'])} teeth, the rig has "

@@ -413,7 +413,8 @@ def rig_from_dict(d: Mapping[str, Any], source: str = "<dict>") -> Rig:
     check_consistency(rig)
     if d.get("calibration") is not None:
         cal = parse_calibration(d["calibration"], src, lines=rig.encoder.lines,
-                                pinion_teeth=rig.pinion.teeth, gear_teeth=rig.gear.teeth)
+                                pinion_teeth=rig.pinion.teeth, gear_teeth=rig.gear.teeth,
+                                rig_id=rig.rig_id)
         rig = Rig(**{f: getattr(rig, f) for f in ("gearbox_name", "rig_id", "tooth",
                                                    "material", "pinion", "gear",
                                                    "operation", "model", "encoder")},

@@ -112,7 +112,7 @@ def write_calibrated_rig(out_yaml: str | os.PathLike[str], result: CalibrationRe
     write_baseline(bl_path, baseline.tsa, lines=rig.encoder.lines,
                    pinion_teeth=rig.pinion.teeth, gear_teeth=rig.gear.teeth,
                    pinion_speed_rpm=rig.operation.pinion_speed_rpm, power=rig.operation.power,
-                   revolutions=baseline.revolutions)
+                   revolutions=baseline.revolutions, rig_id=rig.rig_id)
     rec = Path(recording)
     section = calibration_section(result, baseline, bl_path.name, rec.name,
                                   content_sha256(rec), base_source)

@@ -47,6 +47,7 @@ from numpy.typing import ArrayLike, NDArray
 from gear_te_monitor.tsa import fill_missing
 
 if TYPE_CHECKING:
+    from gear_rig.calibration import Calibration
     from gear_rig.rig import Rig
     from gear_te_monitor.localiser import LocaliserResult
     from gear_te_monitor.operating_point import OperatingPoint
@@ -64,6 +65,8 @@ SIGNATURE_DEPTH = 0.2
 (the normalised statistic depends on the signature's shape only)."""
 SIGNATURE_TOOTH = 15
 """Tooth the signature is simulated on; other teeth are phase shifts of it."""
+BASELINE_SPEED_RTOL = 0.005
+"""A healthy baseline is subtracted within this relative speed of its own [-]."""
 VARIANCE_FLOOR_REL = 1.0e-6
 """Per-order noise rms floor relative to the TSA's rms, the noise-free chain's accuracy
 (model.md 5: the chain reproduces the TE speed to 0.04 mm/s rms of ~100 mm/s)."""
@@ -212,7 +215,7 @@ NOT_DECIDED = Detection(False, 'none', math.nan, math.nan, 0)
 
 def detect(coefficients: NDArray, n_teeth: int, orders: NDArray[np.int64],
            signature: NDArray | None = None, false_alarm: float = DETECT_FALSE_ALARM,
-           rms: float = 0.0, n_samples: int = 0) -> Detection:
+           rms: float = 0.0, n_samples: int = 0, baseline_noise: float = 0.0) -> Detection:
     """Decide crack / healthy from the order coefficients of N revolutions.
 
     Args:
@@ -224,6 +227,8 @@ def detect(coefficients: NDArray, n_teeth: int, orders: NDArray[np.int64],
         false_alarm: Stated false-alarm probability per independent window.
         rms: The TSA's rms [m/s], for the noise floor (:data:`VARIANCE_FLOOR_REL`).
         n_samples: Samples per revolution M (the floor's white-noise scale).
+        baseline_noise: A subtracted baseline's variance relative to the TSA's
+            (N / N_baseline: the same chain over N_baseline revolutions).
     """
     c = np.asarray(coefficients)
     n = c.shape[0]
@@ -231,6 +236,7 @@ def detect(coefficients: NDArray, n_teeth: int, orders: NDArray[np.int64],
         return Detection(False, 'none', math.nan, math.nan, n, false_alarm)
     floor = int(n_samples) * (VARIANCE_FLOOR_REL * rms) ** 2 / n
     var, dof = pooled_noise(c, floor=floor)
+    var = var * (1.0 + float(baseline_noise))
     mean = c.mean(axis=0)
     t_energy = energy_statistic(mean, var)
     th_energy = energy_threshold(false_alarm, orders.size, dof)
@@ -392,6 +398,25 @@ def crack_decision(detection: Detection | None, loc: LocaliserResult) -> tuple[b
     return True, int(detection.best_tooth), 'tooth from the signature match'
 
 
+def baseline_correction(calibration: Calibration | None, speed_rpm: float,
+                        orders: NDArray[np.int64]) -> tuple[NDArray | None, int]:
+    """The healthy baseline's coefficients at ``orders`` to subtract, and its revolutions.
+
+    The pinion encoder's graduation pattern (and any other healthy pinion-synchronous content:
+    run-out, profile errors) survives every TSA; the baseline TSA of ``calibrate`` holds it
+    as the monitor's chain sees it. In TE speed the pattern scales with the speed
+    (``R_p omega d eps / d theta``), so it is removed only within
+    :data:`BASELINE_SPEED_RTOL` of the baseline's speed; elsewhere (None) the "not a crack"
+    rule of :func:`detect` still keeps a pattern from reading as a crack.
+    """
+    if calibration is None or calibration.baseline_tsa.size == 0:
+        return None, 0
+    if abs(speed_rpm / calibration.pinion_speed_rpm - 1.0) > BASELINE_SPEED_RTOL:
+        return None, 0
+    return (np.fft.rfft(calibration.baseline_tsa)[orders],
+            max(int(calibration.baseline_revolutions), 1))
+
+
 def long_detection(accumulator: OrderAccumulator, rig: Rig, curves_op: OperatingPoint | None,
                    power_w: float, max_order: int, n_samples: int,
                    false_alarm: float = DETECT_FALSE_ALARM
@@ -400,6 +425,9 @@ def long_detection(accumulator: OrderAccumulator, rig: Rig, curves_op: Operating
 
     The signature is the model's at the held revolutions' operating point
     (``operating_point.choose_operating_point``: the curves' while they serve the speed).
+    A calibrated rig's healthy baseline is subtracted from the non-mesh orders first
+    (:func:`baseline_correction`), its own noise (the same chain over its revolutions)
+    added to the variance; the returned TSA is the corrected one (for the zone and tooth).
 
     Args:
         accumulator: Holds orders 0..max_order of each revolution.
@@ -426,10 +454,13 @@ def long_detection(accumulator: OrderAccumulator, rig: Rig, curves_op: Operating
     coef = accumulator.coefficients
     n1 = rig.geometry.N1
     orders = detection_orders(n1, max_order, n_samples)
+    base, n_base = baseline_correction(rig.calibration, speed, orders)
     mean = np.zeros(n_samples // 2 + 1, dtype=np.complex128)
     mean[accumulator.orders] = coef.mean(axis=0)
-    long_tsa = np.fft.irfft(mean, n_samples)
-    rms = float(np.sqrt(np.mean(long_tsa ** 2)))
+    rms = float(np.sqrt(np.mean(np.fft.irfft(mean, n_samples) ** 2)))
+    c = coef[:, orders] if base is None else coef[:, orders] - base[None, :]
+    mean[orders] = c.mean(axis=0)
     signature = SIGNATURES.get(rig, orders, n_samples)
-    return detect(coef[:, orders], n1, orders, signature, false_alarm, rms,
-                  n_samples), long_tsa
+    extra = 0.0 if base is None else accumulator.count / n_base
+    return detect(c, n1, orders, signature, false_alarm, rms, n_samples,
+                  baseline_noise=extra), np.fft.irfft(mean, n_samples)

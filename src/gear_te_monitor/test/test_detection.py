@@ -140,3 +140,74 @@ def test_a_graduation_pattern_without_a_baseline_is_no_crack_and_no_depth(rig):
     assert a.estimate.state == HEALTHY, a.message
     assert math.isnan(a.estimate.depth_ratio) and a.estimate.tooth_id == 0
     assert 'graduation error or run-out suspected: calibrate' in a.message
+
+
+# -- a healthy baseline removes the pinion encoder's graduation pattern (issue 10 item 3) ----
+
+GRADUATION = 5e-6   # rad rms on both encoders, the issue's case
+
+
+def calibrated_rig(base, baseline, path, rig_id=None):
+    """``base`` with a calibration section whose baseline is ``baseline`` (no fit needed)."""
+    import yaml
+
+    from gear_rig.calibration import baseline_sha256, write_baseline
+    from gear_rig.rig import load_rig as load
+
+    bl = path.with_suffix('.baseline.npz')
+    write_baseline(bl, baseline.tsa, lines=base.encoder.lines, pinion_teeth=base.pinion.teeth,
+                   gear_teeth=base.gear.teeth, pinion_speed_rpm=base.operation.pinion_speed_rpm,
+                   power=base.operation.power, revolutions=baseline.revolutions,
+                   rig_id=base.rig_id if rig_id is None else rig_id)
+    doc = base.to_dict()
+    doc['calibration'] = {
+        'status': 'ok', 'residual': 0.0, 'noise_floor': 0.0, 'threshold': 0.0,
+        'te_mode': base.model.te_mode, 'coupling': base.model.coupling, 'parameters': {},
+        'operating_point': {'pinion_speed_rpm': base.operation.pinion_speed_rpm,
+                            'power': base.operation.power},
+        'recording': {'name': 'healthy', 'sha256': '0' * 64},
+        'baseline': {'file': bl.name, 'sha256': baseline_sha256(baseline.tsa),
+                     'revolutions': baseline.revolutions},
+        'base_rig': '', 'warning': ''}
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return load(path)
+
+
+@pytest.fixture(scope='module')
+def graduated(rig, tmp_path_factory):
+    from gear_te_monitor.calibration import healthy_baseline
+
+    base = rig.with_values({'encoder.graduation_error': GRADUATION})
+    stream = EncoderStream(base, None, batch_size=1800, revolutions=61, seed=1)
+    baseline = healthy_baseline(list(stream), base, 10)
+    d = tmp_path_factory.mktemp('graduated')
+    return base, baseline, calibrated_rig(base, baseline, d / 'cal.yaml'), d
+
+
+def test_with_the_encoders_baseline_a_graduated_healthy_gear_reads_healthy(graduated):
+    base, _, cal, _ = graduated
+    _, before = run(base, None, 3)
+    assert 'graduation error or run-out suspected' in before.message
+    _, a = run(cal, None, 3)
+    assert a.estimate.state == HEALTHY, a.message
+    assert 'no crack signature over 60 revolutions' in a.message
+    # The pattern is gone: the energy left is that of noise (below its own threshold).
+    assert a.detection.energy < a.detection.energy_threshold
+
+
+def test_the_baseline_is_not_subtracted_at_another_speed(graduated):
+    _, _, cal, _ = graduated
+    _, a = run(cal.with_values({'operation.pinion_speed_rpm': 1100.0}), None, 3)
+    assert 'graduation error or run-out suspected' in a.message
+
+
+def test_a_baseline_of_other_encoders_is_refused_with_one_line(graduated):
+    from gear_rig.schema import RigError
+
+    base, baseline, _, d = graduated
+    with pytest.raises(RigError) as exc:
+        calibrated_rig(base, baseline, d / 'other.yaml', rig_id='another-rig')
+    msg = str(exc.value)
+    assert '\n' not in msg
+    assert "measured on rig 'another-rig' (other encoders)" in msg or \
+        'measured on rig another-rig (other encoders)' in msg
