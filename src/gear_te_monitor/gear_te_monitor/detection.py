@@ -11,7 +11,12 @@ gear's TSA is mesh-periodic, model.md 6, Fig. 8 argument):
   :data:`NOISE_BAND` neighbouring orders (``2 (N - 1)`` degrees of freedom per order). This
   is the textbook bound for independent revolutions; the counter's quantisation pattern
   drifts by a fraction of a tick per revolution (model.md 5), so the true TSA noise is
-  smaller and the test conservative.
+  smaller and the test conservative. With a window of two or more hunting periods
+  (``H = N2 / gcd(N1, N2)`` pinion revolutions, 59 for 44/59) the noise is instead the
+  scatter of the TSAs of whole hunting periods, divided by their number
+  (:func:`block_noise`): over a hunting period the gear encoder's graduation pattern, and
+  its cross terms with the pinion's, cancel from the TSA but not from the revolution
+  scatter, which they inflate by an order of magnitude at 5e-6 rad.
 * **Matched filter.** With the model's crack signature ``S`` (:func:`crack_signature`, the
   TSA of a crack of depth :data:`SIGNATURE_DEPTH` minus the healthy TSA, noise-free, at the
   operating point) shifted to each pinion tooth, the whitened correlation
@@ -60,6 +65,8 @@ MIN_DETECT_REVOLUTIONS = 5
 """Fewer revolutions give no noise estimate worth the name: the localiser's rule decides."""
 NOISE_BAND = 9
 """Neighbouring non-mesh orders pooled for each order's noise variance."""
+BLOCK_NOISE_BAND = 44
+"""Orders pooled for the noise from hunting-period blocks (few blocks: wide pooling)."""
 SIGNATURE_DEPTH = 0.2
 """Crack depth ratio of the matched filter's signature: the small cracks detection is for
 (the normalised statistic depends on the signature's shape only)."""
@@ -116,6 +123,35 @@ def pooled_noise(coefficients: NDArray, band: int = NOISE_BAND,
     pooled = np.convolve(per, kernel, mode='same') / np.convolve(np.ones_like(per), kernel,
                                                                  mode='same')
     return np.maximum(pooled, floor), 2.0 * (n - 1) * band
+
+
+def hunting_period(n_pinion: int, n_gear: int) -> int:
+    """Pinion revolutions after which the same teeth (and encoder lines) meet again."""
+    return int(n_gear) // math.gcd(int(n_pinion), int(n_gear))
+
+
+def block_noise(coefficients: NDArray, period: int, band: int = BLOCK_NOISE_BAND,
+                floor: float = 0.0) -> tuple[NDArray, NDArray[np.float64], float]:
+    """The TSA over whole hunting periods and its noise from the periods' scatter.
+
+    Args:
+        coefficients: (N, K) order coefficients of consecutive revolutions, oldest first,
+            N >= 2 ``period``.
+        period: Hunting period H [revolutions].
+        band: Orders pooled.
+        floor: Lower bound of the variance.
+
+    Returns:
+        ``(mean, v, dof)``: the mean over the last B H revolutions (B = N // H), its
+        per-order noise variance (scatter of the B period means / B) and its dof.
+    """
+    c = np.asarray(coefficients)
+    blocks = c.shape[0] // int(period)
+    if blocks < 2:
+        raise ValueError('the block noise needs two hunting periods')
+    means = c[c.shape[0] - blocks * period:].reshape(blocks, period, -1).mean(axis=1)
+    var, dof = pooled_noise(means, band, floor)
+    return means.mean(axis=0), var, dof
 
 
 def tooth_shifts(signature: NDArray, orders: NDArray[np.int64], n_teeth: int,
@@ -215,7 +251,8 @@ NOT_DECIDED = Detection(False, 'none', math.nan, math.nan, 0)
 
 def detect(coefficients: NDArray, n_teeth: int, orders: NDArray[np.int64],
            signature: NDArray | None = None, false_alarm: float = DETECT_FALSE_ALARM,
-           rms: float = 0.0, n_samples: int = 0, baseline_noise: float = 0.0) -> Detection:
+           rms: float = 0.0, n_samples: int = 0, baseline_noise: float = 0.0,
+           period: int = 0) -> Detection:
     """Decide crack / healthy from the order coefficients of N revolutions.
 
     Args:
@@ -229,15 +266,20 @@ def detect(coefficients: NDArray, n_teeth: int, orders: NDArray[np.int64],
         n_samples: Samples per revolution M (the floor's white-noise scale).
         baseline_noise: A subtracted baseline's variance relative to the TSA's
             (N / N_baseline: the same chain over N_baseline revolutions).
+        period: Hunting period H; with N >= 2 H revolutions (consecutive, oldest first)
+            the TSA and its noise are those of whole periods (:func:`block_noise`).
     """
     c = np.asarray(coefficients)
     n = c.shape[0]
     if n < MIN_DETECT_REVOLUTIONS:
         return Detection(False, 'none', math.nan, math.nan, n, false_alarm)
     floor = int(n_samples) * (VARIANCE_FLOOR_REL * rms) ** 2 / n
-    var, dof = pooled_noise(c, floor=floor)
+    if period > 0 and n >= 2 * period:
+        mean, var, dof = block_noise(c, period, floor=floor)
+    else:
+        var, dof = pooled_noise(c, floor=floor)
+        mean = c.mean(axis=0)
     var = var * (1.0 + float(baseline_noise))
-    mean = c.mean(axis=0)
     t_energy = energy_statistic(mean, var)
     th_energy = energy_threshold(false_alarm, orders.size, dof)
     if signature is None or not np.any(signature):
@@ -348,14 +390,18 @@ class OrderAccumulator:
 
     @property
     def coefficients(self) -> NDArray:
-        """(count, K) coefficients of the held revolutions (any order)."""
-        return self._coef[: self.count] if self.count < self.capacity else self._coef
+        """(count, K) coefficients of the held revolutions, oldest first."""
+        if self.count < self.capacity:
+            return self._coef[: self.count]
+        return np.roll(self._coef, -self._next, axis=0)
 
 
 def detect_revolutions(revolutions: Sequence[ArrayLike] | NDArray, rig: Rig, max_order: int,
                        false_alarm: float = DETECT_FALSE_ALARM,
                        signature: bool = True) -> Detection:
     """:func:`detect` over whole revolutions of a recording (offline trials, tests).
+
+    Like the pipeline (:func:`long_detection`), the window is cut to whole hunting periods.
 
     Args:
         revolutions: (N, M) TE-speed revolutions [m/s].
@@ -366,11 +412,14 @@ def detect_revolutions(revolutions: Sequence[ArrayLike] | NDArray, rig: Rig, max
     """
     revs = np.atleast_2d(np.asarray(revolutions, dtype=np.float64))
     n1 = rig.geometry.N1
+    period = hunting_period(n1, rig.geometry.N2)
+    if revs.shape[0] >= period:   # whole hunting periods, as the pipeline
+        revs = revs[revs.shape[0] - (revs.shape[0] // period) * period:]
     orders = detection_orders(n1, max_order, revs.shape[1])
     sig = SIGNATURES.get(rig, orders, revs.shape[1]) if signature else None
     rms = float(np.sqrt(np.nanmean(np.nanmean(revs, axis=0) ** 2)))
     return detect(order_coefficients(revs, orders), n1, orders, sig, false_alarm, rms,
-                  revs.shape[1])
+                  revs.shape[1], period=period)
 
 
 def crack_decision(detection: Detection | None, loc: LocaliserResult) -> tuple[bool, int, str]:
@@ -421,26 +470,21 @@ def long_detection(accumulator: OrderAccumulator, rig: Rig, curves_op: Operating
                    power_w: float, max_order: int, n_samples: int,
                    false_alarm: float = DETECT_FALSE_ALARM
                    ) -> tuple[Detection | None, NDArray[np.float64] | None]:
-    """The decision of the long average and its band-limited TSA [m/s] (the pipeline's hook).
+    """The decision of the long average and its TSAs [m/s] (the pipeline's hook).
 
-    The signature is the model's at the held revolutions' operating point
-    (``operating_point.choose_operating_point``: the curves' while they serve the speed).
-    A calibrated rig's healthy baseline is subtracted from the non-mesh orders first
+    The window is the held revolutions, cut to whole hunting periods once it holds one
+    (:func:`hunting_period`: the gear encoder's pattern then cancels from the TSA). The
+    signature is the model's at the window's operating point
+    (``operating_point.choose_operating_point``: the curves' while they serve the speed). A
+    calibrated rig's healthy baseline is subtracted from the non-mesh orders first
     (:func:`baseline_correction`), its own noise (the same chain over its revolutions)
-    added to the variance; the returned TSA is the corrected one (for the zone and tooth).
-
-    Args:
-        accumulator: Holds orders 0..max_order of each revolution.
-        rig: The monitor's rig.
-        curves_op: The operating point of the curves in use (None: none).
-        power_w: The load [W].
-        max_order: Band limit in shaft orders.
-        n_samples: Samples per revolution M.
-        false_alarm: Stated false-alarm probability.
+    added to the variance.
 
     Returns:
-        ``(detection, tsa)``; None, None below :data:`MIN_DETECT_REVOLUTIONS` revolutions or
-        when the model cannot run at the operating point (the localiser's rule decides).
+        ``(detection, tsa)``: the decision and the corrected TSA of orders 0..max_order
+        for the zone and tooth (the depth keeps the monitor's TSA, as its curves were
+        built); None, None below :data:`MIN_DETECT_REVOLUTIONS` revolutions or when the
+        model cannot run at the operating point (the localiser's rule decides).
     """
     from gear_te_monitor.operating_point import OperatingPointError, choose_operating_point, rig_at
 
@@ -451,8 +495,11 @@ def long_detection(accumulator: OrderAccumulator, rig: Rig, curves_op: Operating
         rig = rig_at(rig, choose_operating_point(curves_op, speed, power_w))
     except OperatingPointError:
         return None, None
-    coef = accumulator.coefficients
     n1 = rig.geometry.N1
+    period = hunting_period(n1, rig.geometry.N2)
+    coef = accumulator.coefficients
+    if coef.shape[0] >= period:
+        coef = coef[coef.shape[0] - (coef.shape[0] // period) * period:]
     orders = detection_orders(n1, max_order, n_samples)
     base, n_base = baseline_correction(rig.calibration, speed, orders)
     mean = np.zeros(n_samples // 2 + 1, dtype=np.complex128)
@@ -461,6 +508,6 @@ def long_detection(accumulator: OrderAccumulator, rig: Rig, curves_op: Operating
     c = coef[:, orders] if base is None else coef[:, orders] - base[None, :]
     mean[orders] = c.mean(axis=0)
     signature = SIGNATURES.get(rig, orders, n_samples)
-    extra = 0.0 if base is None else accumulator.count / n_base
-    return detect(c, n1, orders, signature, false_alarm, rms, n_samples,
-                  baseline_noise=extra), np.fft.irfft(mean, n_samples)
+    extra = 0.0 if base is None else coef.shape[0] / n_base
+    return (detect(c, n1, orders, signature, false_alarm, rms, n_samples,
+                   baseline_noise=extra, period=period), np.fft.irfft(mean, n_samples))

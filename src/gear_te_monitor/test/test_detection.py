@@ -131,7 +131,7 @@ def test_a_0_2_crack_at_1000_rpm_is_found_over_60_revolutions(rig, tooth):
 def test_healthy_stays_healthy_over_60_revolutions(rig, seed):
     _, a = run(rig, None, seed)
     assert a.estimate.state == HEALTHY, a.message
-    assert 'no crack signature over 60 revolutions' in a.message
+    assert 'no crack signature over 59 revolutions' in a.message
 
 
 def test_a_graduation_pattern_without_a_baseline_is_no_crack_and_no_depth(rig):
@@ -190,7 +190,7 @@ def test_with_the_encoders_baseline_a_graduated_healthy_gear_reads_healthy(gradu
     assert 'graduation error or run-out suspected' in before.message
     _, a = run(cal, None, 3)
     assert a.estimate.state == HEALTHY, a.message
-    assert 'no crack signature over 60 revolutions' in a.message
+    assert 'no crack signature over 59 revolutions' in a.message
     # The pattern is gone: the energy left is that of noise (below its own threshold).
     assert a.detection.energy < a.detection.energy_threshold
 
@@ -211,3 +211,46 @@ def test_a_baseline_of_other_encoders_is_refused_with_one_line(graduated):
     assert '\n' not in msg
     assert "measured on rig 'another-rig' (other encoders)" in msg or \
         'measured on rig another-rig (other encoders)' in msg
+
+
+def test_over_whole_hunting_periods_a_gear_synchronous_term_is_not_noise():
+    """A gear-synchronous term is noise to the revolution scatter, not to whole periods.
+
+    A term rotating by 2 pi N1/N2 per revolution (the gear encoder's pattern seen from the
+    pinion) cancels from the mean over 59 revolutions and inflates the revolution scatter,
+    not the scatter of whole hunting periods.
+    """
+    from gear_te_monitor.detection import block_noise, hunting_period, pooled_noise
+
+    rng = np.random.default_rng(4)
+    period = hunting_period(44, 59)
+    assert period == 59
+    n, k = 4 * period, 176
+    noise = (rng.standard_normal((n, k)) + 1j * rng.standard_normal((n, k))) / math.sqrt(2)
+    gear = 10.0 * np.exp(2j * math.pi * np.outer(np.arange(n), np.ones(k)) * 44 / 59)
+    c = noise + gear
+    mean, v_block, dof = block_noise(c, period, band=44)
+    v_rev, _ = pooled_noise(c)
+    true = 1.0 / n                        # unit complex variance per revolution, mean of n
+    assert np.median(v_block) == pytest.approx(true, rel=0.35)   # 3 dof x 44 orders
+    assert np.median(v_rev) > 50 * true
+    assert np.max(np.abs(mean - noise.mean(axis=0))) < 1e-9     # the gear term cancels
+
+
+def test_with_the_baseline_a_0_4_crack_behind_5e_6_graduation_is_found(graduated):
+    """Two hunting periods (118 revolutions): tooth exact; healthy stays healthy."""
+    _, _, cal, _ = graduated
+    settings = MonitorSettings(detect_revolutions=118)
+
+    def diagnose(crack, seed):
+        pipe = MonitorPipeline(cal, settings)
+        for b in EncoderStream(cal, crack, batch_size=1800, revolutions=119, seed=seed):
+            pipe.feed(b)
+        return pipe.evaluate()
+
+    a = diagnose(CrackSpec(15, 0.4), 4)
+    assert a.estimate.state == CRACK, a.message
+    assert a.estimate.tooth_id == 15, a.message
+    h = diagnose(None, 7)
+    assert h.estimate.state == HEALTHY, h.message
+    assert 'no crack signature over 118 revolutions' in h.message
