@@ -14,7 +14,8 @@ the tooth the signature matched best (share exact), the mean and max statistic z
 threshold; for depth 0 these are the false alarms.
 
 Run: ``source scripts/env.sh && python bench/bench_detection.py [--seeds 40] [--healthy 200]
-[--revolutions 60] [--speeds 600 1000 1500] [--depths 0.1 0.2 0.3 0.4] [--clocks 80 10]``.
+[--revolutions 60] [--speeds 600 1000 1500] [--depths 0.1 0.2 0.3 0.4] [--clocks 80 10]
+[--set model.preset=physical]``.
 """
 import argparse
 import math
@@ -64,8 +65,17 @@ def main() -> None:
     p.add_argument('--speeds', type=float, nargs='+', default=[600.0, 1000.0, 1500.0])
     p.add_argument('--depths', type=float, nargs='+', default=[0.1, 0.2, 0.3, 0.4])
     p.add_argument('--clocks', type=float, nargs='+', default=[80.0, 10.0])
+    p.add_argument('--set', nargs='*', default=[], metavar='KEY=VALUE',
+                   help='rig values, e.g. model.preset=physical material.name=steel')
     args = p.parse_args()
-    base = load_rig()
+    values = {}
+    for item in args.set:
+        key, _, value = item.partition('=')
+        try:
+            values[key] = float(value)
+        except ValueError:
+            values[key] = value
+    base = load_rig().with_values(values) if values else load_rig()
     order = 4 * base.pinion.teeth
     zones = contact_zones(base.geometry)
     step = 2 * math.pi / base.encoder.lines

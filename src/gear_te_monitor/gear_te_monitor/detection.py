@@ -260,7 +260,8 @@ def detect(coefficients: NDArray, n_teeth: int, orders: NDArray[np.int64],
         n_teeth: Pinion teeth N1.
         orders: The orders of the columns (:func:`detection_orders`).
         signature: (K,) model crack signature on :data:`SIGNATURE_TOOTH`
-            (:func:`crack_signature`); None = energy statistic.
+            (:func:`crack_signature`), or (N1, K) already moved to every tooth
+            (:func:`tooth_shifts`); None = energy statistic.
         false_alarm: Stated false-alarm probability per independent window.
         rms: The TSA's rms [m/s], for the noise floor (:data:`VARIANCE_FLOOR_REL`).
         n_samples: Samples per revolution M (the floor's white-noise scale).
@@ -285,7 +286,8 @@ def detect(coefficients: NDArray, n_teeth: int, orders: NDArray[np.int64],
     if signature is None or not np.any(signature):
         return Detection(t_energy > th_energy, 'energy', t_energy, th_energy, n, false_alarm,
                          0, t_energy, th_energy)
-    z = matched_statistics(mean, var, tooth_shifts(signature, orders, n_teeth))
+    shifted = signature if np.ndim(signature) == 2 else tooth_shifts(signature, orders, n_teeth)
+    z = matched_statistics(mean, var, shifted)
     best = int(np.argmax(z))
     th = matched_threshold(false_alarm, n_teeth, dof)
     unexplained = t_energy - max(float(z[best]), 0.0) ** 2
@@ -324,14 +326,16 @@ class SignatureCache:
         self._size = int(size)
         self._items: dict = {}
 
-    def get(self, rig: Rig, orders: NDArray[np.int64], n_samples: int) -> NDArray:
-        """The signature of ``rig`` (simulated on first use)."""
+    def get(self, rig: Rig, orders: NDArray[np.int64], n_samples: int,
+            shifted: bool = False) -> NDArray:
+        """The signature of ``rig`` (simulated once); (N1, K) on every tooth if ``shifted``."""
         key = (rig.fingerprint(), int(orders[-1]) if orders.size else 0, int(n_samples))
         if key not in self._items:
-            self._items[key] = crack_signature(rig, orders, n_samples)
+            sig = crack_signature(rig, orders, n_samples)
+            self._items[key] = (sig, tooth_shifts(sig, orders, rig.geometry.N1))
             while len(self._items) > self._size:
                 self._items.pop(next(iter(self._items)))
-        return self._items[key]
+        return self._items[key][1 if shifted else 0]
 
 
 SIGNATURES = SignatureCache()
@@ -507,7 +511,7 @@ def long_detection(accumulator: OrderAccumulator, rig: Rig, curves_op: Operating
     rms = float(np.sqrt(np.mean(np.fft.irfft(mean, n_samples) ** 2)))
     c = coef[:, orders] if base is None else coef[:, orders] - base[None, :]
     mean[orders] = c.mean(axis=0)
-    signature = SIGNATURES.get(rig, orders, n_samples)
+    signature = SIGNATURES.get(rig, orders, n_samples, shifted=True)
     extra = 0.0 if base is None else coef.shape[0] / n_base
     return (detect(c, n1, orders, signature, false_alarm, rms, n_samples,
                    baseline_noise=extra, period=period), np.fft.irfft(mean, n_samples))
