@@ -24,9 +24,12 @@ gear's TSA is mesh-periodic, model.md 6, Fig. 8 argument):
   gear (Student t with the variance's dof). The crack is detected when ``max_j z_j`` exceeds
   the one-sided quantile of ``false_alarm / N1`` (Bonferroni over the teeth): a stated false
   alarm probability per independent window, not a tuned threshold.
-* **Energy statistic** (no signature, e.g. before the model has been run):
-  ``T = sum 2 |X|^2 / v``, chi-square with ``2K`` dof for a healthy gear, thresholded at its
-  ``false_alarm`` quantile (F-corrected for the estimated variance).
+* **Energy statistic** ``T = sum 2 |X|^2 / v``, chi-square with ``2K`` dof for a healthy
+  gear, thresholded at its ``false_alarm`` quantile (F-corrected for the estimated
+  variance). Reported with every decision and used for the "not a crack" rule below; it
+  decides only when :func:`detect` is given no signature (the pipeline always has one). It
+  is less robust than z: with a 10 MHz counter at 1000 rpm the healthy T averages 1.2 times
+  its chi-square mean (the revolution scatter underestimates the TSA noise there).
 * **Not a crack.** A pinion-synchronous pattern that is not a crack (a pinion encoder
   graduation error, run-out) also correlates with the signature. The energy the best
   signature does not explain, ``T - z^2``, is then itself significant (above the energy
