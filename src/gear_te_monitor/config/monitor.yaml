@@ -17,6 +17,8 @@
     max_pulse_loss: 0.01         # pulse-loss fraction above which the input is a FAULT
     speed_ratio_tolerance: 0.01  # allowed relative deviation of the speed ratio from N2/N1
     power_w: 0.0                 # load of the depth curves [W]; <= 0 = the rig's operation.power
+    detect_revolutions: 60       # revolutions of the long detection average; 0 = peak rule
+    detect_false_alarm: 1.0e-06  # false-alarm probability of one detection window
     max_update_hz: 20.0          # at most this many diagnoses a second; 0 = no limit
     stale_timeout_s: 1.0         # encoders silent this long -> STALE [s]
     curves_cache: ''             # depth-curve cache; '' = ~/.cache/gear_te_monitor (read-only)

@@ -31,6 +31,15 @@ from gear_msgs_py.estimate import (
     HEALTHY,
     CrackEstimate,
 )
+from gear_te_monitor.crack_call import call_crack
+from gear_te_monitor.detection import (
+    DETECT_FALSE_ALARM,
+    DETECT_REVOLUTIONS,
+    Detection,
+    OrderAccumulator,
+    detection_noise_power,
+    long_detection,
+)
 from gear_te_monitor.estimator import RATIO_KEYS, DepthEstimate, IndicatorCurves, estimate_depth
 from gear_te_monitor.indicators import INDICATOR_KEYS, indicators
 from gear_te_monitor.localiser import (
@@ -50,7 +59,7 @@ from gear_te_monitor.operating_point import (
     speed_problem,
 )
 from gear_te_monitor.te import TeRevolution, TeSpeedStream, sample_angles
-from gear_te_monitor.tooth_scores import UNDECIDED, order_noise_power, tooth_decision
+from gear_te_monitor.tooth_scores import order_noise_power, tooth_decision
 from gear_te_monitor.tsa import TsaAccumulator, band_limit, condition_metrics
 
 if TYPE_CHECKING:
@@ -96,6 +105,9 @@ class MonitorSettings:
             (FM0, FM4, NA4, M6A, M8A, kurtosis, RMS; reported, not used for the estimate).
         power_w: Transmitted power [W] the depth curves are simulated at; <= 0 = the rig's
             ``operation.power`` (:func:`gear_te_monitor.operating_point.resolve_power`).
+        detect_revolutions: Revolutions of the long detection average (0 = the localiser's
+            peak rule decides, as before; :mod:`gear_te_monitor.detection`).
+        detect_false_alarm: Stated false-alarm probability of one detection window.
     """
 
     revolutions: int = 10
@@ -109,6 +121,8 @@ class MonitorSettings:
     speed_ratio_tolerance: float = 0.01
     metrics_every: int = 10
     power_w: float = 0.0
+    detect_revolutions: int = DETECT_REVOLUTIONS
+    detect_false_alarm: float = DETECT_FALSE_ALARM
 
     def max_order(self, n_teeth: int) -> int:
         """The band limit in shaft orders for a pinion of ``n_teeth``."""
@@ -129,6 +143,7 @@ class Analysis:
     depth: DepthEstimate | None = None
     tooth_scores: ToothScores | None = None
     tooth: ToothDecision | None = None
+    detection: Detection | None = None
 
 
 def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
@@ -136,7 +151,8 @@ def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
             speed_rpm: float, stamp_s: float = 0.0, metrics: dict | None = None,
             missing_depth: str = 'curves not ready yet',
             power_w: float = math.nan, template: SignatureTemplate | None = None,
-            noise_power: np.ndarray | None = None) -> Analysis:
+            noise_power: np.ndarray | None = None, detection: Detection | None = None,
+            locate_x: np.ndarray | None = None) -> Analysis:
     """Diagnose one TSA of TE speed [m/s] (sample i at pinion angle (i + 1/2) 2 pi / M).
 
     Args:
@@ -160,10 +176,14 @@ def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
             coverage of the contact zones (the paper's Fig. 10 rule).
         noise_power: The TSA's noise power per order for the score noise
             (:func:`gear_te_monitor.tooth_scores.order_noise_power`); None = estimated.
+        detection: The long average's decision (:func:`gear_te_monitor.detection.detect`).
+        locate_x: The long average's TSA, for the zone and the tooth (scored against the
+            detection's noise); None = ``tsa_x``.
     """
     x = band_limit(tsa_x, settings.max_order(n_teeth))
     step = 2.0 * math.pi / x.size
-    loc = localise(x, n_teeth, contact_zones, angle_start=0.5 * step,
+    x_loc = x if locate_x is None else band_limit(locate_x, settings.max_order(n_teeth))
+    loc = localise(x_loc, n_teeth, contact_zones, angle_start=0.5 * step,
                    detect_sigma=settings.detect_sigma, detect_rel=settings.detect_rel,
                    thresh_sigma=settings.thresh_sigma, thresh_rel=settings.thresh_rel)
     try:
@@ -177,32 +197,32 @@ def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
                         stamp_s=stamp_s, power_w=float(power_w),
                         **{k: float(ind[k]) for k in INDICATOR_KEYS})
     depth = estimate_depth(curves, ind) if curves is not None and not degenerate else None
-    scores, decision = tooth_decision(tsa_x, template, noise_power, degenerate)
-    if loc.detected and loc.tooth_id > 0 and (decision is None or decision.status != UNDECIDED):
+    x_tooth, noise = tsa_x, noise_power
+    if locate_x is not None and detection is not None and detection.noise is not None \
+            and template is not None:
+        x_tooth, noise = locate_x, detection_noise_power(detection, template)
+    scores, decision = tooth_decision(x_tooth, template, noise, degenerate)
+    call = call_crack(detection, loc, decision)
+    if call.crack:
         est.state = CRACK
-        est.tooth_id = int(loc.tooth_id if decision is None else decision.tooth)
-        if decision is not None:
-            est.runner_up_tooth = int(decision.runner_up)
-            est.tooth_confidence = float(decision.confidence)
+        est.tooth_id = call.tooth
+        est.runner_up_tooth = call.runner_up
+        est.tooth_confidence = call.confidence
         est.zone_start_deg = math.degrees(float(loc.zone[0]))
         est.zone_end_deg = math.degrees(float(loc.zone[1]))
         extra = '' if depth is not None else f'depth: {missing_depth}'
         if depth is not None:
             fill_depth(est, depth)
             extra = depth_note(depth)
-        if decision is not None and decision.reason:
-            extra = '; '.join(e for e in (extra, decision.reason) if e)
+        extra = '; '.join(e for e in (extra, call.note) if e)
         from gear_msgs_py.diagnosis import summary_line
 
-        message = summary_line(est, extra, decision.teeth_text if decision else '')
-    elif loc.detected:
-        est.state = HEALTHY
-        message = (f'healthy or unknown: a localised peak at {math.degrees(loc.peak_angle):.1f} '
-                   f'deg but {decision.reason}')
+        message = summary_line(est, extra, call.teeth)
     else:
         est.state = HEALTHY
-        message = f'healthy: no localised fault over {revolutions} revolutions'
-    return Analysis(est, message, tsa_x, x, loc, ind, metrics, depth, scores, decision)
+        message = call.note or f'healthy: no localised fault over {revolutions} revolutions'
+    return Analysis(est, message, tsa_x, x, loc, ind, metrics, depth, scores, decision,
+                    detection)
 
 
 def fill_depth(est: CrackEstimate, depth: DepthEstimate) -> None:
@@ -289,6 +309,8 @@ class MonitorPipeline:
         """Restart the averaging and forget the input history (e.g. after a gear change)."""
         self.te = TeSpeedStream(*self._radii, self.lines, self.lines)
         self.accumulator = TsaAccumulator(self.settings.revolutions, self.lines)
+        self.detector = OrderAccumulator(max(self.settings.detect_revolutions, 1),
+                                         np.arange(self.settings.max_order(self.n_teeth) + 1))
         self._speeds: deque = deque(maxlen=self.settings.revolutions)
         self._since_update = 0
         # Per encoder, (pulse index, edge time) samples of its recent batches (ratio window).
@@ -331,6 +353,8 @@ class MonitorPipeline:
                                    c.pinion.pulses_lost + c.gear.pulses_lost))
         for rev in revs:
             self.accumulator.add(rev.te_speed)
+            if self.settings.detect_revolutions > 0:
+                self.detector.add(rev.te_speed, rev.mean_speed_rad_s)
             self._speeds.append(rev.mean_speed_rad_s)
             self._since_update += 1
             self.last_revolution = rev
@@ -567,9 +591,13 @@ class MonitorPipeline:
         template = self.tooth_template()
         noise = (order_noise_power(self.accumulator.revolutions, self.n_teeth,
                                    template.max_order) if template is not None else None)
+        detection, long_tsa = long_detection(self.detector, self.rig, template,
+                                             self.settings.max_order(self.n_teeth),
+                                             self.lines, self.settings.detect_false_alarm)
         a = analyse(self.accumulator.mean, self.n_teeth, self.zones, self.settings,
                     curves, n, self.speed_rpm, stamp_s, metrics=reuse, missing_depth=note,
-                    power_w=power, template=template, noise_power=noise)
+                    power_w=power, template=template, noise_power=noise,
+                    detection=detection, locate_x=long_tsa)
         if reuse is None:
             self._metrics, self._metrics_age = a.metrics, 0
         return a

@@ -290,6 +290,8 @@ class ToothDecision:
         runner_up: The runner-up, 0 when undecided.
         confidence: ``tooth_confidence``, see :attr:`ToothScores.confidence`.
         reason: One line saying why it is not decided ('' when decided).
+        misfit: Undecided because a signature is there but fits no tooth (wrong
+            ``encoder.index_offset_deg``, model mismatch), not for want of signal.
     """
 
     status: str
@@ -297,6 +299,7 @@ class ToothDecision:
     runner_up: int
     confidence: float
     reason: str = ''
+    misfit: bool = False
 
     @property
     def teeth_text(self) -> str:
@@ -331,7 +334,7 @@ def decide_tooth(scores: ToothScores, min_z: float = MIN_Z, max_ratio: float = M
         return ToothDecision(UNDECIDED, 0, 0, conf,
                              f"the model's crack signature fits no tooth (fit {scores.fit:.2f}, "
                              f'needs {min_fit:g}): check encoder.index_offset_deg and the rig '
-                             'model')
+                             'model', misfit=True)
     gap = (scores.best_score - scores.runner_up_score) / (math.sqrt(2.0) * scores.noise)
     if not (conf >= 1.0 - max_ratio and gap >= min_gap_z):
         return ToothDecision(AMBIGUOUS, scores.best, scores.runner_up, conf,

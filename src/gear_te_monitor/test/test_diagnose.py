@@ -161,7 +161,7 @@ def test_healthy_recording(bags, curves_cache, tmp_path, capsys):
     assert got.err == ''  # --no-progress
     assert got.out.splitlines() == [f'{data["message"]} (JSON {out}, {len(FIGURES)} figures '
                                     f'in {tmp_path / "f"})']
-    assert got.out.startswith('healthy: no localised fault over 10 revolutions')
+    assert got.out.startswith('healthy: ')
 
 
 def test_fewer_revolutions_uses_the_last_n(bags, curves_cache, tmp_path):
