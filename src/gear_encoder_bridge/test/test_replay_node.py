@@ -124,7 +124,10 @@ def test_loop_continues_pulse_index(processes, ros_node, tmp_path):
     path = tmp_path / 'short.npz'
     np.savez(path, **streams)
     rx = Receiver(ros_node)
-    proc = replay(processes, '-p', f'bag:={path}', '-p', 'rate:=0.0', '-p', 'loop:=true',
+    # rate 2 (not 0, as fast as possible): with no consumer acknowledging, a flood at rate 0
+    # outruns this test's subscriber on a loaded machine and keep-last history drops batches,
+    # which is not what this test is about (the pulse index across the loop seam).
+    proc = replay(processes, '-p', f'bag:={path}', '-p', 'rate:=2.0', '-p', 'loop:=true',
                   '-p', 'batch_size:=1000')
     rx.wait(60, proc)
     rc, _, err = processes.stop(proc)
