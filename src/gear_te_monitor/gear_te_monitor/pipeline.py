@@ -49,6 +49,13 @@ from gear_te_monitor.operating_point import (
     resolve_power,
     speed_problem,
 )
+from gear_te_monitor.restarts import (
+    RestartState,
+    duration_text,
+    implausible_reason,
+    speed_changed,
+)
+from gear_te_monitor.speed_ratio import RatioWindow
 from gear_te_monitor.te import TeRevolution, TeSpeedStream, sample_angles
 from gear_te_monitor.tsa import TsaAccumulator, band_limit, condition_metrics
 
@@ -59,17 +66,6 @@ LOSS_WINDOW_BATCHES = 200
 """Batches over which pulse loss counts as persistent (about 3.6 s at 1800 per batch)."""
 FLAG_CODES = {name: code for code, name in FLAG_NAMES.items()}
 """Depth flag name (estimator) to CrackEstimate ``FLAG_*`` code."""
-RATIO_MIN_SPAN_S = 0.5
-"""Data needed on each encoder (within :data:`RATIO_WINDOW_S`) before the speed ratio is
-checked [s]."""
-RATIO_WINDOW_S = 1.0
-"""The speed ratio is measured over the last this many seconds of edges of each encoder
-(a common window when the two encoders' edge times overlap), so a ratio error is a FAULT
-within about a second whatever came before, and clears as fast [s]."""
-RATIO_KEEP_S = 2.0 * RATIO_WINDOW_S
-"""Edge history kept per encoder for the ratio window [s]."""
-RATIO_EDGE_STEP = 64
-"""Every this many edges of a batch (and its last) are kept for the ratio window."""
 RESTART_REVOLUTIONS = 10
 """A pulse index this many revolutions behind the delivered data means a source restart."""
 
@@ -270,8 +266,7 @@ class MonitorPipeline:
         self.accumulator = TsaAccumulator(self.settings.revolutions, self.lines)
         self._speeds: deque = deque(maxlen=self.settings.revolutions)
         self._since_update = 0
-        # Per encoder, (pulse index, edge time) samples of its recent batches (ratio window).
-        self._edges: dict = {'pinion': deque(), 'gear': deque()}
+        self._ratio = RatioWindow()  # the speed ratio over the last second of edges
         # (received, lost) pulse totals after each of the last LOSS_WINDOW_BATCHES batches.
         self._loss_history: deque = deque(maxlen=LOSS_WINDOW_BATCHES)
         self.health = InputHealth()
@@ -280,6 +275,54 @@ class MonitorPipeline:
         self._metrics_age = 0
         self._ends: dict = {'pinion': None, 'gear': None}
         self.source_restarts = getattr(self, 'source_restarts', 0)
+        # issue 11 items 1, 4, 5 (gear_te_monitor.restarts): counts kept, reason cleared
+        self.restarts = getattr(self, 'restarts', None) or RestartState()
+        self.restarts.full_again()
+
+    # -- restarts of the average (issue 11 items 1, 4, 5; gear_te_monitor.restarts) -------
+
+    def _implausible(self, batch: EncoderBatch) -> str | None:
+        """Why ``batch`` cannot come from the rig (a lines mismatch is reported apart)."""
+        if batch.pulses_per_rev != self.lines:
+            return None
+        reason = implausible_reason(batch, self.rig)
+        if reason:
+            self.restarts.implausible_batches += 1
+        return reason
+
+    def _restart_average(self, reason: str = '') -> None:
+        """Start a new TSA; with a ``reason``, FAULT with it until the TSA is full again."""
+        self.accumulator = TsaAccumulator(self.settings.revolutions, self.lines)
+        self._speeds.clear()
+        self._since_update = max(self._since_update, 1)  # the news is due
+        if reason:
+            if 'stamp disagrees' in reason:
+                self.restarts.stamp_disagreements += 1
+            self.restarts.fault(reason)
+
+    def _restart_time_bases(self, encoder_id: str, offset_s: float) -> None:
+        """An encoder's time base moved for good: new TE stream and average."""
+        self.te = TeSpeedStream(*self._radii, self.lines, self.lines)
+        self._ratio = RatioWindow()
+        self.restarts.time_base_restarts += 1
+        side = 'ahead of' if offset_s < 0 else 'behind'
+        self._restart_average(f'{encoder_id} encoder summed intervals ran '
+                              f'{duration_text(abs(offset_s))} {side} its stamps: time bases '
+                              'restarted')
+
+    def _restart_on_speed_change(self, rev: TeRevolution) -> bool:
+        """Start a new average if ``rev``'s speed leaves the average's operating point.
+
+        Returns True when it did: ``rev`` itself spans the change (its TE holds the step's
+        transient) and is left out; the new average starts with the next revolution.
+        """
+        rpm = rev.mean_speed_rad_s * 60.0 / (2.0 * math.pi)
+        if not (self._speeds and speed_changed(self.speed_rpm, rpm, self.power_w)):
+            return False
+        old = self.speed_rpm
+        self._restart_average()
+        self.restarts.speed_step(old, rpm)
+        return True
 
     # -- input ---------------------------------------------------------------------------
 
@@ -290,6 +333,17 @@ class MonitorPipeline:
         what its encoder already delivered means the source restarted (a bridge or sim came
         back and counts from 0 again): the averaging restarts with it, and it is counted.
         """
+        # -- issue 11 items 1, 4, 5: implausible batches, time bases, speed steps ------------
+        implausible = self._implausible(batch)
+        if implausible:  # refused: its intervals count as bad, the next batch is bridged
+            end = self._ends.get(batch.encoder_id)
+            if end is not None and abs(batch.first_pulse_index - end) \
+                    <= RESTART_REVOLUTIONS * self.lines:
+                self.te.feed(batch.encoder_id, batch.first_pulse_index, batch.stamp_s,
+                             np.full(len(batch.intervals), math.nan), batch.pulses_per_rev)
+            self._restart_average(implausible)
+            return []
+        # ------------------------------------------------------------------------------------
         end = self._ends.get(batch.encoder_id)
         if end is not None and batch.first_pulse_index + RESTART_REVOLUTIONS * self.lines < end:
             restarts = self.source_restarts + 1
@@ -304,74 +358,37 @@ class MonitorPipeline:
                 f'revolution, the rig has {self.lines}')
         revs = self.te.feed(batch.encoder_id, batch.first_pulse_index, batch.stamp_s,
                             batch.intervals, batch.pulses_per_rev)
-        self._record_edges(batch)
+        # -- issue 11 item 1: stamps vs summed intervals (gear_te_monitor.te_stamps) ---------
+        moved = self.te.time_base_moved()
+        if moved is not None:
+            self._restart_time_bases(*moved)
+            return []
+        miss = self.te.stamp_disagreement_s(batch.encoder_id)
+        if miss != 0.0:
+            self._restart_average(
+                f'{batch.encoder_id} encoder stamp disagrees with its summed intervals by '
+                f'{duration_text(miss)}')
+            return []
+        # ------------------------------------------------------------------------------------
+        self._ratio.record(batch)
         c = self.te.counters
         self._loss_history.append((c.pinion.pulses + c.gear.pulses,
                                    c.pinion.pulses_lost + c.gear.pulses_lost))
         for rev in revs:
+            if self._restart_on_speed_change(rev):  # issue 11 item 4
+                continue
             self.accumulator.add(rev.te_speed)
             self._speeds.append(rev.mean_speed_rad_s)
             self._since_update += 1
             self.last_revolution = rev
         return revs
 
-    def _record_edges(self, batch: EncoderBatch) -> None:
-        """Keep a thinned copy of the batch's (pulse index, edge time) for the ratio window.
-
-        A batch with an unusable interval (not finite, <= 0 or >= 1 s) is left out (it is
-        counted as bad intervals by the TE stream). Edge times going back by more than the
-        kept history (a restarted clock) forget the encoder's history.
-        """
-        hist = self._edges.get(batch.encoder_id)
-        iv = np.asarray(batch.intervals, dtype=float)
-        if hist is None or iv.size == 0 or not np.all((iv > 0) & (iv < 1.0)):
-            return
-        t = float(batch.stamp_s) + np.cumsum(iv)
-        k = int(batch.first_pulse_index) + np.arange(1, iv.size + 1)
-        keep = np.unique(np.r_[np.arange(0, iv.size, RATIO_EDGE_STEP), iv.size - 1])
-        if hist and t[-1] < max(h[1][-1] for h in hist) - RATIO_KEEP_S:
-            hist.clear()
-        hist.append((k[keep].astype(float), t[keep]))
-        newest = max(h[1][-1] for h in hist)
-        while hist and hist[0][1][-1] < newest - RATIO_KEEP_S:
-            hist.popleft()
-
     def recent_speed_ratio(self) -> float:
-        """Pinion/gear speed ratio over the last :data:`RATIO_WINDOW_S` of edges (NaN: too little).
+        """Pinion/gear speed ratio over the last second of edges (NaN: too little).
 
-        The window ends at the older of the two encoders' newest edges, so both rates are
-        measured over the same stretch of time; if the two encoders' edge times do not
-        overlap enough (different clocks), each encoder's own last window is used. Each
-        rate is pulses / seconds between the window's first and last kept edge (pulse
-        indices, so lost pulses do not bias it). NaN until each encoder has
-        :data:`RATIO_MIN_SPAN_S` of edges in its window.
+        :meth:`gear_te_monitor.speed_ratio.RatioWindow.ratio`.
         """
-        series = []
-        for enc in ('pinion', 'gear'):
-            hist = self._edges[enc]
-            if not hist:
-                return math.nan
-            k = np.concatenate([h[0] for h in hist])
-            t = np.concatenate([h[1] for h in hist])
-            order = np.argsort(t, kind='stable')
-            series.append((k[order], t[order]))
-        end = min(t[-1] for _, t in series)
-
-        def rate(k: np.ndarray, t: np.ndarray, stop: float) -> tuple[float, float]:
-            sel = (t >= stop - RATIO_WINDOW_S) & (t <= stop)
-            if np.count_nonzero(sel) < 2:
-                return math.nan, 0.0
-            ks, ts = k[sel], t[sel]
-            span = float(ts[-1] - ts[0])
-            return (float(ks[-1] - ks[0]) / span if span > 0 else math.nan), span
-
-        rates = [rate(k, t, end) for k, t in series]
-        if any(span <= RATIO_MIN_SPAN_S for _, span in rates):
-            rates = [rate(k, t, t[-1]) for k, t in series]
-        if any(span <= RATIO_MIN_SPAN_S or not math.isfinite(r) or r <= 0
-               for r, span in rates):
-            return math.nan
-        return rates[0][0] / rates[1][0]
+        return self._ratio.ratio()
 
     def count_bad_message(self) -> None:
         """Count a message that could not be used at all (wrong type, wrong encoder id)."""
@@ -494,6 +511,7 @@ class MonitorPipeline:
             'bad_messages': self.health.bad_messages + c.faults,
             'speed_ratio': self.health.speed_ratio,
             'source_restarts': self.source_restarts,
+            **self.restarts.counters(),
         }
 
     def evaluate(self, stamp_s: float = 0.0) -> Analysis:
@@ -526,10 +544,16 @@ class MonitorPipeline:
         reason = self.fault_reason()
         if reason:
             return self.fault_analysis(reason, stamp_s)
+        if n >= need:
+            self.restarts.full_again()
+        elif self.restarts.reason:  # issue 11 items 1, 5: FAULT until the TSA is full again
+            return self.fault_analysis(
+                f'{self.restarts.reason}; average restarted, {n}/{need} revolutions', stamp_s)
         if n < need:
             est = CrackEstimate(state=COLLECTING, revolutions=n,
                                 pinion_speed_rpm=self.speed_rpm, stamp_s=stamp_s)
-            return Analysis(est, f'collecting {n}/{need} revolutions')
+            note = f'{self.restarts.speed_note}, ' if self.restarts.speed_note else ''
+            return Analysis(est, f'{note}collecting {n}/{need} revolutions')
         reuse = None
         if self._metrics is not None and self._metrics_age < self.settings.metrics_every - 1:
             reuse, self._metrics_age = self._metrics, self._metrics_age + 1

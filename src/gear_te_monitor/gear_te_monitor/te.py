@@ -34,6 +34,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+import math
 
 from numpy.typing import ArrayLike
 
@@ -257,6 +258,25 @@ class TeSpeedStream:
         """
         track = {PINION: self._p, GEAR: self._g}.get(encoder_id)
         return None if track is None else track.stamp_clock_ppm()
+
+    def stamp_disagreement_s(self, encoder_id: str) -> float:
+        """How far the encoder's newest stamp missed its summed intervals [s] (0: agreed).
+
+        See :class:`gear_te_monitor.te_stamps.StampCheck`; NaN for an unknown encoder.
+        """
+        track = {PINION: self._p, GEAR: self._g}.get(encoder_id)
+        return math.nan if track is None else track.stamps.disagreement_s
+
+    def time_base_moved(self) -> tuple[str, float] | None:
+        """(encoder, offset [s]) once an encoder's summed time left its stamps for good.
+
+        The stream's time bases are then misaligned and stay so (issue 11 item 1); the
+        caller restarts them (a new stream). None while both agree.
+        """
+        for name, track in ((PINION, self._p), (GEAR, self._g)):
+            if track.stamps.moved_s is not None:
+                return name, track.stamps.moved_s
+        return None
 
     def feed(
         self,

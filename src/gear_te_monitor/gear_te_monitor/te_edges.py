@@ -17,7 +17,10 @@ batch, and after lost pulses). It also
   negative) intervals, as :class:`EdgeEvent` ranges without samples;
 * bridges a gap with the next batch's stamp, converted to the interval clock with the
   stamp-vs-interval rate estimated from all stamps seen so far (this keeps both encoders on
-  one time base even if the stamps and the interval counter disagree by some ppm).
+  one time base even if the stamps and the interval counter disagree by some ppm);
+* checks every stamp of a contiguous run against the summed intervals
+  (:class:`gear_te_monitor.te_stamps.StampCheck`, :attr:`EdgeTrack.stamps`), so wrong but
+  plausible intervals that move the time base for good are seen (issue 11 item 1).
 
 The edge-time cumsum itself is :func:`gear_msgs_py.batch.edge_times` (its single home).
 Internal time is seconds since the stamp of the encoder's first accepted batch. SI units.
@@ -35,6 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from gear_msgs_py.batch import edge_times
 from gear_te_monitor.te_common import BAD, GAP
+from gear_te_monitor.te_stamps import StampCheck
 
 # Bounds on the stamp-vs-interval clock-rate estimate used to bridge lost pulses.
 _RATE_LIMIT = 1e-3
@@ -172,6 +176,8 @@ class EdgeTrack:
         self._run = 0
         self._lost: deque[tuple[int, int]] = deque(maxlen=256)
         self._held: dict[int, tuple[float, NDArray[np.float64]]] = {}
+        self.stamps = StampCheck()
+        """Stamps vs summed intervals of this encoder (:mod:`gear_te_monitor.te_stamps`)."""
 
     # -- state read by the composition -----------------------------------------------------
 
@@ -335,7 +341,10 @@ class EdgeTrack:
                 self._t_last = t_start
                 self._next_k = k0 + dt.size
                 self._unknown += dt.size
-                if use_stamp:
+                if use_stamp and self._last_dt > 0.0:
+                    assert self._stamp0 is not None
+                    self.stamps.observe(stamp - self._stamp0, t_start, self._last_dt)
+                if use_stamp and self.stamps.disagreement_s == 0.0:
                     self._set_anchor(stamp, t_start)
                 lo = event.broken[0] if event.broken else k0
                 event.broken = (lo, k0 + dt.size, BAD)
@@ -346,7 +355,10 @@ class EdgeTrack:
             dt[bad] = np.interp(bad, idx, dt[idx])
         t_edges = edge_times(dt, t_start)  # sequential: t(k0 + i) = t_start + dt_0 + ...
         if use_stamp:
-            self._set_anchor(stamp, t_start)
+            assert self._stamp0 is not None
+            self.stamps.observe(stamp - self._stamp0, t_start, float(np.median(dt)))
+            if self.stamps.disagreement_s == 0.0:  # a wrong stamp must not time a gap
+                self._set_anchor(stamp, t_start)
         self._t_last = float(t_edges[-1])
         self._next_k = k0 + dt.size
         self._last_dt = float(dt[-1])
