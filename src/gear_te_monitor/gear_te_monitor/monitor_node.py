@@ -306,7 +306,7 @@ class MonitorNode(Node):
             self._publish_fault(self.pipeline.fault_analysis(silent, now), now)
             return
         self._follow_operating_point()
-        a = self.pipeline.evaluate(now)
+        a = self.pipeline.evaluate(now, final=False)  # issue 11 item 4: held revolution
         self._analysis, self._message = a, a.message
         if a.tsa is not None:
             n = a.estimate.revolutions

@@ -49,12 +49,7 @@ from gear_te_monitor.operating_point import (
     resolve_power,
     speed_problem,
 )
-from gear_te_monitor.restarts import (
-    RestartState,
-    duration_text,
-    implausible_reason,
-    speed_changed,
-)
+from gear_te_monitor.restarts import RestartState, implausible_reason, speed_changed
 from gear_te_monitor.speed_ratio import RatioWindow
 from gear_te_monitor.te import TeRevolution, TeSpeedStream, sample_angles
 from gear_te_monitor.tsa import TsaAccumulator, band_limit, condition_metrics
@@ -265,6 +260,7 @@ class MonitorPipeline:
         self.te = TeSpeedStream(*self._radii, self.lines, self.lines)
         self.accumulator = TsaAccumulator(self.settings.revolutions, self.lines)
         self._speeds: deque = deque(maxlen=self.settings.revolutions)
+        self._held: TeRevolution | None = None  # newest revolution, averaged after the next
         self._since_update = 0
         self._ratio = RatioWindow()  # the speed ratio over the last second of edges
         # (received, lost) pulse totals after each of the last LOSS_WINDOW_BATCHES batches.
@@ -283,45 +279,53 @@ class MonitorPipeline:
 
     def _implausible(self, batch: EncoderBatch) -> str | None:
         """Why ``batch`` cannot come from the rig (a lines mismatch is reported apart)."""
-        if batch.pulses_per_rev != self.lines:
-            return None
-        reason = implausible_reason(batch, self.rig)
-        if reason:
-            self.restarts.implausible_batches += 1
+        reason = implausible_reason(batch, self.rig) if batch.pulses_per_rev == self.lines \
+            else None
+        self.restarts.implausible_batches += bool(reason)
         return reason
+
+    def _refuse(self, batch: EncoderBatch, reason: str) -> None:
+        """Refuse an implausible batch: its intervals count as bad, the next is bridged."""
+        end = self._ends.get(batch.encoder_id)
+        if end is not None and abs(batch.first_pulse_index - end) <= RESTART_REVOLUTIONS \
+                * self.lines:
+            self.te.feed(batch.encoder_id, batch.first_pulse_index, batch.stamp_s,
+                         np.full(len(batch.intervals), math.nan), batch.pulses_per_rev)
+        self._restart_average(reason)
+
+    def _time_base_fault(self, encoder_id: str) -> bool:
+        """Restart the average on a disagreeing stamp, also the TE on a moved time base."""
+        moved, miss = self.te.time_base_moved(), self.te.stamp_disagreement_s(encoder_id)
+        if moved is not None:  # new time bases from the next batches' stamps
+            self.te, self._ratio = TeSpeedStream(*self._radii, self.lines, self.lines), \
+                RatioWindow()
+            self._restart_average(self.restarts.time_base_moved(*moved))
+        elif miss != 0.0:
+            self._restart_average(self.restarts.stamp_disagreed(encoder_id, miss))
+        return moved is not None or miss != 0.0
 
     def _restart_average(self, reason: str = '') -> None:
         """Start a new TSA; with a ``reason``, FAULT with it until the TSA is full again."""
         self.accumulator = TsaAccumulator(self.settings.revolutions, self.lines)
         self._speeds.clear()
+        self._held = None
         self._since_update = max(self._since_update, 1)  # the news is due
         if reason:
-            if 'stamp disagrees' in reason:
-                self.restarts.stamp_disagreements += 1
             self.restarts.fault(reason)
 
-    def _restart_time_bases(self, encoder_id: str, offset_s: float) -> None:
-        """An encoder's time base moved for good: new TE stream and average."""
-        self.te = TeSpeedStream(*self._radii, self.lines, self.lines)
-        self._ratio = RatioWindow()
-        self.restarts.time_base_restarts += 1
-        side = 'ahead of' if offset_s < 0 else 'behind'
-        self._restart_average(f'{encoder_id} encoder summed intervals ran '
-                              f'{duration_text(abs(offset_s))} {side} its stamps: time bases '
-                              'restarted')
-
-    def _restart_on_speed_change(self, rev: TeRevolution) -> bool:
+    def _restart_on_speed_change(self, rev: TeRevolution, held: TeRevolution | None) -> bool:
         """Start a new average if ``rev``'s speed leaves the average's operating point.
 
-        Returns True when it did: ``rev`` itself spans the change (its TE holds the step's
-        transient) and is left out; the new average starts with the next revolution.
+        Reference: the average's mean speed, else the ``held`` revolution's. True when it
+        restarted: ``rev`` and ``held`` both touch the change and are left out.
         """
-        rpm = rev.mean_speed_rad_s * 60.0 / (2.0 * math.pi)
-        if not (self._speeds and speed_changed(self.speed_rpm, rpm, self.power_w)):
+        to_rpm = 60.0 / (2.0 * math.pi)
+        ref = self.speed_rpm if self._speeds or held is None else held.mean_speed_rad_s * to_rpm
+        rpm = rev.mean_speed_rad_s * to_rpm
+        if not speed_changed(ref, rpm, self.power_w):
             return False
-        old = self.speed_rpm
         self._restart_average()
-        self.restarts.speed_step(old, rpm)
+        self.restarts.speed_step(ref, rpm)
         return True
 
     # -- input ---------------------------------------------------------------------------
@@ -333,17 +337,10 @@ class MonitorPipeline:
         what its encoder already delivered means the source restarted (a bridge or sim came
         back and counts from 0 again): the averaging restarts with it, and it is counted.
         """
-        # -- issue 11 items 1, 4, 5: implausible batches, time bases, speed steps ------------
-        implausible = self._implausible(batch)
-        if implausible:  # refused: its intervals count as bad, the next batch is bridged
-            end = self._ends.get(batch.encoder_id)
-            if end is not None and abs(batch.first_pulse_index - end) \
-                    <= RESTART_REVOLUTIONS * self.lines:
-                self.te.feed(batch.encoder_id, batch.first_pulse_index, batch.stamp_s,
-                             np.full(len(batch.intervals), math.nan), batch.pulses_per_rev)
-            self._restart_average(implausible)
+        implausible = self._implausible(batch)  # issue 11 item 5
+        if implausible:
+            self._refuse(batch, implausible)
             return []
-        # ------------------------------------------------------------------------------------
         end = self._ends.get(batch.encoder_id)
         if end is not None and batch.first_pulse_index + RESTART_REVOLUTIONS * self.lines < end:
             restarts = self.source_restarts + 1
@@ -358,30 +355,25 @@ class MonitorPipeline:
                 f'revolution, the rig has {self.lines}')
         revs = self.te.feed(batch.encoder_id, batch.first_pulse_index, batch.stamp_s,
                             batch.intervals, batch.pulses_per_rev)
-        # -- issue 11 item 1: stamps vs summed intervals (gear_te_monitor.te_stamps) ---------
-        moved = self.te.time_base_moved()
-        if moved is not None:
-            self._restart_time_bases(*moved)
+        if self._time_base_fault(batch.encoder_id):  # issue 11 item 1
             return []
-        miss = self.te.stamp_disagreement_s(batch.encoder_id)
-        if miss != 0.0:
-            self._restart_average(
-                f'{batch.encoder_id} encoder stamp disagrees with its summed intervals by '
-                f'{duration_text(miss)}')
-            return []
-        # ------------------------------------------------------------------------------------
         self._ratio.record(batch)
         c = self.te.counters
         self._loss_history.append((c.pinion.pulses + c.gear.pulses,
                                    c.pinion.pulses_lost + c.gear.pulses_lost))
-        for rev in revs:
-            if self._restart_on_speed_change(rev):  # issue 11 item 4
-                continue
-            self.accumulator.add(rev.te_speed)
-            self._speeds.append(rev.mean_speed_rad_s)
-            self._since_update += 1
-            self.last_revolution = rev
+        for rev in revs:  # issue 11 item 4: a revolution is averaged once its successor
+            held, self._held = self._held, rev  # shows no speed change
+            if self._restart_on_speed_change(rev, held):
+                self._held = None
+            elif held is not None:
+                self._average(held)
         return revs
+
+    def _average(self, rev: TeRevolution) -> None:
+        """Add one revolution to the TSA."""
+        self.accumulator.add(rev.te_speed)
+        self._speeds.append(rev.mean_speed_rad_s)
+        self._since_update, self.last_revolution = self._since_update + 1, rev
 
     def recent_speed_ratio(self) -> float:
         """Pinion/gear speed ratio over the last second of edges (NaN: too little).
@@ -514,11 +506,17 @@ class MonitorPipeline:
             **self.restarts.counters(),
         }
 
-    def evaluate(self, stamp_s: float = 0.0) -> Analysis:
+    def evaluate(self, stamp_s: float = 0.0, final: bool = True) -> Analysis:
         """The diagnosis now: FAULT, COLLECTING, or the analysis of the current TSA.
 
         The estimate carries the rig's calibration state (:func:`with_calibration`).
+        The newest revolution enters the TSA only once the next one shows no speed change
+        (:meth:`_restart_on_speed_change`); ``final`` (the data end here, as in ``diagnose``)
+        averages it now, and the live monitor passes False.
         """
+        if final and self._held is not None:
+            self._average(self._held)
+            self._held = None
         return with_calibration(self._evaluate(stamp_s), self.rig)
 
     def fault_analysis(self, reason: str, stamp_s: float = 0.0,

@@ -105,6 +105,23 @@ class RestartState:
                 'time_base_restarts': self.time_base_restarts,
                 'speed_restarts': self.speed_restarts}
 
+    def stamp_disagreed(self, encoder_id: str, misfit_s: float) -> str:
+        """Count a disagreeing stamp; the FAULT reason (:mod:`gear_te_monitor.te_stamps`)."""
+        self.stamp_disagreements += 1
+        return (f'{encoder_id} encoder stamp disagrees with its summed intervals by '
+                f'{duration_text(misfit_s)}')
+
+    def time_base_moved(self, encoder_id: str, offset_s: float) -> str:
+        """Count a restart of the time bases; the FAULT reason.
+
+        ``offset_s``: the stamp-minus-summed-time offset's move [s] (negative: the summed
+        intervals ran ahead).
+        """
+        self.time_base_restarts += 1
+        side = 'ahead of' if offset_s < 0 else 'behind'
+        return (f'{encoder_id} encoder summed intervals ran {duration_text(abs(offset_s))} '
+                f'{side} its stamps: time bases restarted')
+
     def fault(self, reason: str) -> None:
         """An input fault restarted the average."""
         self.reason, self.speed_note = reason, ''
