@@ -406,6 +406,10 @@ LoaderState = Literal['none', 'building', 'ready', 'failed']
 ``ready`` / ``failed``: the latest request finished with curves / with an error."""
 
 
+class BuildCancelled(Exception):
+    """Raised inside a superseded job by :meth:`CurvesLoader.check_cancelled` (not an error)."""
+
+
 @dataclass(frozen=True)
 class _Job:
     generation: int
@@ -420,7 +424,11 @@ class CurvesLoader:
     Each :meth:`request` supersedes the earlier ones: while a job runs, a new request waits
     (only the newest waiting request is kept) and starts when the running job ends; the
     result of a superseded job is dropped (no callback, no state change). The state always
-    describes the newest request.
+    describes the newest request. A running job that is superseded is cancelled at its next
+    :meth:`check_cancelled` (a build calls it from its ``progress`` callback, after each
+    simulation), so a burst of requests runs at most the first job up to its next step and
+    then the newest (issue 11 item 6: nine ``revolutions`` changes no longer leave nine
+    builds running to completion).
 
     Args:
         clock: Monotonic seconds, for the duration reported to ``on_ready``.
@@ -434,6 +442,10 @@ class CurvesLoader:
         self._generation = 0
         self._busy = False
         self._pending: _Job | None = None
+        self._running: int | None = None  # generation of the running job
+        self._thread: threading.Thread | None = None
+        self.cancelled = 0
+        """Jobs cancelled while running (superseded before they finished)."""
         self.error: Exception | None = None
         """The newest request's error when it failed, else None."""
 
@@ -469,7 +481,20 @@ class CurvesLoader:
                 self._pending = job
                 return
             self._busy = True
-        threading.Thread(target=self._work, args=(job,), name='curves', daemon=True).start()
+            self._thread = threading.Thread(target=self._work, args=(job,), name='curves',
+                                            daemon=True)
+            self._thread.start()
+
+    def check_cancelled(self) -> None:
+        """From inside a running job: raise :class:`BuildCancelled` if it was superseded.
+
+        A no-op outside a job and for the newest request.
+        """
+        with self._lock:
+            running = self._running
+            cancelled = running is not None and running != self._generation
+        if cancelled and threading.current_thread() is self._thread:
+            raise BuildCancelled(f'curves job {running} superseded')
 
     def wait(self, timeout: float | None = None) -> bool:
         """Wait until no job runs or waits; returns False on timeout."""
@@ -485,10 +510,15 @@ class CurvesLoader:
         while job is not None:
             t0 = self._clock()
             error: Exception | None = None
+            with self._lock:
+                self._running = job.generation
             try:
                 curves = job.load()
                 if job.on_ready is not None and self._current(job):
                     job.on_ready(curves, self._clock() - t0)
+            except BuildCancelled:
+                with self._lock:
+                    self.cancelled += 1
             except Exception as exc:  # noqa: BLE001 - reported; the caller keeps running
                 error = exc
             with self._lock:
@@ -503,11 +533,12 @@ class CurvesLoader:
                 with self._lock:
                     job, self._pending = self._pending, None
                     if job is None:
-                        self._busy = False
+                        self._busy, self._running = False, None
                         self._idle.notify_all()
 
 
 __all__ = [
+    "BuildCancelled",
     "CALIBRATED_OP_RTOL",
     "CHAIN_VERSION",
     "CURVES_CODE_VERSION",

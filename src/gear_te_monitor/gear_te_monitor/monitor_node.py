@@ -206,7 +206,8 @@ class MonitorNode(Node):
         """The curves at ``op`` from the cache, simulated on a miss (the loader's thread)."""
         return CurvesSpec(rig_at(self.rig, op), self.settings.max_order(self.pipeline.n_teeth),
                           self.get_parameter('curves_cache').value or None,
-                          n_avg=self.settings.revolutions).get().curves
+                          n_avg=self.settings.revolutions).get(  # a superseded build stops
+                              lambda _done, _total: self.curves_loader.check_cancelled()).curves
 
     def _log(self, level: str, text: str) -> None:
         """The follower's log lines."""

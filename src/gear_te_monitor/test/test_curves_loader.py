@@ -135,3 +135,62 @@ def test_superseded_failure_does_not_mark_the_newest_request_failed():
     b.release.set()
     assert loader.wait(TIMEOUT)
     assert loader.state == 'ready' and loader.error is None and not failed
+
+
+def test_changing_revolutions_ten_times_runs_two_builds_and_cancels_the_abandoned_one():
+    """Issue 11 item 6: the monitor's path (CurvesFollower on a new pipeline per change).
+
+    The first build (revolutions 1000) is superseded after its first simulation step and
+    stops there; the eight requests that came and went while it ran never start; only the
+    newest (revolutions 18) is built and delivered. Builds are counted, not timed.
+    """
+    import time
+
+    from gear_rig.rig import load_rig
+    from gear_te_monitor.operating_point import CurvesFollower
+    from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
+
+    rig = load_rig()
+    loader = CurvesLoader()
+    started, finished, stepped, threads = [], [], threading.Event(), []
+    settings = {'revolutions': 1000}
+
+    def load_for(op):  # like MonitorNode._load_curves: progress after each simulation
+        n = settings['revolutions']
+        started.append(n)
+        threads.append(sum(t.name == 'curves' for t in threading.enumerate()))
+        for _ in range(400):  # 400 simulations of 5 ms: 2 s unless cancelled
+            time.sleep(0.005)
+            stepped.set()
+            loader.check_cancelled()
+        finished.append(n)
+        return curves(str(n))
+
+    follower = CurvesFollower(loader, load_for)
+    pipes = [MonitorPipeline(rig, MonitorSettings(revolutions=1000))]
+    follower.follow(pipes[-1], force=True)
+    assert stepped.wait(TIMEOUT)
+    for n in (10, 11, 12, 13, 14, 15, 16, 17, 18):  # the attack's sequence
+        settings['revolutions'] = n
+        pipes.append(MonitorPipeline(rig, MonitorSettings(revolutions=n)))
+        follower.follow(pipes[-1], force=True)
+    assert loader.wait(TIMEOUT)
+    assert started == [1000, 18] and finished == [18]
+    assert loader.cancelled == 1
+    assert [p.curves is not None for p in pipes] == [False] * 9 + [True]
+    assert pipes[-1].curves.metadata['tag'] == '18'
+    assert threads == [1, 1]  # one build thread at a time
+
+
+def test_check_cancelled_is_a_no_op_outside_a_job_and_for_the_newest():
+    loader = CurvesLoader()
+    loader.check_cancelled()  # no job
+    seen = []
+
+    def load():
+        loader.check_cancelled()  # the newest request: goes on
+        seen.append('ran')
+        return curves('a')
+
+    loader.request(load)
+    assert loader.wait(TIMEOUT) and seen == ['ran'] and loader.ready and loader.cancelled == 0
