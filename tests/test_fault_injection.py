@@ -1,0 +1,123 @@
+"""Scripted fault sequences into the live monitor, real processes and real DDS (issue 11).
+
+``tests/tools/fault_player.py`` publishes model encoder data (a cracked pinion, 1000 rpm,
+the default 80 MHz counter chain) at twice real time and injects, one after the other with
+clean data after each: one encoder silent, a 3 % speed-ratio error, a speed step 1000 ->
+1500 -> 1000 rpm, absurd CRC-valid frames (1-tick counts, a 1 Hz clock), and gear
+intervals 3 % long with true stamps (misaligned time bases). The installed ``monitor``
+diagnoses it; the test asserts the state each fault must give, that no diagnosis ever names
+another tooth (the monitor never reports a confident wrong answer), and that each clean
+phase ends in the right tooth and a depth within 0.07 (as tests/test_end_to_end.py).
+Phases are a few rig seconds (a full average is 10 revolutions, 0.6 s at 1000 rpm); at
+rate 2 the sequence takes about 16 s of wall time.
+"""
+from pathlib import Path
+import sys
+import time
+
+import pytest
+
+pytest.importorskip('gear_msgs.msg', reason='gear_msgs is not built (run make build)')
+
+from gear_msgs_py.diagnosis import ERROR, STALE, WARN  # noqa: E402
+
+PLAYER = Path(__file__).resolve().parent / 'tools' / 'fault_player.py'
+RATE = 2.0
+DEPTH_TOL = 0.07
+STALE_TIMEOUT_S = 0.5
+
+
+@pytest.fixture
+def timed_diagnoses(ros_node):
+    """Every /gear/diagnosis status, parsed, with its arrival time (CLOCK_MONOTONIC)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from gear_msgs_py.diagnosis import parse_status
+    from gear_msgs_py.topics import DIAGNOSIS_QOS, DIAGNOSIS_TOPIC
+
+    got = []
+    ros_node.create_subscription(
+        DiagnosticArray, DIAGNOSIS_TOPIC,
+        lambda m: got.extend((time.monotonic(), parse_status(s)) for s in m.status),
+        DIAGNOSIS_QOS)
+    return got
+
+
+def play(processes, ros_node, diags, py_env, tooth, depth, seed, phases):
+    """Run the player to its end; returns [(name, arg, start, end)] in monotonic seconds."""
+    env = dict(py_env, ROS_DOMAIN_ID=processes.env['ROS_DOMAIN_ID'],
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    proc = processes.start([sys.executable, PLAYER, '--tooth', tooth, '--depth', depth,
+                            '--seed', seed, '--rate', RATE, *phases], env=env)
+    rig_s = sum(float(p.split(':')[-1]) for p in phases)
+    deadline = time.monotonic() + rig_s / RATE + 60
+    while proc.poll() is None and time.monotonic() < deadline:
+        ros_node.spin_until(lambda: False, timeout=0.2)
+    ros_node.spin_until(lambda: False, timeout=1.0)  # the last diagnoses
+    rc, out, err = processes.stop(proc)
+    assert rc == 0, err[-2000:]
+    starts = [ln.split() for ln in out.splitlines() if ln.startswith('PHASE ')]
+    done = next(float(ln.split()[1]) for ln in out.splitlines() if ln.startswith('DONE '))
+    assert len(starts) == len(phases), out
+    result = []
+    for i, (_, idx, _name, t) in enumerate(starts):
+        spec = phases[int(idx)].split(':')
+        end = float(starts[i + 1][3]) if i + 1 < len(starts) else done
+        result.append((spec[0], spec[1] if len(spec) == 3 else '', float(t), end))
+    return result
+
+
+def within(diags, start, end):
+    return [d for t, d in diags if start <= t < end]
+
+
+def correct(d, tooth, depth):
+    """The right tooth and a depth within DEPTH_TOL from the 1000 rpm curves."""
+    v = d['values']
+    return (d['level'] == WARN and v['tooth_id'] == tooth and v.get('curves_ready') == 1
+            and abs(v['depth_ratio'] - depth) <= DEPTH_TOL)
+
+
+def test_fault_sequence_gives_the_right_states_and_recovers_after_each(
+        processes, ros_node, timed_diagnoses, start_monitor, py_env):
+    tooth, depth, seed = 27, 0.8, 31
+    diags = timed_diagnoses
+    mon = start_monitor(f'stale_timeout_s:={STALE_TIMEOUT_S}')
+    assert ros_node.spin_until(lambda: diags, timeout=30), 'monitor never published'
+    phases = ['clean:4', 'silent:gear:3', 'clean:5.5', 'ratio:1.03:2', 'clean:3',
+              'speed:1500:2', 'speed:1000:3', 'absurd:tick:0.3', 'clean:3',
+              'absurd:hz1:0.3', 'clean:3', 'misalign:1.03:2', 'clean:3']
+    timeline = play(processes, ros_node, diags, py_env, tooth, depth, seed, phases)
+    assert mon.poll() is None, 'the monitor died'
+
+    # Never a confident wrong answer: every crack diagnosis names the right tooth.
+    wrong = [d['message'] for _, d in diags if d['level'] == WARN
+             and d['values']['tooth_id'] != tooth]
+    assert not wrong, wrong[:5]
+
+    for i, (name, arg, start, end) in enumerate(timeline):
+        seen = within(diags, start, end)
+        msgs = [d['message'] for d in seen]
+        if name == 'silent':  # FAULT "gear encoder silent" within the stale timeout
+            late = within(diags, start + STALE_TIMEOUT_S + 0.3, end)
+            assert any(d['level'] == ERROR and 'gear encoder silent' in d['message']
+                       for d in seen), msgs
+            assert all(d['level'] != WARN for d in late), [d['message'] for d in late]
+        elif name == 'ratio':  # FAULT within 2 s (rig time)
+            early = within(diags, start, start + 2.0 / RATE + 0.3)
+            assert any(d['level'] == ERROR and 'speed ratio' in d['message'] for d in early), \
+                msgs
+        elif name == 'speed':
+            assert any(d['level'] == STALE and d['message'].startswith('speed changed')
+                       for d in seen), msgs
+        elif name == 'absurd':
+            assert any(d['level'] == ERROR and 'plausible' in d['message'] for d in seen), msgs
+        elif name == 'misalign':
+            assert any(d['level'] == ERROR and 'stamp disagrees' in d['message']
+                       for d in seen), msgs
+        if name == 'clean' or (name == 'speed' and arg == '1000'):
+            # recovered within the phase: it ends in correct diagnoses (after a silence the
+            # persistent-loss FAULT holds for LOSS_WINDOW_BATCHES, about 3.4 s at 1000 rpm)
+            bad = [j for j, d in enumerate(seen) if not correct(d, tooth, depth)]
+            tail = seen[bad[-1] + 1:] if bad else seen
+            assert len(tail) >= 3, (i, name, msgs[-5:])
