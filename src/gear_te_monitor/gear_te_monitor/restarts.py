@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from gear_te_monitor.operating_point import OperatingPoint, keeps_curves
-from gear_te_monitor.plausibility import speed_problem
+from gear_te_monitor.plausibility import PLAUSIBLE_SPEED_RPM, pinion_speed_rpm, speed_problem
 
 if TYPE_CHECKING:
     from gear_msgs_py.batch import EncoderBatch
@@ -46,10 +46,17 @@ def implausible_reason(batch: EncoderBatch, rig: Rig) -> str | None:
     bad intervals). The rule is :func:`gear_te_monitor.plausibility.speed_problem`.
     """
     iv = np.asarray(batch.intervals, dtype=np.float64).reshape(-1)
-    good = iv[np.isfinite(iv) & (iv > 0.0)]
-    if good.size == 0:
+    if iv.size == 0:
         return None
-    try:
+    try:  # fast path (every batch): if all intervals are plausible, so is their median
+        lo_rpm, hi_rpm = PLAUSIBLE_SPEED_RPM
+        speeds = [pinion_speed_rpm(batch.encoder_id, float(x), batch.pulses_per_rev, rig)
+                  for x in (iv.min(), iv.max())]
+        if all(lo_rpm <= v <= hi_rpm for v in speeds):
+            return None
+        good = iv[np.isfinite(iv) & (iv > 0.0)]
+        if good.size == 0:
+            return None
         return speed_problem(replace(batch, intervals=good), rig)
     except (TypeError, ValueError, ZeroDivisionError):
         return f'{batch.encoder_id} encoder: unusable pulses_per_rev {batch.pulses_per_rev!r}'

@@ -356,7 +356,8 @@ class EdgeTrack:
         t_edges = edge_times(dt, t_start)  # sequential: t(k0 + i) = t_start + dt_0 + ...
         if use_stamp:
             assert self._stamp0 is not None
-            self.stamps.observe(stamp - self._stamp0, t_start, float(np.median(dt)))
+            self.stamps.observe(stamp - self._stamp0, t_start,
+                                (float(t_edges[-1]) - t_start) / dt.size)
             if self.stamps.disagreement_s == 0.0:  # a wrong stamp must not time a gap
                 self._set_anchor(stamp, t_start)
         self._t_last = float(t_edges[-1])

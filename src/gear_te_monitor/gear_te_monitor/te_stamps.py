@@ -16,7 +16,7 @@ counter device stamps with its own timer ticks), with a slope of the clocks' rat
 difference (ppm) otherwise. :class:`StampCheck` predicts d from the last batch that agreed
 and that slope, and calls a batch *disagreeing* when it misses the prediction by more than
 
-    tolerance = STAMP_TOLERANCE_INTERVALS * dt_median + RATE_SLACK * (t_b - t_agreed)
+    tolerance = STAMP_TOLERANCE_INTERVALS * dt_mean + RATE_SLACK * (t_b - t_agreed)
 
 One interval is 1/82 of a mesh period of the Table 1 rig (3600 lines, 44 teeth): an offset
 that small moves the mesh-frequency content by 4.4 degrees of phase, far below what changes
@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 
 STAMP_TOLERANCE_INTERVALS = 1.0
-"""Allowed misfit of a stamp, in the batch's median interval (see the module docstring)."""
+"""Allowed misfit of a stamp, in the batch's mean interval (see the module docstring)."""
 RATE_SLACK = 1e-4
 """Allowed error of the stamp-clock slope between two agreeing batches [s/s]."""
 CONFIRM_BATCHES = 3
@@ -77,7 +77,7 @@ class StampCheck:
         Args:
             stamp_rel_s: stamp_b - stamp_0 [s].
             t_s: Internal (interval-summed) time of the same edge [s].
-            interval_s: The batch's median interval [s] (sets the tolerance).
+            interval_s: The batch's mean interval [s] (sets the tolerance).
         """
         d = stamp_rel_s - t_s
         if not (math.isfinite(d) and math.isfinite(interval_s)):
