@@ -9,7 +9,7 @@ figure; the seed-to-seed spread of the band-limited CF/IF/CLF estimates is about
 import pytest
 
 from gear_io.sources import open_recording
-from gear_msgs_py.estimate import CRACK, HEALTHY
+from gear_msgs_py.estimate import COLLECTING, CRACK, HEALTHY
 from gear_rig.rig import load_rig
 from gear_sim.make_bag import main as make_bag
 from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
@@ -94,8 +94,10 @@ def test_random_pulse_loss_still_gives_the_tooth(bags, rig, curves):
 def test_speed_ramp_gives_no_false_crack(bags, rig, curves, amplitude):
     # s(t) = 1 + a sin(2 pi t / 2.4 s): over the averaged revolutions 10..19 (0.6..1.2 s)
     # the speed ramps monotonically by 5 % (from 1 + a back to 1).
+    # Issue 11 item 4: a TSA never spans an operating-point change (4 rpm from its mean
+    # speed), so the average restarts along the ramp: no diagnosis, and never a crack.
     path = bags(15, 0.0, 31, '--speed-fluctuation', amplitude, '--fluctuation-period', 2.4)
     pipe, a = diagnose(path, rig, curves)
-    speeds = list(pipe._speeds)
-    assert abs(speeds[0] / speeds[-1] - 1) > 0.04  # the ramp is really in the average
-    assert a.estimate.state == HEALTHY, a.message
+    assert pipe.counters()['speed_restarts'] > 0  # the ramp was seen
+    assert a.estimate.state in (HEALTHY, COLLECTING), a.message
+    assert a.estimate.state == HEALTHY or a.message.startswith('speed changed'), a.message
