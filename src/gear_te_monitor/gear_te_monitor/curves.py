@@ -406,6 +406,10 @@ LoaderState = Literal['none', 'building', 'ready', 'failed']
 ``ready`` / ``failed``: the latest request finished with curves / with an error."""
 
 
+PENDING_SETTLE_S = 1.0
+"""A request that waited for a running job starts once requests were quiet this long [s]."""
+
+
 class BuildCancelled(Exception):
     """Raised inside a superseded job by :meth:`CurvesLoader.check_cancelled` (not an error)."""
 
@@ -426,9 +430,10 @@ class CurvesLoader:
     result of a superseded job is dropped (no callback, no state change). The state always
     describes the newest request. A running job that is superseded is cancelled at its next
     :meth:`check_cancelled` (a build calls it from its ``progress`` callback, after each
-    simulation), so a burst of requests runs at most the first job up to its next step and
-    then the newest (issue 11 item 6: nine ``revolutions`` changes no longer leave nine
-    builds running to completion).
+    simulation), and a waiting request starts only once no newer one came for
+    :data:`PENDING_SETTLE_S`, so a burst of requests runs the first job up to its next step
+    and then only the newest (issue 11 item 6: nine ``revolutions`` changes no longer leave
+    nine builds running to completion, nor start the abandoned ones in between).
 
     Args:
         clock: Monotonic seconds, for the duration reported to ``on_ready``.
@@ -443,6 +448,7 @@ class CurvesLoader:
         self._busy = False
         self._pending: _Job | None = None
         self._running: int | None = None  # generation of the running job
+        self._requested_at = -float('inf')  # monotonic time of the newest request
         self._thread: threading.Thread | None = None
         self.cancelled = 0
         """Jobs cancelled while running (superseded before they finished)."""
@@ -477,8 +483,10 @@ class CurvesLoader:
             self._generation += 1
             job = _Job(self._generation, load, on_ready, on_failed)
             self._state, self.error = 'building', None
+            self._requested_at = time.monotonic()
             if self._busy:
                 self._pending = job
+                self._idle.notify_all()
                 return
             self._busy = True
             self._thread = threading.Thread(target=self._work, args=(job,), name='curves',
@@ -530,7 +538,10 @@ class CurvesLoader:
                 if error is not None and current and job.on_failed is not None:
                     job.on_failed(error)
             finally:
-                with self._lock:
+                with self._lock:  # a waiting request starts once requests settled
+                    while self._pending is not None and (
+                            wait := self._requested_at + PENDING_SETTLE_S - time.monotonic()) > 0:
+                        self._idle.wait(wait)
                     job, self._pending = self._pending, None
                     if job is None:
                         self._busy, self._running = False, None
