@@ -7,6 +7,8 @@ moving average, crack zone and tooth (eqs. 21-23, localiser) -> indicators (eqs.
 :func:`analyse` turns one TSA into a diagnosis; :class:`MonitorPipeline` feeds it from a
 stream of batches, as the ``monitor`` node and the offline ``diagnose`` CLI both do, and
 watches the input for faults (lines per revolution, speed ratio, persistent pulse loss).
+It restarts the average rather than diagnose mixed data (implausible batches, stamps that
+disagree with the summed intervals, a speed step: :mod:`gear_te_monitor.restarts`).
 When the live monitor diagnoses and publishes (rate limit, heartbeat, stale input, one
 encoder silent, internal errors) is :mod:`gear_te_monitor.update_policy`'s.
 """

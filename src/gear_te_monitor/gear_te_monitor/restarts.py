@@ -18,7 +18,10 @@ rules and what the diagnosis says until the average is full again):
 * **Speed step** (item 4): a revolution whose mean speed lies outside what the average's
   operating point serves (:func:`gear_te_monitor.operating_point.keeps_curves`: the
   speed's 5 rpm bin plus the hysteresis, 4 rpm from the average's mean speed) starts a new
-  average with that revolution: COLLECTING "speed changed, collecting k/N revolutions".
+  average: COLLECTING "speed changed (1000 -> 1500 rpm), collecting k/N revolutions". That
+  revolution and the one before it are left out (the gear speed is interpolated across the
+  step at the end of one and the start of the other: a spike at 0 degrees, read as "tooth
+  44"), so the pipeline averages a revolution only once its successor has arrived.
 """
 from __future__ import annotations
 

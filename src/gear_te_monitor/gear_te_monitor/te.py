@@ -155,8 +155,9 @@ class TeSpeedStream:
     Samples are never extrapolated: a pinion sample needs gear knots on both sides of its
     midpoint time. When both encoders start at the same instant, the first pinion midpoints
     precede the first gear midpoint and that first revolution is dropped (no gear data).
-    Stamps must be on the intervals' clock (contract: both rig time); they are only used to
-    place the first batch of each encoder and to bridge lost pulses.
+    Stamps must be on the intervals' clock (contract: both rig time); they place the first
+    batch of each encoder, bridge lost pulses, and are checked against the summed intervals
+    (:meth:`stamp_disagreement_s`, :meth:`time_base_moved`; the caller decides).
 
     :func:`te_speed_revolutions` runs the same code over a whole recording; after
     :meth:`finish` the two give bit-identical revolutions and counters.
