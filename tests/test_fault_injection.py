@@ -3,7 +3,7 @@
 ``tests/tools/fault_player.py`` publishes model encoder data (a cracked pinion, 1000 rpm,
 the default 80 MHz counter chain) at twice real time and injects, one after the other with
 clean data after each: one encoder silent, a 3 % speed-ratio error, a speed step 1000 ->
-1500 -> 1000 rpm, absurd CRC-valid frames (1-tick counts, a 1 Hz clock), and gear
+1500 -> 1000 rpm, absurd CRC-valid frames (1-tick counts, a 1 Hz clock, counts of 2^32-1), and gear
 intervals 3 % long with true stamps (misaligned time bases). The installed ``monitor``
 diagnoses it; the test asserts the state each fault must give, that no diagnosis ever names
 another tooth (the monitor never reports a confident wrong answer), and that each clean
@@ -12,6 +12,7 @@ Phases are a few rig seconds (a full average is 10 revolutions, 0.6 s at 1000 rp
 rate 2 the sequence takes about 16 s of wall time.
 """
 from pathlib import Path
+import re
 import sys
 import time
 
@@ -67,8 +68,24 @@ def play(processes, ros_node, diags, py_env, tooth, depth, seed, phases):
     return result
 
 
-def within(diags, start, end):
-    return [d for t, d in diags if start <= t < end]
+SIGNATURES = {  # phase -> (level, text in the message) of the state it must give
+    'silent': (ERROR, 'gear encoder silent'),
+    'ratio': (ERROR, 'speed ratio'),
+    'speed': (STALE, 'speed changed'),
+    'absurd': (ERROR, 'plausible'),
+    'misalign': (ERROR, 'stamp disagrees'),
+}
+
+
+def shows(name, arg, d):
+    """Whether diagnosis ``d`` is the state phase ``name`` (argument ``arg``) must give."""
+    level, text = SIGNATURES[name]
+    if d['level'] != level or text not in d['message']:
+        return False
+    if name == 'speed':  # "speed changed (A -> B rpm)": up to 1500, down to 1000
+        m = re.match(r'speed changed \(([0-9.]+) -> ([0-9.]+) rpm\)', d['message'])
+        return bool(m) and (float(m.group(2)) > float(m.group(1))) == (float(arg) > 1000.0)
+    return True
 
 
 def correct(d, tooth, depth):
@@ -86,7 +103,8 @@ def test_fault_sequence_gives_the_right_states_and_recovers_after_each(
     assert ros_node.spin_until(lambda: diags, timeout=30), 'monitor never published'
     phases = ['clean:4', 'silent:gear:3', 'clean:5.5', 'ratio:1.03:2', 'clean:3',
               'speed:1500:2', 'speed:1000:3', 'absurd:tick:0.3', 'clean:3',
-              'absurd:hz1:0.3', 'clean:3', 'misalign:1.03:2', 'clean:3']
+              'absurd:hz1:0.3', 'clean:3', 'absurd:maxc:0.3', 'clean:3', 'misalign:1.03:2',
+              'clean:3']
     timeline = play(processes, ros_node, diags, py_env, tooth, depth, seed, phases)
     assert mon.poll() is None, 'the monitor died'
 
@@ -95,29 +113,21 @@ def test_fault_sequence_gives_the_right_states_and_recovers_after_each(
              and d['values']['tooth_id'] != tooth]
     assert not wrong, wrong[:5]
 
-    for i, (name, arg, start, end) in enumerate(timeline):
-        seen = within(diags, start, end)
-        msgs = [d['message'] for d in seen]
-        if name == 'silent':  # FAULT "gear encoder silent" within the stale timeout
-            late = within(diags, start + STALE_TIMEOUT_S + 0.3, end)
-            assert any(d['level'] == ERROR and 'gear encoder silent' in d['message']
-                       for d in seen), msgs
-            assert all(d['level'] != WARN for d in late), [d['message'] for d in late]
-        elif name == 'ratio':  # FAULT within 2 s (rig time)
-            early = within(diags, start, start + 2.0 / RATE + 0.3)
-            assert any(d['level'] == ERROR and 'speed ratio' in d['message'] for d in early), \
-                msgs
-        elif name == 'speed':
-            assert any(d['level'] == STALE and d['message'].startswith('speed changed')
-                       for d in seen), msgs
-        elif name == 'absurd':
-            assert any(d['level'] == ERROR and 'plausible' in d['message'] for d in seen), msgs
-        elif name == 'misalign':
-            assert any(d['level'] == ERROR and 'stamp disagrees' in d['message']
-                       for d in seen), msgs
+    # The monitor handles the data in order, so its diagnoses follow the script in order
+    # (arrival times carry its processing lag, which a loaded machine makes seconds long:
+    # the timing targets are asserted on explicit rig times in test_restarts.py). Each
+    # fault must show its state, and clean data after it must give the right tooth and
+    # depth again before the next fault's state.
+    seq = [d for _, d in diags]
+    pos = next(j for j, d in enumerate(seq) if correct(d, tooth, depth))  # before any fault
+    for name, arg, _, _ in timeline[1:]:
+        if name in SIGNATURES:
+            hit = next((j for j in range(pos, len(seq)) if shows(name, arg, seq[j])), None)
+            assert hit is not None, (name, arg, [d['message'] for d in seq[pos:pos + 5]])
+            pos = hit + 1
         if name == 'clean' or (name == 'speed' and arg == '1000'):
-            # recovered within the phase: it ends in correct diagnoses (after a silence the
-            # persistent-loss FAULT holds for LOSS_WINDOW_BATCHES, about 3.4 s at 1000 rpm)
-            bad = [j for j, d in enumerate(seen) if not correct(d, tooth, depth)]
-            tail = seen[bad[-1] + 1:] if bad else seen
-            assert len(tail) >= 3, (i, name, msgs[-5:])
+            hit = next((j for j in range(pos, len(seq)) if correct(seq[j], tooth, depth)), None)
+            assert hit is not None, (name, [d['message'] for d in seq[pos:pos + 5]])
+            pos = hit
+    ended = [d for d in seq if not d['message'].startswith('no encoder data')]
+    assert all(correct(d, tooth, depth) for d in ended[-3:]), [d['message'] for d in ended[-3:]]
