@@ -5,9 +5,10 @@ the default 80 MHz counter chain) at twice real time and injects, one after the 
 clean data after each: one encoder silent, a 3 % speed-ratio error, a speed step 1000 ->
 1500 -> 1000 rpm, absurd CRC-valid frames (1-tick counts, a 1 Hz clock, counts of 2^32-1), and gear
 intervals 3 % long with true stamps (misaligned time bases). The installed ``monitor``
-diagnoses it; the test asserts the state each fault must give, that no diagnosis ever names
-another tooth (the monitor never reports a confident wrong answer), and that each clean
-phase ends in the right tooth and a depth within 0.07 (as tests/test_end_to_end.py).
+diagnoses it; the test asserts, in the order of the script, the state each fault must give
+and, in the clean data after it, the right tooth and a depth within 0.07 (as
+tests/test_end_to_end.py) again before the next fault; that no diagnosis ever names another
+tooth (the monitor never reports a confident wrong answer); and that the run ends correct.
 Phases are a few rig seconds (a full average is 10 revolutions, 0.6 s at 1000 rpm); at
 rate 2 the sequence takes about 16 s of wall time.
 """
