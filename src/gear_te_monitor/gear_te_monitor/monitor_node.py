@@ -229,7 +229,8 @@ class MonitorNode(Node):
         """The curves at ``op`` from the cache, simulated on a miss (the loader's thread)."""
         return CurvesSpec(rig_at(self.rig, op), self.settings.max_order(self.pipeline.n_teeth),
                           self.get_parameter('curves_cache').value or None,
-                          n_avg=self.settings.revolutions).get().curves
+                          n_avg=self.settings.revolutions).get(  # a superseded build stops
+                              lambda _done, _total: self.curves_loader.check_cancelled()).curves
 
     def _log(self, level: str, text: str) -> None:
         """The follower's log lines."""
@@ -329,7 +330,7 @@ class MonitorNode(Node):
             self._publish_fault(self.pipeline.fault_analysis(silent, now), now)
             return
         self._follow_operating_point()
-        a = self.pipeline.evaluate(now)
+        a = self.pipeline.evaluate(now, final=False)  # issue 11 item 4: held revolution
         self._analysis, self._message = a, a.message
         if a.tsa is not None:
             n = a.estimate.revolutions

@@ -4,16 +4,18 @@
 moving average, crack zone (eqs. 21-23, localiser) and tooth (matched model signature,
 tooth_scores) -> indicators (eqs. 24-28) -> depth by inversion of the curves (estimator)``.
 
-:func:`analyse` turns one TSA into a diagnosis; :class:`MonitorPipeline` feeds it from a
-stream of batches, as the ``monitor`` node and the offline ``diagnose`` CLI both do, and
+:func:`gear_te_monitor.analysis.analyse` turns one TSA into a diagnosis; :class:`MonitorPipeline`
+feeds it from a stream of batches, as the ``monitor`` node and the offline ``diagnose`` CLI both do, and
 watches the input for faults (lines per revolution, speed ratio, persistent pulse loss).
+It restarts the average rather than diagnose mixed data (implausible batches, stamps that
+disagree with the summed intervals, a speed step: :mod:`gear_te_monitor.restarts`).
 When the live monitor diagnoses and publishes (rate limit, heartbeat, stale input, one
 encoder silent, internal errors) is :mod:`gear_te_monitor.update_policy`'s.
 """
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 from typing import TYPE_CHECKING
 
@@ -21,35 +23,26 @@ import numpy as np
 
 from gear_msgs_py.batch import EncoderBatch
 from gear_msgs_py.estimate import (
-    CALIBRATION_NONE,
-    CALIBRATION_OK,
-    CALIBRATION_POOR,
     COLLECTING,
-    CRACK,
     FAULT,
-    FLAG_NAMES,
-    HEALTHY,
     CrackEstimate,
 )
-from gear_te_monitor.crack_call import call_crack
+from gear_te_monitor.analysis import (  # re-exported: the chain's one-TSA step
+    FLAG_CODES,
+    POOR_CALIBRATION_FLAG,
+    Analysis,
+    MonitorSettings,
+    analyse,
+    calibration_code,
+    depth_note,
+    fill_depth,
+    with_calibration,
+)
 from gear_te_monitor.detection import (
-    DETECT_FALSE_ALARM,
-    DETECT_REVOLUTIONS,
-    Detection,
     OrderAccumulator,
-    detection_noise_power,
     long_detection,
 )
-from gear_te_monitor.estimator import RATIO_KEYS, DepthEstimate, IndicatorCurves, estimate_depth
-from gear_te_monitor.indicators import INDICATOR_KEYS, indicators
-from gear_te_monitor.localiser import (
-    DETECT_REL,
-    DETECT_SIGMA,
-    THRESH_REL,
-    THRESH_SIGMA,
-    LocaliserResult,
-    localise,
-)
+from gear_te_monitor.estimator import IndicatorCurves
 from gear_te_monitor.operating_point import (
     OperatingPoint,
     choose_operating_point,
@@ -58,200 +51,24 @@ from gear_te_monitor.operating_point import (
     resolve_power,
     speed_problem,
 )
+from gear_te_monitor.restarts import RestartState, implausible_reason, speed_changed
+from gear_te_monitor.speed_ratio import RatioWindow
 from gear_te_monitor.te import TeRevolution, TeSpeedStream, sample_angles
-from gear_te_monitor.tooth_scores import order_noise_power, tooth_decision
-from gear_te_monitor.tsa import TsaAccumulator, band_limit, condition_metrics
+from gear_te_monitor.tooth_scores import order_noise_power
+from gear_te_monitor.tsa import TsaAccumulator
 
 if TYPE_CHECKING:
     from gear_rig.rig import Rig
-    from gear_te_monitor.tooth_scores import SignatureTemplate, ToothDecision, ToothScores
+    from gear_te_monitor.tooth_scores import SignatureTemplate
+
+__all__ = ['FLAG_CODES', 'POOR_CALIBRATION_FLAG', 'Analysis', 'InputHealth', 'MonitorPipeline',
+           'MonitorSettings', 'analyse', 'calibration_code', 'depth_note', 'fill_depth',
+           'with_calibration']
 
 LOSS_WINDOW_BATCHES = 200
 """Batches over which pulse loss counts as persistent (about 3.6 s at 1800 per batch)."""
-FLAG_CODES = {name: code for code, name in FLAG_NAMES.items()}
-"""Depth flag name (estimator) to CrackEstimate ``FLAG_*`` code."""
-RATIO_MIN_SPAN_S = 0.5
-"""Data needed on each encoder (within :data:`RATIO_WINDOW_S`) before the speed ratio is
-checked [s]."""
-RATIO_WINDOW_S = 1.0
-"""The speed ratio is measured over the last this many seconds of edges of each encoder
-(a common window when the two encoders' edge times overlap), so a ratio error is a FAULT
-within about a second whatever came before, and clears as fast [s]."""
-RATIO_KEEP_S = 2.0 * RATIO_WINDOW_S
-"""Edge history kept per encoder for the ratio window [s]."""
-RATIO_EDGE_STEP = 64
-"""Every this many edges of a batch (and its last) are kept for the ratio window."""
 RESTART_REVOLUTIONS = 10
 """A pulse index this many revolutions behind the delivered data means a source restart."""
-
-
-@dataclass(frozen=True)
-class MonitorSettings:
-    """Tunable settings of the chain (the ``monitor`` node's parameters).
-
-    Attributes:
-        revolutions: Revolutions averaged in the TSA (the paper: 10).
-        update_every: Revolutions between diagnoses.
-        indicator_max_order: Shaft orders kept for the indicators and the moving average
-            (:func:`gear_te_monitor.tsa.band_limit`); 0 = the raw TSA; None = 4 N1.
-        detect_sigma: Detection threshold in MAD spreads (model.md 6).
-        detect_rel: Detection threshold relative to the baseline.
-        thresh_sigma: Zone threshold in MAD spreads.
-        thresh_rel: Zone threshold relative to the peak.
-        max_pulse_loss: Pulse-loss fraction above which the input is a FAULT.
-        speed_ratio_tolerance: Allowed relative deviation of the pinion/gear speed ratio
-            from N2/N1 before the input is a FAULT.
-        metrics_every: Diagnoses between two computations of the gear condition metrics
-            (FM0, FM4, NA4, M6A, M8A, kurtosis, RMS; reported, not used for the estimate).
-        power_w: Transmitted power [W] the depth curves are simulated at; <= 0 = the rig's
-            ``operation.power`` (:func:`gear_te_monitor.operating_point.resolve_power`).
-        detect_revolutions: Revolutions of the long detection average (0 = the localiser's
-            peak rule decides, as before; :mod:`gear_te_monitor.detection`).
-        detect_false_alarm: Stated false-alarm probability of one detection window.
-    """
-
-    revolutions: int = 10
-    update_every: int = 1
-    indicator_max_order: int | None = None
-    detect_sigma: float = DETECT_SIGMA
-    detect_rel: float = DETECT_REL
-    thresh_sigma: float = THRESH_SIGMA
-    thresh_rel: float = THRESH_REL
-    max_pulse_loss: float = 0.01
-    speed_ratio_tolerance: float = 0.01
-    metrics_every: int = 10
-    power_w: float = 0.0
-    detect_revolutions: int = DETECT_REVOLUTIONS
-    detect_false_alarm: float = DETECT_FALSE_ALARM
-
-    def max_order(self, n_teeth: int) -> int:
-        """The band limit in shaft orders for a pinion of ``n_teeth``."""
-        return 4 * n_teeth if self.indicator_max_order is None else int(self.indicator_max_order)
-
-
-@dataclass
-class Analysis:
-    """One diagnosis: the typed estimate plus the signals and details behind it."""
-
-    estimate: CrackEstimate
-    message: str
-    tsa: np.ndarray | None = None
-    analysed: np.ndarray | None = None
-    localiser: LocaliserResult | None = None
-    indicators: dict = field(default_factory=dict)
-    metrics: dict = field(default_factory=dict)
-    depth: DepthEstimate | None = None
-    tooth_scores: ToothScores | None = None
-    tooth: ToothDecision | None = None
-    detection: Detection | None = None
-
-
-def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
-            settings: MonitorSettings, curves: IndicatorCurves | None, revolutions: int,
-            speed_rpm: float, stamp_s: float = 0.0, metrics: dict | None = None,
-            missing_depth: str = 'curves not ready yet',
-            power_w: float = math.nan, template: SignatureTemplate | None = None,
-            noise_power: np.ndarray | None = None, detection: Detection | None = None,
-            locate_x: np.ndarray | None = None) -> Analysis:
-    """Diagnose one TSA of TE speed [m/s] (sample i at pinion angle (i + 1/2) 2 pi / M).
-
-    Args:
-        tsa_x: TSA of the TE speed over ``revolutions`` revolutions [m/s].
-        n_teeth: Pinion teeth N1.
-        contact_zones: (N1, 2) tooth contact zones [rad] (gear_rig.geometry.contact_zones).
-        settings: Chain settings.
-        curves: Indicator curves for the depth; None = no depth estimate.
-        revolutions: Revolutions behind the TSA (reported).
-        speed_rpm: Mean pinion speed over them (reported).
-        stamp_s: Time of the diagnosis.
-        metrics: Gear condition metrics to report instead of computing them (they are
-            reported beside the paper's indicators, never used for the estimate, so the
-            live monitor refreshes them less often); None computes them.
-        missing_depth: Why there is no depth when ``curves`` is None (the message says
-            ``depth: <note>``).
-        power_w: Load of the curves' operating point [W] (``CrackEstimate.power_w``).
-        template: The model's crack signature at this operating point
-            (:mod:`gear_te_monitor.tooth_template`): the tooth is then decided by the
-            matched scores (``tooth_scores.tooth_decision``); None = by the zone's
-            coverage of the contact zones (the paper's Fig. 10 rule).
-        noise_power: The TSA's noise power per order for the score noise
-            (:func:`gear_te_monitor.tooth_scores.order_noise_power`); None = estimated.
-        detection: The long average's decision (:func:`gear_te_monitor.detection.detect`).
-        locate_x: The long average's TSA, for the zone and the tooth (scored against the
-            detection's noise); None = ``tsa_x``.
-    """
-    x = band_limit(tsa_x, settings.max_order(n_teeth))
-    step = 2.0 * math.pi / x.size
-    x_loc = x if locate_x is None else band_limit(locate_x, settings.max_order(n_teeth))
-    loc = localise(x_loc, n_teeth, contact_zones, angle_start=0.5 * step,
-                   detect_sigma=settings.detect_sigma, detect_rel=settings.detect_rel,
-                   thresh_sigma=settings.thresh_sigma, thresh_rel=settings.thresh_rel)
-    try:
-        ind = indicators(x)
-        metrics = condition_metrics(tsa_x, n_teeth) if metrics is None else metrics
-        degenerate = False
-    except ValueError:  # a degenerate TSA (all zero: a perfectly rigid, error-free pair)
-        ind = {k: math.nan for k in INDICATOR_KEYS}
-        metrics, degenerate = {}, True
-    est = CrackEstimate(revolutions=int(revolutions), pinion_speed_rpm=float(speed_rpm),
-                        stamp_s=stamp_s, power_w=float(power_w),
-                        **{k: float(ind[k]) for k in INDICATOR_KEYS})
-    depth = estimate_depth(curves, ind) if curves is not None and not degenerate else None
-    x_tooth, noise = tsa_x, noise_power
-    if locate_x is not None and detection is not None and detection.noise is not None \
-            and template is not None:
-        x_tooth, noise = locate_x, detection_noise_power(detection, template)
-    scores, decision = tooth_decision(x_tooth, template, noise, degenerate)
-    call = call_crack(detection, loc, decision)
-    if call.crack:
-        est.state = CRACK
-        est.tooth_id = call.tooth
-        est.runner_up_tooth = call.runner_up
-        est.tooth_confidence = call.confidence
-        est.zone_start_deg = math.degrees(float(loc.zone[0]))
-        est.zone_end_deg = math.degrees(float(loc.zone[1]))
-        extra = '' if depth is not None else f'depth: {missing_depth}'
-        if depth is not None:
-            fill_depth(est, depth)
-            extra = depth_note(depth)
-        extra = '; '.join(e for e in (extra, call.note) if e)
-        from gear_msgs_py.diagnosis import summary_line
-
-        message = summary_line(est, extra, call.teeth)
-    else:
-        est.state = HEALTHY
-        message = call.note or f'healthy: no localised fault over {revolutions} revolutions'
-    return Analysis(est, message, tsa_x, x, loc, ind, metrics, depth, scores, decision,
-                    detection)
-
-
-def fill_depth(est: CrackEstimate, depth: DepthEstimate) -> None:
-    """Copy a depth estimate into the CrackEstimate's depth fields (contract names).
-
-    ``depth_ratio`` and the 90 % interval ``depth_low`` / ``depth_high`` (below the
-    resolution: NaN and [0, resolution]; beyond the curves: NaN and [end, NaN]), the
-    per-indicator depths and ``FLAG_*`` codes, and the five-indicator mean.
-    """
-    est.depth_ratio = float(depth.depth_ratio)
-    est.depth_low = float(depth.depth_low)
-    est.depth_high = float(depth.depth_high)
-    est.depth_mean_all = float(depth.depth_mean_all)
-    for k in INDICATOR_KEYS:
-        setattr(est, 'depth_' + k, float(depth.depth[k]))
-        setattr(est, 'depth_flag_' + k, FLAG_CODES[depth.flags[k]])
-
-
-def depth_note(depth: DepthEstimate) -> str:
-    """What the message adds to the depth's number and interval ('' if nothing).
-
-    The CF/IF/CLF family at the deep end of the curves (the depth is then a lower bound),
-    or no usable indicator.
-    """
-    if depth.status == 'none':
-        return 'depth: no usable indicator'
-    if depth.status == 'estimate' and all(depth.flags[k] == 'high' for k in RATIO_KEYS):
-        return 'CF/IF/CLF at the deep end of the model curves (depth a lower bound)'
-    return ''
 
 
 @dataclass
@@ -283,7 +100,7 @@ class MonitorPipeline:
             speed at the settings' load (curves built for ``rig`` as given).
     """
 
-    def __init__(self, rig: Rig, settings: MonitorSettings = MonitorSettings(),
+    def __init__(self, rig: Rig, settings: MonitorSettings = MonitorSettings(),  # noqa: B008 (frozen)
                  curves: IndicatorCurves | None = None,
                  curves_op: OperatingPoint | None = None) -> None:
         from gear_rig.geometry import contact_zones
@@ -312,9 +129,9 @@ class MonitorPipeline:
         self.detector = OrderAccumulator(max(self.settings.detect_revolutions, 1),
                                          np.arange(self.settings.max_order(self.n_teeth) + 1))
         self._speeds: deque = deque(maxlen=self.settings.revolutions)
+        self._held: TeRevolution | None = None  # newest revolution, averaged after the next
         self._since_update = 0
-        # Per encoder, (pulse index, edge time) samples of its recent batches (ratio window).
-        self._edges: dict = {'pinion': deque(), 'gear': deque()}
+        self._ratio = RatioWindow()  # the speed ratio over the last second of edges
         # (received, lost) pulse totals after each of the last LOSS_WINDOW_BATCHES batches.
         self._loss_history: deque = deque(maxlen=LOSS_WINDOW_BATCHES)
         self.health = InputHealth()
@@ -323,6 +140,63 @@ class MonitorPipeline:
         self._metrics_age = 0
         self._ends: dict = {'pinion': None, 'gear': None}
         self.source_restarts = getattr(self, 'source_restarts', 0)
+        # issue 11 items 1, 4, 5 (gear_te_monitor.restarts): counts kept, reason cleared
+        self.restarts = getattr(self, 'restarts', None) or RestartState()
+        self.restarts.full_again()
+
+    # -- restarts of the average (issue 11 items 1, 4, 5; gear_te_monitor.restarts) -------
+
+    def _implausible(self, batch: EncoderBatch) -> str | None:
+        """Why ``batch`` cannot come from the rig (a lines mismatch is reported apart)."""
+        reason = implausible_reason(batch, self.rig) if batch.pulses_per_rev == self.lines \
+            else None
+        self.restarts.implausible_batches += bool(reason)
+        return reason
+
+    def _refuse(self, batch: EncoderBatch, reason: str) -> None:
+        """Refuse an implausible batch: its intervals count as bad, the next is bridged."""
+        end = self._ends.get(batch.encoder_id)
+        if end is not None and abs(batch.first_pulse_index - end) <= RESTART_REVOLUTIONS \
+                * self.lines:
+            self.te.feed(batch.encoder_id, batch.first_pulse_index, batch.stamp_s,
+                         np.full(len(batch.intervals), math.nan), batch.pulses_per_rev)
+        self._restart_average(reason)
+
+    def _time_base_fault(self, encoder_id: str) -> bool:
+        """Restart the average on a disagreeing stamp, also the TE on a moved time base."""
+        moved, miss = self.te.time_base_moved(), self.te.stamp_disagreement_s(encoder_id)
+        if moved is not None:  # new time bases from the next batches' stamps
+            self.te, self._ratio = TeSpeedStream(*self._radii, self.lines, self.lines), \
+                RatioWindow()
+            self._restart_average(self.restarts.time_base_moved(*moved))
+        elif miss != 0.0:
+            self._restart_average(self.restarts.stamp_disagreed(encoder_id, miss))
+        return moved is not None or miss != 0.0
+
+    def _restart_average(self, reason: str = '') -> None:
+        """Start a new TSA; with a ``reason``, FAULT with it until the TSA is full again."""
+        self.accumulator = TsaAccumulator(self.settings.revolutions, self.lines)
+        self.detector.reset()  # the long detection average holds the same revolutions
+        self._speeds.clear()
+        self._held = None
+        self._since_update = max(self._since_update, 1)  # the news is due
+        if reason:
+            self.restarts.fault(reason)
+
+    def _restart_on_speed_change(self, rev: TeRevolution, held: TeRevolution | None) -> bool:
+        """Start a new average if ``rev``'s speed leaves the average's operating point.
+
+        Reference: the average's mean speed, else the ``held`` revolution's. True when it
+        restarted: ``rev`` and ``held`` both touch the change and are left out.
+        """
+        to_rpm = 60.0 / (2.0 * math.pi)
+        ref = self.speed_rpm if self._speeds or held is None else held.mean_speed_rad_s * to_rpm
+        rpm = rev.mean_speed_rad_s * to_rpm
+        if not speed_changed(ref, rpm, self.power_w):
+            return False
+        self._restart_average()
+        self.restarts.speed_step(ref, rpm)
+        return True
 
     # -- input ---------------------------------------------------------------------------
 
@@ -333,6 +207,10 @@ class MonitorPipeline:
         what its encoder already delivered means the source restarted (a bridge or sim came
         back and counts from 0 again): the averaging restarts with it, and it is counted.
         """
+        implausible = self._implausible(batch)  # issue 11 item 5
+        if implausible:
+            self._refuse(batch, implausible)
+            return []
         end = self._ends.get(batch.encoder_id)
         if end is not None and batch.first_pulse_index + RESTART_REVOLUTIONS * self.lines < end:
             restarts = self.source_restarts + 1
@@ -347,76 +225,34 @@ class MonitorPipeline:
                 f'revolution, the rig has {self.lines}')
         revs = self.te.feed(batch.encoder_id, batch.first_pulse_index, batch.stamp_s,
                             batch.intervals, batch.pulses_per_rev)
-        self._record_edges(batch)
+        if self._time_base_fault(batch.encoder_id):  # issue 11 item 1
+            return []
+        self._ratio.record(batch)
         c = self.te.counters
         self._loss_history.append((c.pinion.pulses + c.gear.pulses,
                                    c.pinion.pulses_lost + c.gear.pulses_lost))
-        for rev in revs:
-            self.accumulator.add(rev.te_speed)
-            if self.settings.detect_revolutions > 0:
-                self.detector.add(rev.te_speed, rev.mean_speed_rad_s)
-            self._speeds.append(rev.mean_speed_rad_s)
-            self._since_update += 1
-            self.last_revolution = rev
+        for rev in revs:  # issue 11 item 4: a revolution is averaged once its successor
+            held, self._held = self._held, rev  # shows no speed change
+            if self._restart_on_speed_change(rev, held):
+                self._held = None
+            elif held is not None:
+                self._average(held)
         return revs
 
-    def _record_edges(self, batch: EncoderBatch) -> None:
-        """Keep a thinned copy of the batch's (pulse index, edge time) for the ratio window.
-
-        A batch with an unusable interval (not finite, <= 0 or >= 1 s) is left out (it is
-        counted as bad intervals by the TE stream). Edge times going back by more than the
-        kept history (a restarted clock) forget the encoder's history.
-        """
-        hist = self._edges.get(batch.encoder_id)
-        iv = np.asarray(batch.intervals, dtype=float)
-        if hist is None or iv.size == 0 or not np.all((iv > 0) & (iv < 1.0)):
-            return
-        t = float(batch.stamp_s) + np.cumsum(iv)
-        k = int(batch.first_pulse_index) + np.arange(1, iv.size + 1)
-        keep = np.unique(np.r_[np.arange(0, iv.size, RATIO_EDGE_STEP), iv.size - 1])
-        if hist and t[-1] < max(h[1][-1] for h in hist) - RATIO_KEEP_S:
-            hist.clear()
-        hist.append((k[keep].astype(float), t[keep]))
-        newest = max(h[1][-1] for h in hist)
-        while hist and hist[0][1][-1] < newest - RATIO_KEEP_S:
-            hist.popleft()
+    def _average(self, rev: TeRevolution) -> None:
+        """Add one revolution to the TSA."""
+        self.accumulator.add(rev.te_speed)
+        if self.settings.detect_revolutions > 0:
+            self.detector.add(rev.te_speed, rev.mean_speed_rad_s)
+        self._speeds.append(rev.mean_speed_rad_s)
+        self._since_update, self.last_revolution = self._since_update + 1, rev
 
     def recent_speed_ratio(self) -> float:
-        """Pinion/gear speed ratio over the last :data:`RATIO_WINDOW_S` of edges (NaN: too little).
+        """Pinion/gear speed ratio over the last second of edges (NaN: too little).
 
-        The window ends at the older of the two encoders' newest edges, so both rates are
-        measured over the same stretch of time; if the two encoders' edge times do not
-        overlap enough (different clocks), each encoder's own last window is used. Each
-        rate is pulses / seconds between the window's first and last kept edge (pulse
-        indices, so lost pulses do not bias it). NaN until each encoder has
-        :data:`RATIO_MIN_SPAN_S` of edges in its window.
+        :meth:`gear_te_monitor.speed_ratio.RatioWindow.ratio`.
         """
-        series = []
-        for enc in ('pinion', 'gear'):
-            hist = self._edges[enc]
-            if not hist:
-                return math.nan
-            k = np.concatenate([h[0] for h in hist])
-            t = np.concatenate([h[1] for h in hist])
-            order = np.argsort(t, kind='stable')
-            series.append((k[order], t[order]))
-        end = min(t[-1] for _, t in series)
-
-        def rate(k: np.ndarray, t: np.ndarray, stop: float) -> tuple[float, float]:
-            sel = (t >= stop - RATIO_WINDOW_S) & (t <= stop)
-            if np.count_nonzero(sel) < 2:
-                return math.nan, 0.0
-            ks, ts = k[sel], t[sel]
-            span = float(ts[-1] - ts[0])
-            return (float(ks[-1] - ks[0]) / span if span > 0 else math.nan), span
-
-        rates = [rate(k, t, end) for k, t in series]
-        if any(span <= RATIO_MIN_SPAN_S for _, span in rates):
-            rates = [rate(k, t, t[-1]) for k, t in series]
-        if any(span <= RATIO_MIN_SPAN_S or not math.isfinite(r) or r <= 0
-               for r, span in rates):
-            return math.nan
-        return rates[0][0] / rates[1][0]
+        return self._ratio.ratio()
 
     def count_bad_message(self) -> None:
         """Count a message that could not be used at all (wrong type, wrong encoder id)."""
@@ -547,13 +383,20 @@ class MonitorPipeline:
             'bad_messages': self.health.bad_messages + c.faults,
             'speed_ratio': self.health.speed_ratio,
             'source_restarts': self.source_restarts,
+            **self.restarts.counters(),
         }
 
-    def evaluate(self, stamp_s: float = 0.0) -> Analysis:
+    def evaluate(self, stamp_s: float = 0.0, final: bool = True) -> Analysis:
         """The diagnosis now: FAULT, COLLECTING, or the analysis of the current TSA.
 
         The estimate carries the rig's calibration state (:func:`with_calibration`).
+        The newest revolution enters the TSA only once the next one shows no speed change
+        (:meth:`_restart_on_speed_change`); ``final`` (the data end here, as in ``diagnose``)
+        averages it now, and the live monitor passes False.
         """
+        if final and self._held is not None:
+            self._average(self._held)
+            self._held = None
         return with_calibration(self._evaluate(stamp_s), self.rig)
 
     def fault_analysis(self, reason: str, stamp_s: float = 0.0,
@@ -579,10 +422,16 @@ class MonitorPipeline:
         reason = self.fault_reason()
         if reason:
             return self.fault_analysis(reason, stamp_s)
+        if n >= need:
+            self.restarts.full_again()
+        elif self.restarts.reason:  # issue 11 items 1, 5: FAULT until the TSA is full again
+            return self.fault_analysis(
+                f'{self.restarts.reason}; average restarted, {n}/{need} revolutions', stamp_s)
         if n < need:
             est = CrackEstimate(state=COLLECTING, revolutions=n,
                                 pinion_speed_rpm=self.speed_rpm, stamp_s=stamp_s)
-            return Analysis(est, f'collecting {n}/{need} revolutions')
+            note = f'{self.restarts.speed_note}, ' if self.restarts.speed_note else ''
+            return Analysis(est, f'{note}collecting {n}/{need} revolutions')
         reuse = None
         if self._metrics is not None and self._metrics_age < self.settings.metrics_every - 1:
             reuse, self._metrics_age = self._metrics, self._metrics_age + 1
@@ -601,28 +450,3 @@ class MonitorPipeline:
         if reuse is None:
             self._metrics, self._metrics_age = a.metrics, 0
         return a
-
-
-POOR_CALIBRATION_FLAG = 'calibration poor: depth uncertain'
-"""Added to the message of a crack diagnosed with a poorly calibrated rig."""
-
-
-def calibration_code(rig: Rig) -> int:
-    """CALIBRATION_NONE / OK / POOR of a rig (``rig.calibration.status``)."""
-    cal = getattr(rig, 'calibration', None)
-    if cal is None:
-        return CALIBRATION_NONE
-    return CALIBRATION_OK if cal.status == 'ok' else CALIBRATION_POOR
-
-
-def with_calibration(a: Analysis, rig: Rig) -> Analysis:
-    """``a`` with ``estimate.calibration`` set from the rig.
-
-    A poor calibration flags the message of a crack (:data:`POOR_CALIBRATION_FLAG`), so it
-    never passes for ok.
-    """
-    a.estimate.calibration = calibration_code(rig)
-    if a.estimate.calibration == CALIBRATION_POOR and a.estimate.state == CRACK \
-            and POOR_CALIBRATION_FLAG not in a.message:
-        a.message = f'{a.message}; {POOR_CALIBRATION_FLAG}'
-    return a
