@@ -6,7 +6,8 @@ tooth_scores) -> indicators (eqs. 24-28) -> depth by inversion of the curves (es
 
 :func:`gear_te_monitor.analysis.analyse` turns one TSA into a diagnosis; :class:`MonitorPipeline`
 feeds it from a stream of batches, as the ``monitor`` node and the offline ``diagnose`` CLI
-both do, and watches the input for faults (lines per revolution, speed ratio, persistent pulse loss).
+both do, and watches the input for faults (lines per revolution, speed ratio, persistent
+pulse loss).
 It restarts the average rather than diagnose mixed data (implausible batches, stamps that
 disagree with the summed intervals, a speed step: :mod:`gear_te_monitor.restarts`).
 When the live monitor diagnoses and publishes (rate limit, heartbeat, stale input, one
