@@ -14,10 +14,11 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 PY_PACKAGES = ('gear_msgs_py', 'gear_runtime', 'gear_rig', 'gear_io', 'gear_sim',
-               'gear_encoder_bridge', 'gear_te_monitor')
+               'gear_encoder_bridge', 'gear_te_monitor', 'gear_dashboard')
 ROSDEP_KEYS = {  # import name -> the package.xml key it needs
     'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
     'matplotlib': 'python3-matplotlib', 'serial': 'python3-serial', 'tqdm': 'python3-tqdm',
+    'bokeh': 'python3-bokeh', 'tornado': 'python3-tornado',
     'rosbags': 'python3-rosbags-pip', 'mcap': 'python3-mcap-pip',
     'mcap_ros2': 'python3-mcap-ros2-support-pip',
 }
@@ -53,6 +54,8 @@ LAYERS = {
     'gear_encoder_bridge': {'gear_msgs', 'gear_msgs_py', 'gear_runtime', 'gear_io'},
     'gear_te_monitor': {'gear_msgs', 'gear_msgs_py', 'gear_runtime', 'gear_rig', 'gear_io',
                         'gear_sim'},
+    # The dashboard reads the monitor's messages only: no signal chain, no simulator.
+    'gear_dashboard': {'gear_msgs', 'gear_msgs_py', 'gear_runtime', 'gear_rig'},
 }
 
 

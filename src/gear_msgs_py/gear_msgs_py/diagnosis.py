@@ -38,6 +38,9 @@ ESSENTIAL_KEYS = ('state', 'tooth_id', 'depth_ratio', 'depth_low', 'depth_high',
                   'runner_up_tooth', 'tooth_confidence', 'revolutions', 'pinion_speed_rpm',
                   'pulse_loss_fraction', 'lost_pulses', 'bad_messages', 'curves_ready')
 """The KeyValues ``/diagnostics`` carries (the full set stays on ``/gear/diagnosis``)."""
+MA_LEVEL_KEYS = ('ma_baseline_mm_s', 'ma_detect_level_mm_s', 'ma_zone_threshold_mm_s')
+"""KeyValues of ``/gear/diagnosis``: the moving average's baseline, detection level and zone
+threshold [mm/s] (gear_te_monitor.localiser_levels), for plots of ``/gear/moving_average``."""
 _NAMESPACED = re.compile(r'^(?P<gearbox>.*) \((?P<namespace>/[^()\s]+)\)$')
 
 

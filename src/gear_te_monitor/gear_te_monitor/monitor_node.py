@@ -64,6 +64,7 @@ from gear_runtime.feedback import ConsumerFeedback
 from gear_runtime.node_main import Parameters, declare_all, descriptor, run_node
 from gear_te_monitor.curves import CurvesLoader, CurvesSpec
 from gear_te_monitor.estimator import IndicatorCurves
+from gear_te_monitor.localiser_levels import moving_average_levels
 from gear_te_monitor.operating_point import (
     MAX_POWER_W,
     CurvesFollower,
@@ -345,6 +346,7 @@ class MonitorNode(Node):
             extra = self.pipeline.counters()
             if self._analysis is not None:
                 extra.update(self._analysis.metrics)
+                extra.update(moving_average_levels(self._analysis.localiser, self.settings))
             if self._proc_ms:
                 extra['processing_ms_median'] = float(np.median(self._proc_ms))
                 extra['processing_ms_p95'] = float(np.percentile(self._proc_ms, 95))
