@@ -28,7 +28,7 @@ test: build lint
 	@source scripts/env.sh && $(PY) -m pytest $(PYTEST_ARGS)
 
 demo: build
-	@source scripts/env.sh && scripts/demo $(if $(BAG),--bag $(BAG)) $(if $(CAL),--cal $(CAL)) \
+	@source scripts/env.sh && $(if $(DASHBOARD),DASHBOARD=$(DASHBOARD)) scripts/demo $(if $(BAG),--bag $(BAG)) $(if $(CAL),--cal $(CAL)) \
 	  $(if $(SIM_RIG),--sim-rig $(SIM_RIG))
 
 bench: build

@@ -10,10 +10,10 @@ import json
 from pathlib import Path
 import re
 import shutil
-import socket
 import time
 import urllib.request
 
+from free_port import free_port  # tests/tools (conftest)
 import pytest
 
 pytest.importorskip('gear_msgs.msg', reason='gear_msgs is not built (run make build)')
@@ -30,13 +30,6 @@ if (!banner || !teeth || !facts) return null;
 return {banner: banner.text, facts: facts.text, marks: Array.from(teeth.data.mark),
         resources: performance.getEntriesByType('resource').map(e => e.name)};
 """
-
-
-def free_port() -> int:
-    """A TCP port free on loopback now."""
-    with socket.socket() as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
 
 
 def wait_http(url: str, timeout: float = 30.0) -> None:
