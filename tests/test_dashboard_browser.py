@@ -121,3 +121,43 @@ def test_browser_shows_crack_on_tooth_15_then_stale(processes, browser, curves_c
     # Monitor: STALE after stale_timeout_s (1 s) of silence; page: next poll (0.1 s).
     assert took <= 5.0
     assert page['marks'].count('cracked') == 0  # a stale rig marks no tooth
+
+
+def test_browser_shows_two_namespaced_rigs_side_by_side(processes, browser, curves_cache_dir,
+                                                       tmp_path):
+    """rig_a (tooth 15 cracked, 0.8) and rig_b (healthy), found on /diagnostics."""
+    port = free_port()
+    url = f'http://127.0.0.1:{port}/'
+    rigs = {'/rig_a': ('15', '0.8'), '/rig_b': ('15', '0.0')}
+    for ns, (tooth, depth) in rigs.items():
+        processes.node('gear_te_monitor', 'monitor', '--ros-args', '-r', f'__ns:={ns}',
+                       '-p', f'curves_cache:={curves_cache_dir}')
+        processes.node('gear_sim', 'sim', '--ros-args', '-r', f'__ns:={ns}',
+                       '-p', f'crack_tooth:={tooth}', '-p', f'crack_depth:={depth}',
+                       '-p', f'seed:={len(ns) + ord(ns[-1])}')
+    # No rig named: the dashboard finds both on /diagnostics (rigs:=[''] watches none first).
+    processes.node('gear_dashboard', 'dashboard', '--ros-args', '-p', f'port:={port}',
+                   '-p', "rigs:=['']")
+    wait_http(url)
+    browser.get(url)
+    deadline = time.monotonic() + 150
+    a = b = None
+    while time.monotonic() < deadline:
+        a, b = read_page(browser, '/rig_a'), read_page(browser, '/rig_b')
+        if (a and b and banner_state(a) == 'CRACK' and banner_state(b) == 'HEALTHY'
+                and 'depth 0.' in a['facts']):
+            break
+        time.sleep(0.5)
+    shot = tmp_path / 'dashboard_two_rigs.png'
+    browser.save_screenshot(str(shot))
+    print(f'\nscreenshot (two rigs): {shot}')
+    assert a and b, (a, b)
+    assert banner_state(a) == 'CRACK' and banner_state(b) == 'HEALTHY', (a['banner'], b['banner'])
+    assert a['marks'][14] == 'cracked' and b['marks'].count('cracked') == 0
+    assert abs(float(re.search(r'depth (\d\.\d\d)', a['facts']).group(1)) - 0.8) <= 0.07
+    assert '(/rig_a)' in a['banner'] and '(/rig_b)' in b['banner']
+    # Side by side: the page's root is a row of one column per rig, in namespace order.
+    root = browser.execute_script("""
+        const root = Bokeh.documents[0].roots()[0];
+        return [root.type, root.children.map(c => c.name)];""")
+    assert root == ['Row', ['rig /rig_a', 'rig /rig_b']], root
