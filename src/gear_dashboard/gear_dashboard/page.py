@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Callable
 import html
 import math
+import time
 from typing import Any
 
 from bokeh.document import Document
@@ -25,13 +26,16 @@ from bokeh.plotting import figure
 import numpy as np
 
 from gear_dashboard.pinion import MARK_CRACKED, MARK_RUNNER_UP, PinionOutline, tooth_marks
-from gear_dashboard.rig_view import Rigs, Snapshot
+from gear_dashboard.rig_view import TREND_POINTS, Rigs, Snapshot
 from gear_msgs_py.diagnosis import MA_LEVEL_KEYS
 
 BANNER_COLOURS = {'HEALTHY': '#2e7d32', 'CRACK': '#e65100', 'FAULT': '#c62828',
                   'STALE': '#616161', 'COLLECTING': '#1565c0'}
 MARK_COLOURS = {MARK_CRACKED: '#d32f2f', MARK_RUNNER_UP: '#ffa000', '': '#b0bec5'}
 PANEL_WIDTH = 460
+SIGNALS_PERIOD_S = 0.5
+"""The TSA and moving average (2 x 3600 samples) are redrawn at most this often [s]; the
+banner, the facts, the pinion and the depth trend at every change (the latency target)."""
 
 
 def _fmt(value: float, spec: str = '.2f', none: str = 'n/a') -> str:
@@ -90,8 +94,13 @@ class RigPanel:
     ``signals <ns>``.
     """
 
-    def __init__(self, namespace: str, outline: PinionOutline) -> None:
+    def __init__(self, namespace: str, outline: PinionOutline,
+                 signals_period_s: float = SIGNALS_PERIOD_S) -> None:
         ns = namespace
+        self.signals_period_s = signals_period_s
+        self._signals_drawn_s = -float('inf')
+        self._signals_version = -1
+        self._trend_total = 0
         self.outline = outline
         self.banner = Div(name=f'banner {ns}', text='', width=PANEL_WIDTH)
         self.facts = Div(name=f'facts {ns}', text='', width=PANEL_WIDTH)
@@ -110,9 +119,11 @@ class RigPanel:
         pin.text('lx', 'ly', text='label', source=self.teeth, text_font_size='8pt',
                  text_align='center', text_baseline='middle')
         self.trend = ColumnDataSource(name=f'depth {ns}', data=dict(t=[], q=[], lo=[], hi=[]))
+        self.trend_range = Range1d(0.0, 1.0)
         dep = figure(width=PANEL_WIDTH, height=200, title='depth ratio and its 90 % interval',
                      x_axis_label='time since the dashboard started [s]',
-                     y_range=Range1d(0.0, 1.05), toolbar_location=None)
+                     x_range=self.trend_range, y_range=Range1d(0.0, 1.05),
+                     toolbar_location=None)
         dep.varea('t', 'lo', 'hi', source=self.trend, fill_color='#ffcc80', fill_alpha=0.6)
         dep.line('t', 'q', source=self.trend, line_color='#e65100', line_width=2)
         self.signals = ColumnDataSource(name=f'signals {ns}',
@@ -125,6 +136,7 @@ class RigPanel:
                  legend_label='moving average')
         sig.legend.location = 'top_left'
         sig.legend.label_text_font_size = '8pt'
+        sig.legend.background_fill_alpha = 0.5
         self.zone = BoxAnnotation(left=0.0, right=0.0, fill_color='#ef5350', fill_alpha=0.2,
                                   visible=False)
         self.zone_wrap = BoxAnnotation(left=0.0, right=0.0, fill_color='#ef5350',
@@ -143,41 +155,69 @@ class RigPanel:
         self.drawn: tuple[int, str] | None = None
 
     def draw(self, snap: Snapshot, t0_s: float) -> None:
-        """Redraw from ``snap`` (``t0_s``: the dashboard's start on the snapshot's clock)."""
-        key = (snap.version, snap.banner)
-        if key == self.drawn:
-            return
-        self.banner.text = banner_html(snap)
-        self.facts.text = facts_html(snap)
-        marks = tooth_marks(self.outline.teeth, *snap.marked_teeth)
-        if marks != list(self.teeth.data['mark']):
-            self.teeth.data.update(mark=marks, colour=[MARK_COLOURS[m] for m in marks])
-        if self.drawn is None or self.drawn[0] != snap.version:
-            self._draw_plots(snap, t0_s)
-        self.drawn = key
+        """Redraw from ``snap`` (``t0_s``: the dashboard's start on the snapshot's clock).
 
-    def _draw_plots(self, snap: Snapshot, t0_s: float) -> None:
+        Only what changed is sent; the signals at most every ``signals_period_s`` (a pending
+        one is drawn at a later poll even when nothing newer comes).
+        """
+        key = (snap.version, snap.banner)
+        if key != self.drawn:
+            self.banner.text = banner_html(snap)
+            self.facts.text = facts_html(snap)
+            marks = tooth_marks(self.outline.teeth, *snap.marked_teeth)
+            if marks != list(self.teeth.data['mark']):
+                self.teeth.data.update(mark=marks, colour=[MARK_COLOURS[m] for m in marks])
+            if self.drawn is None or self.drawn[0] != snap.version:
+                self._draw_trend(snap, t0_s)
+            self._draw_zone(snap)
+            self.drawn = key
+        now = time.monotonic()
+        if self._signals_version != snap.version and (
+                now - self._signals_drawn_s >= self.signals_period_s):
+            self._signals_drawn_s, self._signals_version = now, snap.version
+            self._draw_signals(snap)
+
+    def _draw_trend(self, snap: Snapshot, t0_s: float) -> None:
+        """Stream the trend's new points (all of them after a gap longer than its length)."""
         tr = snap.trend
-        self.trend.data = dict(t=(tr[:, 0] - t0_s).tolist(), q=tr[:, 1].tolist(),
-                               lo=tr[:, 2].tolist(), hi=tr[:, 3].tolist())
-        data: dict[str, Any] = dict(a=[], tsa=[], ma_a=[], ma=[])
+        new = snap.trend_total - self._trend_total
+        if new <= 0 or tr.shape[0] == 0:
+            return
+        rows = tr[-min(new, tr.shape[0]):]
+        cols = dict(t=rows[:, 0] - t0_s, q=rows[:, 1], lo=rows[:, 2], hi=rows[:, 3])
+        if new >= tr.shape[0]:
+            self.trend.data = cols
+        else:
+            self.trend.stream(cols, rollover=TREND_POINTS)
+        self._trend_total = snap.trend_total
+        start = float(tr[0, 0] - t0_s)
+        self.trend_range.update(start=start, end=max(float(tr[-1, 0] - t0_s), start + 1.0))
+
+    def _draw_signals(self, snap: Snapshot) -> None:
+        """The TSA and the moving average (numpy columns: sent binary, not as JSON lists)."""
+        empty = np.zeros(0)
+        data: dict[str, Any] = dict(a=empty, tsa=empty, ma_a=empty, ma=empty)
         if snap.tsa is not None:
-            data.update(a=snap.tsa.angles_deg.tolist(), tsa=snap.tsa.values.tolist())
+            data.update(a=snap.tsa.angles_deg, tsa=snap.tsa.values)
         if snap.moving_average is not None:
-            data.update(ma_a=snap.moving_average.angles_deg.tolist(),
-                        ma=snap.moving_average.values.tolist())
+            data.update(ma_a=snap.moving_average.angles_deg, ma=snap.moving_average.values)
         if len(data['a']) != len(data['tsa']) or len(data['ma_a']) != len(data['ma']):
             return
         self.signals.data = data
+
+    def _draw_zone(self, snap: Snapshot) -> None:
+        """The crack zone (eqs. 22-23, CRACK only) and the moving average's levels."""
         est = snap.estimate
         zone_ok = (est is not None and est.state == 2 and math.isfinite(est.zone_start_deg)
                    and math.isfinite(est.zone_end_deg) and snap.banner != 'STALE')
-        self.zone.visible = self.zone_wrap.visible = False
+        wrap = False
         if zone_ok:
             start, end = est.zone_start_deg % 360.0, est.zone_end_deg - est.zone_start_deg
-            self.zone.update(left=start, right=min(start + end, 360.0), visible=True)
-            if start + end > 360.0:
-                self.zone_wrap.update(left=0.0, right=start + end - 360.0, visible=True)
+            self.zone.update(left=start, right=min(start + end, 360.0))
+            wrap = start + end > 360.0
+            if wrap:
+                self.zone_wrap.update(left=0.0, right=start + end - 360.0)
+        self.zone.visible, self.zone_wrap.visible = zone_ok, wrap
         for key, span in self.levels.items():
             value = snap.values.get(key, math.nan)
             span.visible = bool(np.isfinite(value))

@@ -76,7 +76,9 @@ class Snapshot:
         estimate: The latest estimate (None before the first).
         values: The latest KeyValues of ``gear/diagnosis`` (numbers).
         trend: (N, 4) array of [time_s, depth, depth_low, depth_high] per update (NaN where
-            there is none), time in seconds of the dashboard's monotonic clock.
+            there is none), time in seconds of the dashboard's monotonic clock; the last
+            :data:`TREND_POINTS` updates.
+        trend_total: Updates ever added to the trend (a page streams only the new ones).
         tsa: The latest TSA, or None.
         moving_average: The latest moving average, or None.
         links: Encoder-link statuses of the rig's bridges, by name.
@@ -92,6 +94,7 @@ class Snapshot:
     estimate: CrackEstimate | None
     values: Mapping[str, float]
     trend: np.ndarray
+    trend_total: int
     tsa: Signal | None
     moving_average: Signal | None
     links: Mapping[str, Link]
@@ -144,6 +147,7 @@ class RigView:
     last_heard_s: float = -math.inf
     version: int = 0
     trend: deque = field(default_factory=lambda: deque(maxlen=TREND_POINTS))
+    trend_total: int = 0
 
     def on_crack(self, est: CrackEstimate, now_s: float) -> None:
         """A ``gear/crack`` estimate: the banner follows its state, the trend gets a point."""
@@ -151,6 +155,7 @@ class RigView:
         self.level = STATE_LEVEL[est.state]
         self.message = summary_line(est)
         self.trend.append((now_s, est.depth_ratio, est.depth_low, est.depth_high))
+        self.trend_total += 1
         self._heard(now_s)
 
     def on_status(self, status: Mapping[str, Any], now_s: float) -> None:
@@ -211,7 +216,7 @@ class RigView:
         trend = np.array(self.trend, dtype=np.float64).reshape(-1, 4)
         est = replace(self.estimate) if self.estimate is not None else None
         return Snapshot(self.namespace, self.gearbox, banner, reason, level, est,
-                        dict(self.values), trend, self.tsa, self.moving_average,
+                        dict(self.values), trend, self.trend_total, self.tsa, self.moving_average,
                         dict(self.links), now_s - self.last_heard_s, self.version)
 
 

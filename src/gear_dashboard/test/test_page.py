@@ -40,7 +40,7 @@ def test_panel_draws_banner_teeth_depth_zone_and_levels() -> None:
     assert marks[14] == 'cracked' and marks[15] == 'runner-up' and marks.count('') == 42
     assert 'depth 0.80 (0.75-0.86, 90 %)' in panel.facts.text
     assert '1000 rpm' in panel.facts.text and 'pulse loss' in panel.facts.text
-    assert panel.trend.data['q'] == [0.8] and panel.trend.data['t'] == [1.0]
+    assert list(panel.trend.data['q']) == [0.8] and list(panel.trend.data['t']) == [1.0]
     assert len(panel.signals.data['tsa']) == 3600
     assert panel.zone.visible and (panel.zone.left, panel.zone.right) == (118.0, 127.0)
     assert not panel.zone_wrap.visible
@@ -48,6 +48,19 @@ def test_panel_draws_banner_teeth_depth_zone_and_levels() -> None:
     # Silence: STALE, no tooth marked, no zone.
     panel.draw(rigs.snapshots(10.0)[0], 0.0)
     assert '>STALE<' in panel.banner.text and panel.teeth.data['mark'].count('') == 44
+    assert not panel.zone.visible
+
+
+def test_trend_streams_only_new_points() -> None:
+    rigs = Rigs()
+    panel = RigPanel('/', OUTLINE)
+    for i in range(5):
+        rigs.update('/', 'on_crack', CrackEstimate(state=CRACK, tooth_id=3, depth_ratio=0.1 * i),
+                    float(i))
+        panel.draw(rigs.snapshots(float(i))[0], 0.0)
+    np.testing.assert_allclose(panel.trend.data['q'], [0.0, 0.1, 0.2, 0.3, 0.4])
+    np.testing.assert_allclose(panel.trend.data['t'], [0, 1, 2, 3, 4])
+    assert (panel.trend_range.start, panel.trend_range.end) == (0.0, 4.0)
 
 
 def test_a_zone_through_zero_is_drawn_in_two_parts() -> None:
