@@ -27,7 +27,12 @@ const banner = doc.get_model_by_name('banner ' + arguments[0]);
 const teeth = doc.get_model_by_name('teeth ' + arguments[0]);
 const facts = doc.get_model_by_name('facts ' + arguments[0]);
 if (!banner || !teeth || !facts) return null;
+const level = key => { const s = doc.get_model_by_name(key + ' ' + arguments[0]);
+                       return s && s.visible ? s.location : null; };
+const ma = doc.get_model_by_name('signals ' + arguments[0]).data.ma;
 return {banner: banner.text, facts: facts.text, marks: Array.from(teeth.data.mark),
+        levels: ['ma_baseline_mm_s', 'ma_detect_level_mm_s', 'ma_zone_threshold_mm_s'].map(level),
+        ma_max: ma.length ? Math.max(...ma) : null,
         resources: performance.getEntriesByType('resource').map(e => e.name)};
 """
 
@@ -102,6 +107,11 @@ def test_browser_shows_crack_on_tooth_15_then_stale(processes, browser, curves_c
     assert page['marks'].count('cracked') == 1
     depth = float(re.search(r'depth (\d\.\d\d)', page['facts']).group(1))
     assert abs(depth - 0.8) <= 0.07, page['facts']  # the monitor's tolerance (test_ros_habits)
+    # The moving average is drawn with the monitor's levels: baseline < zone threshold, and
+    # the peak of a detected crack reaches the detection level (model.md 6).
+    base, detect, zone = page['levels']
+    assert None not in (base, detect, zone, page['ma_max']), page['levels']
+    assert base < zone < page['ma_max'] and base < detect <= page['ma_max']
     # Every resource the page loaded came from the dashboard itself: no CDN, no internet.
     assert page['resources'] and all(r.startswith(url) or r.startswith(url.replace(
         'http', 'ws')) for r in page['resources']), json.dumps(page['resources'])[:500]

@@ -91,7 +91,7 @@ class RigPanel:
 
     Model names (for programs reading the page): ``banner <ns>``, ``facts <ns>``,
     ``teeth <ns>`` (a ColumnDataSource with a ``mark`` per tooth), ``depth <ns>``,
-    ``signals <ns>``.
+    ``signals <ns>``, and the moving average's levels ``<MA_LEVEL_KEYS entry> <ns>``.
     """
 
     def __init__(self, namespace: str, outline: PinionOutline,
@@ -142,7 +142,8 @@ class RigPanel:
         self.zone_wrap = BoxAnnotation(left=0.0, right=0.0, fill_color='#ef5350',
                                        fill_alpha=0.2, visible=False)
         # baseline mu0, detection level, zone threshold tau (model.md 6), as the monitor says
-        self.levels = {key: Span(dimension='width', line_color=colour, line_dash=dash)
+        self.levels = {key: Span(name=f'{key} {ns}', dimension='width', line_color=colour,
+                                 line_dash=dash)
                        for key, colour, dash in zip(MA_LEVEL_KEYS,
                                                     ('#455a64', '#c62828', '#ef6c00'),
                                                     ('dotted', 'dashed', 'dashed'))}
