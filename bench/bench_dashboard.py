@@ -26,19 +26,9 @@ import urllib.request
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'tests' / 'tools'))
+from fake_monitor import WATCH_JS, FakeMonitor  # noqa: E402
 from free_port import free_port  # noqa: E402
 from ros_domains import process_domain  # noqa: E402  (a domain locked per machine)
-
-WATCH = """
-window.__seen = {};
-const doc = Bokeh.documents[0];
-setInterval(() => {
-  const f = doc.get_model_by_name('facts /');
-  if (!f) return;
-  const m = /revolutions<\\/b><\\/td><td class="revolutions">(\\d+)</.exec(f.text);
-  if (m && !(m[1] in window.__seen)) window.__seen[m[1]] = Date.now() / 1000;
-}, 5);
-"""
 
 
 def cpu_s(pid: int) -> float:
@@ -58,25 +48,9 @@ def main() -> int:
         print('bench_dashboard: needs chromium and chromedriver (apt-get install chromium '
               'chromium-driver)', file=sys.stderr)
         return 2
-    from diagnostic_msgs.msg import DiagnosticArray
-    from gear_msgs.msg import AngleSignal
-    from gear_msgs.msg import CrackEstimate as CrackEstimateMsg
     import rclpy
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
-
-    from gear_msgs_py.codecs import angle_signal_msg
-    from gear_msgs_py.diagnosis import diagnosis_array, diagnosis_status, summary_line
-    from gear_msgs_py.estimate import CRACK, CrackEstimate, crack_estimate_msg
-    from gear_msgs_py.topics import (
-        CRACK_QOS,
-        CRACK_TOPIC,
-        DIAGNOSIS_QOS,
-        DIAGNOSIS_TOPIC,
-        LATCHED_QOS,
-        MOVING_AVERAGE_TOPIC,
-        TSA_TOPIC,
-    )
 
     env = dict(os.environ, ROS_DOMAIN_ID=str(process_domain()),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
@@ -89,11 +63,7 @@ def main() -> int:
                             stderr=subprocess.DEVNULL)
     rclpy.init()
     node = rclpy.create_node('bench_dashboard')
-    pub_crack = node.create_publisher(CrackEstimateMsg, CRACK_TOPIC, CRACK_QOS)
-    pub_diag = node.create_publisher(DiagnosticArray, DIAGNOSIS_TOPIC, DIAGNOSIS_QOS)
-    pub_tsa = node.create_publisher(AngleSignal, TSA_TOPIC, LATCHED_QOS)
-    pub_ma = node.create_publisher(AngleSignal, MOVING_AVERAGE_TOPIC, LATCHED_QOS)
-    rng = np.random.default_rng(0)
+    fake = FakeMonitor(node)
     opts = webdriver.ChromeOptions()
     for arg in ('--headless=new', '--no-sandbox', '--disable-gpu', '--disable-dev-shm-usage'):
         opts.add_argument(arg)
@@ -112,55 +82,36 @@ def main() -> int:
                 time.sleep(0.3)
         browser = webdriver.Chrome(service=Service(driver_path), options=opts)
         browser.get(url)
-        k = 0
-        sent: dict[int, float] = {}
-
-        def publish() -> None:
-            nonlocal k
-            k += 1
-            est = CrackEstimate(state=CRACK, tooth_id=15, runner_up_tooth=16,
-                                depth_ratio=0.8 + 0.01 * rng.standard_normal(), depth_low=0.75,
-                                depth_high=0.85, revolutions=k, pinion_speed_rpm=1000.0,
-                                zone_start_deg=118.0, zone_end_deg=127.0)
-            now = time.time()
-            tsa = 1e3 * rng.standard_normal(3600) * 1e-3
-            pub_tsa.publish(angle_signal_msg('tsa', 'mm/s', tsa, 0.05, 0.1, 10, now))
-            pub_ma.publish(angle_signal_msg('moving_average', 'mm/s', np.abs(tsa), 0.05, 0.1,
-                                            10, now))
-            pub_diag.publish(diagnosis_array([diagnosis_status(
-                est, 'bench', 'bench', summary_line(est), extra={'lost_pulses': 0})], now))
-            sent[k] = time.time()
-            pub_crack.publish(crack_estimate_msg(est))
-
         for _ in range(20):  # the page finds the rig and draws it
-            publish()
+            fake.publish()
             rclpy.spin_once(node, timeout_sec=0.1)
         time.sleep(2.0)
-        browser.execute_script(WATCH)
+        browser.execute_script(WATCH_JS, '/')
         print(f'bench_dashboard: dashboard pid {dash.pid}, page {url}, {args.seconds:g} s '
               'per rate, one headless Chromium page')
         for rate in args.rates:
-            first = k + 1
+            first = fake.count + 1
             c0, t0 = cpu_s(dash.pid), time.monotonic()
             next_t = t0
             while time.monotonic() - t0 < args.seconds:
-                publish()
+                fake.publish()
                 next_t += 1.0 / rate
                 while time.monotonic() < next_t:
                     rclpy.spin_once(node, timeout_sec=max(0.0, next_t - time.monotonic()))
             cpu = 100.0 * (cpu_s(dash.pid) - c0) / (time.monotonic() - t0)
             time.sleep(1.0)
             seen = browser.execute_script('return window.__seen;')
-            lat = np.array([seen[str(n)] - sent[n] for n in range(first, k + 1)
+            last = fake.count
+            lat = np.array([seen[str(n)] - fake.sent[n] for n in range(first, last + 1)
                             if str(n) in seen])
-            shown = lat.size / (k + 1 - first)
+            shown = lat.size / (last + 1 - first)
             if lat.size == 0:
                 print(f'  {rate:5.1f} updates/s: CPU {cpu:5.1f} %, the page showed none')
                 continue
             print(f'  {rate:5.1f} updates/s: dashboard CPU {cpu:5.1f} % of a core; latency '
                   f'/gear/crack -> page median {np.median(lat):.3f} s, p95 '
                   f'{np.percentile(lat, 95):.3f} s, max {lat.max():.3f} s (target <= 0.5 s); '
-                  f'{100 * shown:.0f} % of {k + 1 - first} updates shown')
+                  f'{100 * shown:.0f} % of {last + 1 - first} updates shown')
     finally:
         if browser is not None:
             browser.quit()
