@@ -67,7 +67,10 @@ def facts_html(snap: Snapshot) -> str:
     cracked, runner = snap.marked_teeth
     if cracked:
         tooth = f'tooth {cracked}' + (f' (runner-up {runner})' if runner else '')
-    rows = [('tooth', tooth or 'none'), ('depth', depth_line(snap)),
+    depth = depth_line(snap)
+    if snap.banner == 'STALE' and est is not None and est.state == 2:
+        depth = f'last known: {depth}'
+    rows = [('tooth', tooth or 'none'), ('depth', depth),
             ('pinion speed', f'{_fmt(speed, ".0f")} rpm'), ('revolutions', str(revs)),
             ('pulse loss', f'{_fmt(100 * loss if math.isfinite(loss) else loss, ".3f")} %'),
             ('encoder link', snap.link_text())]

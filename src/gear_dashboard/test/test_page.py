@@ -49,6 +49,7 @@ def test_panel_draws_banner_teeth_depth_zone_and_levels() -> None:
     panel.draw(rigs.snapshots(10.0)[0], 0.0)
     assert '>STALE<' in panel.banner.text and panel.teeth.data['mark'].count('') == 44
     assert not panel.zone.visible
+    assert 'last known: depth 0.80' in panel.facts.text
 
 
 def test_trend_streams_only_new_points() -> None:
