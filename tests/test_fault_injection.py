@@ -21,7 +21,7 @@ import pytest
 
 pytest.importorskip('gear_msgs.msg', reason='gear_msgs is not built (run make build)')
 
-from gear_msgs_py.diagnosis import ERROR, STALE, WARN  # noqa: E402
+from gear_msgs_py.diagnosis import ERROR, OK, WARN  # noqa: E402
 
 PLAYER = Path(__file__).resolve().parent / 'tools' / 'fault_player.py'
 RATE = 2.0
@@ -72,7 +72,7 @@ def play(processes, ros_node, diags, py_env, tooth, depth, seed, phases):
 SIGNATURES = {  # phase -> (level, text in the message) of the state it must give
     'silent': (ERROR, 'gear encoder silent'),
     'ratio': (ERROR, 'speed ratio'),
-    'speed': (STALE, 'speed changed'),
+    'speed': (OK, 'speed changed'),  # COLLECTING is level OK (STALE is silence only)
     'absurd': (ERROR, 'plausible'),
     'misalign': (ERROR, 'stamp disagrees'),
 }

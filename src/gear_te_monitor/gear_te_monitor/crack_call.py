@@ -7,7 +7,11 @@ Three pieces answer parts of the question (model.md 6 and 6.1):
   pattern that is not one (graduation error, run-out);
 * the **tooth decision** (:mod:`gear_te_monitor.tooth_scores`) scores every tooth against the
   model's signature and says which tooth, with the runner-up and a margin, or that the
-  margin is too small ("tooth 14 or 15"), or that no tooth fits;
+  margin is too small ("tooth 14 or 15"), or that no tooth fits. Once the detection has
+  found a crack, the tooth is named from the detection's own per-tooth z (the same
+  correlation, whitened by the noise of each order, so the orders the counter leaves quiet
+  weigh more) by the same margin rule; the tooth scores then still say whether the
+  signature fits a tooth at all (a wrong ``encoder.index_offset_deg`` fits none);
 * the paper's **moving-average zone** (eqs. 21-23, :mod:`gear_te_monitor.localiser`) is the
   display of where the crack acts and, without a detection (too few revolutions, no model at
   the operating point), its peak rule decides whether there is a crack at all.
@@ -22,7 +26,9 @@ from dataclasses import dataclass
 import math
 from typing import TYPE_CHECKING
 
-from gear_te_monitor.tooth_scores import UNDECIDED
+import numpy as np
+
+from gear_te_monitor.tooth_scores import MAX_RATIO, MIN_GAP_Z, UNDECIDED
 
 if TYPE_CHECKING:
     from gear_te_monitor.detection import Detection
@@ -64,6 +70,26 @@ def _tooth_call(decision: ToothDecision, note: str = '') -> CrackCall:
                      float(decision.confidence), decision.teeth_text, reason)
 
 
+def _z_call(detection: Detection, decision: ToothDecision | None) -> CrackCall:
+    """A detected crack's tooth from the detection's whitened per-tooth z (module docstring).
+
+    The same rule as :func:`gear_te_monitor.tooth_scores.decide_tooth` on the whitened
+    scores: decided when the runner-up's z is at most :data:`MAX_RATIO` of the winner's and
+    :data:`MIN_GAP_Z` sqrt(2) below it, else ambiguous ("tooth 14 or 15").
+    """
+    z = np.asarray(detection.tooth_z, dtype=np.float64)
+    order = np.argsort(-z, kind='stable')
+    best, second = int(order[0]) + 1, int(order[1]) + 1
+    z1, z2 = float(z[order[0]]), float(z[order[1]])
+    conf = float(min(1.0, max(0.0, 1.0 - z2 / z1))) if z1 > 0 else math.nan
+    gap = (z1 - z2) / math.sqrt(2.0)
+    if conf >= 1.0 - MAX_RATIO and gap >= MIN_GAP_Z:
+        return CrackCall(True, best, second, conf, f'tooth {best}')
+    a, b = sorted((best, second))
+    return CrackCall(True, best, second, conf, f'tooth {a} or {b}',
+                     f'tooth margin too small (confidence {conf:.2f}, {gap:.1f} sigma apart)')
+
+
 def call_crack(detection: Detection | None, loc: LocaliserResult,
                decision: ToothDecision | None) -> CrackCall:
     """Combine the detection, the zone and the tooth decision (module docstring).
@@ -89,6 +115,12 @@ def call_crack(detection: Detection | None, loc: LocaliserResult,
             return CrackCall(False, note=(
                 f'healthy: no crack signature over {detection.revolutions} revolutions '
                 f'(z {detection.statistic:.2f} < {detection.threshold:.2f})'))
+        if decision is not None and decision.misfit:
+            return CrackCall(True, 0, 0, math.nan, UNDECIDED_TEETH,
+                             f'crack signature at z {detection.statistic:.1f} '
+                             f'(> {detection.threshold:.1f}) but {decision.reason}')
+        if detection.tooth_z is not None and np.size(detection.tooth_z) >= 2:
+            return _z_call(detection, decision)
         if decision is not None and decision.status != UNDECIDED:
             return _tooth_call(decision)
         why = decision.reason if decision is not None else 'no tooth scores'

@@ -221,6 +221,8 @@ class Detection:
         noise: (K,) the variance of the TSA's order coefficients the decision used, at
             the detection orders (None for ``'none'``): the tooth decision on the long TSA
             scores its teeth against the same noise.
+        tooth_z: (N1,) z_j of every tooth (None without a signature): the whitened scores
+            the crack call names the tooth from (:mod:`gear_te_monitor.crack_call`).
     """
 
     detected: bool
@@ -234,6 +236,7 @@ class Detection:
     energy_threshold: float = math.nan
     pattern: bool = False
     noise: NDArray[np.float64] | None = field(default=None, repr=False, compare=False)
+    tooth_z: NDArray[np.float64] | None = field(default=None, repr=False, compare=False)
 
     @property
     def margin(self) -> float:
@@ -297,7 +300,7 @@ def detect(coefficients: NDArray, n_teeth: int, orders: NDArray[np.int64],
     unexplained = t_energy - max(float(z[best]), 0.0) ** 2
     pattern = bool(unexplained > th_energy and unexplained > float(z[best]) ** 2)
     return Detection(bool(z[best] > th), 'signature', float(z[best]), th, n, false_alarm,
-                     best + 1, t_energy, th_energy, pattern, var)
+                     best + 1, t_energy, th_energy, pattern, var, np.asarray(z))
 
 
 def template_shifts(template: SignatureTemplate, orders: NDArray[np.int64]) -> NDArray:

@@ -66,3 +66,16 @@ def test_without_a_detection_the_zone_decides_and_the_scores_name_the_tooth():
     assert not call_crack(None, LOC_NONE, DECIDED_15).crack
     unknown = call_crack(None, LOC_FOUND, LOW)
     assert not unknown.crack and unknown.note.startswith('healthy or unknown: a localised peak')
+
+
+def test_a_detected_crack_is_named_from_the_detections_whitened_z():
+    z = np.zeros(44)
+    z[26], z[25] = 7.0, 1.5           # tooth 27 at 7 sigma, tooth 26 at 1.5
+    call = call_crack(replace(DETECTED, tooth_z=z), LOC_FOUND, LOW)
+    assert call.crack and call.tooth == 27 and call.runner_up == 26
+    assert call.confidence == 1.0 - 1.5 / 7.0 and call.teeth == 'tooth 27'
+    z[25] = 6.0                       # 1/sqrt(2) sigma apart: ambiguous, both named
+    close = call_crack(replace(DETECTED, tooth_z=z), LOC_FOUND, DECIDED_15)
+    assert close.crack and close.teeth == 'tooth 26 or 27' and 'margin' in close.note
+    misfit = call_crack(replace(DETECTED, tooth_z=z), LOC_FOUND, MISFIT)
+    assert misfit.tooth == 0 and misfit.teeth == UNDECIDED_TEETH
