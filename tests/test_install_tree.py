@@ -9,11 +9,12 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 INSTALL = REPO / 'install'
 PACKAGES = ('gear_msgs', 'gear_msgs_py', 'gear_runtime', 'gear_rig', 'gear_io', 'gear_sim',
-            'gear_encoder_bridge', 'gear_te_monitor')
+            'gear_encoder_bridge', 'gear_te_monitor', 'gear_foxglove')
 CONTRACT_EXECUTABLES = {
     'gear_sim': ('sim', 'make_bag'),
     'gear_encoder_bridge': ('replay', 'live'),
     'gear_te_monitor': ('monitor', 'diagnose', 'curves', 'estimate_depth', 'calibrate'),
+    'gear_foxglove': ('foxglove',),
 }
 
 pytestmark = pytest.mark.skipif(not INSTALL.is_dir(), reason='no install tree (run make build)')

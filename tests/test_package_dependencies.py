@@ -14,12 +14,12 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 PY_PACKAGES = ('gear_msgs_py', 'gear_runtime', 'gear_rig', 'gear_io', 'gear_sim',
-               'gear_encoder_bridge', 'gear_te_monitor')
+               'gear_encoder_bridge', 'gear_te_monitor', 'gear_foxglove')
 ROSDEP_KEYS = {  # import name -> the package.xml key it needs
     'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
     'matplotlib': 'python3-matplotlib', 'serial': 'python3-serial', 'tqdm': 'python3-tqdm',
     'rosbags': 'python3-rosbags-pip', 'mcap': 'python3-mcap-pip',
-    'mcap_ros2': 'python3-mcap-ros2-support-pip',
+    'mcap_ros2': 'python3-mcap-ros2-support-pip', 'foxglove': 'python3-foxglove-sdk-pip',
 }
 
 
@@ -53,6 +53,7 @@ LAYERS = {
     'gear_encoder_bridge': {'gear_msgs', 'gear_msgs_py', 'gear_runtime', 'gear_io'},
     'gear_te_monitor': {'gear_msgs', 'gear_msgs_py', 'gear_runtime', 'gear_rig', 'gear_io',
                         'gear_sim'},
+    'gear_foxglove': {'gear_msgs', 'gear_msgs_py', 'gear_runtime'},
 }
 
 

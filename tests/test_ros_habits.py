@@ -18,7 +18,8 @@ REPO = Path(__file__).resolve().parents[1]
 NODES = {('gear_sim', 'sim'): 'gear_sim.sim_node',
          ('gear_encoder_bridge', 'replay'): 'gear_encoder_bridge.replay_node',
          ('gear_encoder_bridge', 'live'): 'gear_encoder_bridge.live_node',
-         ('gear_te_monitor', 'monitor'): 'gear_te_monitor.monitor_node'}
+         ('gear_te_monitor', 'monitor'): 'gear_te_monitor.monitor_node',
+         ('gear_foxglove', 'foxglove'): 'gear_foxglove.foxglove_node'}
 CLIS = (('gear_sim', 'make_bag'), ('gear_te_monitor', 'diagnose'), ('gear_te_monitor', 'curves'),
         ('gear_te_monitor', 'estimate_depth'), ('gear_te_monitor', 'calibrate'))
 

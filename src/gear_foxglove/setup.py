@@ -1,0 +1,31 @@
+"""Build description of the gear_foxglove ament_python package."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'gear_foxglove'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='Gear rig monitor team',
+    maintainer_email='rig-monitor@example.com',
+    description=(
+        'Foxglove WebSocket bridge (foxglove-sdk) serving the gear rig monitor\'s topics and '
+        '/diagnostics with their ros2msg schemas.'
+    ),
+    license='Apache-2.0',
+    entry_points={'console_scripts': [
+        'foxglove = gear_foxglove.foxglove_node:main',
+    ]},
+)
