@@ -67,7 +67,10 @@ class FoxgloveNode(Node):
         for name, (default, desc) in PARAMETERS.items():
             self.declare_parameter(name, default, desc)
         p = {name: self.get_parameter(name).value for name in PARAMETERS}
-        loopback = check_host(p['host'])
+        if not check_host(p['host']):  # asked for explicitly (the default is loopback): said
+            self.get_logger().warning(
+                f'host {p["host"]} is not loopback: every machine that reaches this address '
+                f'can watch the rig on port {p["port"]}')
         self.server = FoxgloveServer(p['host'], p['port'], p['client_backlog'])
         self._topics: dict[int, tuple[BridgedTopic, str]] = {}
         for bridged in BRIDGED_TOPICS:
@@ -78,10 +81,6 @@ class FoxgloveNode(Node):
         self.forwarded = {resolved: 0 for _, resolved in self._topics.values()}
         self.create_timer(SYNC_PERIOD_S, self._sync)
         url = f'ws://{p["host"]}:{self.server.port}'
-        if not loopback:
-            self.get_logger().warning(
-                f'host {p["host"]} is not loopback: every machine that reaches this address '
-                f'can watch the rig on {url}')
         self.get_logger().info(
             f'serving {url} (Foxglove WebSocket, foxglove.sdk.v1): '
             + ', '.join(sorted(self.forwarded)))

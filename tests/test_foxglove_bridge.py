@@ -1,0 +1,167 @@
+"""The foxglove node as a real process: sim -> monitor -> foxglove node -> a protocol client.
+
+Real processes and real DDS on the test's own domain (conftest); the client is
+``tests/tools/foxglove_client.py`` (the Foxglove WebSocket protocol over ``websockets``) and
+decodes the CDR payloads from the advertised ``ros2msg`` schemas alone.
+"""
+import re
+import socket
+import threading
+import time
+
+import pytest
+
+pytest.importorskip('gear_msgs.msg', reason='gear_msgs is not built (run make build)')
+
+from foxglove_client import FoxgloveClient  # noqa: E402 (tests/tools)
+
+from conftest import installed_executable  # noqa: E402
+
+pytestmark = pytest.mark.skipif(
+    not installed_executable('gear_foxglove', 'foxglove').exists(),
+    reason='foxglove is not installed (run make build)')
+
+SERVING = re.compile(r'serving ws://([\d.]+):(\d+) ')
+WARN_LEVEL = 1  # diagnostic_msgs/DiagnosticStatus.WARN: crack found (contract)
+
+
+def bridge_url(proc, timeout: float = 30.0) -> str:
+    """The URL the node logs at start (it was started with port 0: a free port)."""
+    deadline = time.monotonic() + timeout
+    seen = []
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        seen.append(line)
+        if m := SERVING.search(line):
+            return f'ws://{m.group(1)}:{m.group(2)}'
+    raise AssertionError(f'no "serving ws://" line; rc {proc.poll()}: {"".join(seen)[-2000:]}')
+
+
+def test_client_decodes_a_crack_on_tooth_15_through_the_bridge_and_a_stalled_client_costs_nothing(
+        processes, ros_node, curves_cache_dir):
+    from gear_msgs.msg import CrackEstimate
+
+    from gear_msgs_py.topics import CRACK_QOS, CRACK_TOPIC
+
+    bridge = processes.node('gear_foxglove', 'foxglove', '--ros-args', '-p', 'port:=0')
+    url = bridge_url(bridge)
+    processes.node('gear_te_monitor', 'monitor', '--ros-args',
+                   '-p', f'curves_cache:={curves_cache_dir}')
+    processes.node('gear_sim', 'sim', '--ros-args', '-p', 'crack_tooth:=15',
+                   '-p', 'crack_depth:=0.8', '-p', 'seed:=7')
+
+    # A client that subscribes to everything, the encoders too (about 1 MB/s), and never reads.
+    stalled = FoxgloveClient(url, max_queue=1)
+    client = FoxgloveClient(url)
+    try:
+        assert set(client.channels) == {
+            '/gear/crack', '/gear/tsa', '/gear/moving_average', '/gear/te_speed',
+            '/gear/diagnosis', '/diagnostics', '/gear/encoder/pinion', '/gear/encoder/gear'}
+        stalled.subscribe(*stalled.channels)
+        client.subscribe('/gear/crack', '/diagnostics')
+
+        crack, status = None, None
+        deadline = time.monotonic() + 150.0  # curves load, 10 revolutions, then settle
+        while time.monotonic() < deadline and (crack is None or status is None):
+            msg = client.receive(timeout=1.0)
+            if msg is None:
+                continue
+            decoded = client.decode(msg)
+            if msg.topic == '/gear/crack' and decoded.state == CrackEstimate.CRACK:
+                crack = decoded
+            elif msg.topic == '/diagnostics':
+                for s in decoded.status:
+                    if s.name.startswith('gear_te_monitor') and s.level == WARN_LEVEL:
+                        status = s
+        assert crack is not None, 'no CRACK on /gear/crack through the bridge'
+        assert crack.tooth_id == 15, crack
+        assert abs(crack.depth_ratio - 0.8) <= 0.07, crack.depth_ratio  # as test_ros_habits
+        assert status is not None, 'no WARN status on /diagnostics through the bridge'
+        assert 'tooth 15' in status.message, status.message
+        values = {kv.key: kv.value for kv in status.values}
+        assert values['tooth_id'] == '15'
+
+        # The stalled client slows neither the monitor nor the other client: over the same
+        # window, the healthy client gets the crack estimates a direct ROS subscriber gets.
+        direct = []
+        ros_node.create_subscription(CrackEstimate, CRACK_TOPIC,
+                                     lambda m: direct.append(time.monotonic()), CRACK_QOS)
+        ros_node.spin_until(lambda: len(direct) >= 3, timeout=10.0)
+        window, stop = 5.0, threading.Event()
+        via_bridge = []
+
+        def read() -> None:
+            while not stop.is_set():
+                m = client.receive(timeout=0.2)
+                if m is not None and m.topic == '/gear/crack':
+                    via_bridge.append(m.received)
+
+        reader = threading.Thread(target=read)
+        reader.start()
+        t0 = time.monotonic()
+        ros_node.spin_until(lambda: False, timeout=window)
+        t1 = time.monotonic()
+        ros_node.spin_until(lambda: False, timeout=0.5)  # what was under way at t1 arrives
+        stop.set()
+        reader.join()
+        n_direct = sum(t0 <= t < t1 for t in direct)
+        n_bridge = sum(t0 <= t < t1 + 0.5 for t in via_bridge)
+        assert n_direct >= 0.5 * window, n_direct  # the monitor updates several times a second
+        assert n_bridge >= n_direct - 2, (n_bridge, n_direct)
+    finally:
+        stalled.close()
+        client.close()
+    rc, _, err = processes.stop(bridge)
+    assert rc == 0, err[-2000:]
+    forwarded = re.search(r'messages forwarded: (.*)', err)
+    assert forwarded and '/gear/crack' in forwarded.group(1), err[-2000:]
+
+
+def test_bridge_in_a_namespace_serves_that_rigs_topics_and_the_root_diagnostics(processes):
+    bridge = processes.node('gear_foxglove', 'foxglove', '--ros-args', '-r', '__ns:=/rig_a',
+                            '-p', 'port:=0')
+    client = FoxgloveClient(bridge_url(bridge))
+    try:
+        topics = set(client.channels)
+        schemas = {t: ch['schemaName'] for t, ch in client.channels.items()}
+    finally:
+        client.close()
+    assert '/diagnostics' in topics and '/rig_a/gear/crack' in topics
+    assert all(t == '/diagnostics' or t.startswith('/rig_a/gear/') for t in topics), topics
+    assert schemas['/rig_a/gear/crack'] == 'gear_msgs/msg/CrackEstimate'
+    assert schemas['/diagnostics'] == 'diagnostic_msgs/msg/DiagnosticArray'
+
+
+def test_port_in_use_is_one_line_naming_it_and_exit_2(processes):
+    with socket.socket() as taken:
+        taken.bind(('127.0.0.1', 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        proc = processes.node('gear_foxglove', 'foxglove', '--ros-args', '-p', f'port:={port}')
+        proc.wait(30)
+        _, err = proc.communicate()
+    assert proc.returncode == 2, err
+    errors = [ln for ln in err.splitlines() if '[ERROR]' in ln]
+    assert len(errors) == 1 and f'port {port} on 127.0.0.1 is in use' in errors[0], err
+    assert 'Traceback' not in err
+
+
+def test_non_loopback_host_is_logged_before_anything_is_opened(processes):
+    """192.0.2.1 (TEST-NET-1, never a local address): the warning, then one error, exit 2."""
+    proc = processes.node('gear_foxglove', 'foxglove', '--ros-args', '-p', 'host:=192.0.2.1',
+                          '-p', 'port:=0')
+    proc.wait(30)
+    _, err = proc.communicate()
+    assert proc.returncode == 2, err
+    assert re.search(r'\[WARN\].*host 192\.0\.2\.1 is not loopback', err), err
+    errors = [ln for ln in err.splitlines() if '[ERROR]' in ln]
+    assert len(errors) == 1 and 'cannot listen on 192.0.2.1:0' in errors[0], err
+
+
+def test_a_host_that_is_not_an_address_is_refused(processes):
+    proc = processes.node('gear_foxglove', 'foxglove', '--ros-args', '-p', 'host:=rig-pc')
+    proc.wait(30)
+    _, err = proc.communicate()
+    assert proc.returncode == 2 and "host 'rig-pc' is not an IP address" in err, err
