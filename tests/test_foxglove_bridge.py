@@ -13,7 +13,7 @@ import pytest
 
 pytest.importorskip('gear_msgs.msg', reason='gear_msgs is not built (run make build)')
 
-from foxglove_client import FoxgloveClient  # noqa: E402 (tests/tools)
+from foxglove_client import FoxgloveClient, bridge_url  # noqa: E402 (tests/tools)
 
 from conftest import installed_executable  # noqa: E402
 
@@ -21,22 +21,7 @@ pytestmark = pytest.mark.skipif(
     not installed_executable('gear_foxglove', 'foxglove').exists(),
     reason='foxglove is not installed (run make build)')
 
-SERVING = re.compile(r'serving ws://([\d.]+):(\d+) ')
 WARN_LEVEL = 1  # diagnostic_msgs/DiagnosticStatus.WARN: crack found (contract)
-
-
-def bridge_url(proc, timeout: float = 30.0) -> str:
-    """The URL the node logs at start (it was started with port 0: a free port)."""
-    deadline = time.monotonic() + timeout
-    seen = []
-    while time.monotonic() < deadline:
-        line = proc.stderr.readline()
-        if not line:
-            break
-        seen.append(line)
-        if m := SERVING.search(line):
-            return f'ws://{m.group(1)}:{m.group(2)}'
-    raise AssertionError(f'no "serving ws://" line; rc {proc.poll()}: {"".join(seen)[-2000:]}')
 
 
 def test_client_decodes_a_crack_on_tooth_15_through_the_bridge_and_a_stalled_client_costs_nothing(

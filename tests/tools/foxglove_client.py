@@ -16,12 +16,32 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import json
+import re
 import struct
+import subprocess
 import time
 from typing import Any
 
 SUBPROTOCOLS = ('foxglove.sdk.v1', 'foxglove.websocket.v1')
 MESSAGE_DATA = 0x01
+SERVING = re.compile(r'serving (ws://[^ ]+:\d+) ')
+
+
+def bridge_url(proc: subprocess.Popen, timeout: float = 30.0) -> str:
+    """The URL a ``foxglove`` node logs at start (read from its stderr, a text pipe).
+
+    Start the node with ``-p port:=0`` (a free port) and read the port it took from here.
+    """
+    deadline = time.monotonic() + timeout
+    seen = []
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        seen.append(line)
+        if m := SERVING.search(line):
+            return m.group(1)
+    raise AssertionError(f'no "serving ws://" line; rc {proc.poll()}: {"".join(seen)[-2000:]}')
 
 
 @dataclass
@@ -37,11 +57,13 @@ class Message:
 class FoxgloveClient:
     """Connects, reads the advertisements, subscribes, receives and decodes messages."""
 
-    def __init__(self, url: str, timeout: float = 10.0, max_queue: int | None = 16) -> None:
+    def __init__(self, url: str, timeout: float = 10.0, max_queue: int | None = 16,
+                 **connect_options: Any) -> None:
         from websockets.sync.client import connect
 
         self.ws = connect(url, subprotocols=list(SUBPROTOCOLS), open_timeout=timeout,
-                          max_queue=max_queue, max_size=None, proxy=None, legacy=True)
+                          max_queue=max_queue, max_size=None, proxy=None, legacy=True,
+                          **connect_options)
         self.subprotocol = self.ws.subprotocol
         self.server_info: dict = {}
         self.channels: dict[str, dict] = {}   # topic -> advertised channel
