@@ -122,3 +122,28 @@ def test_a_namespaced_layout_names_that_rigs_topics():
     paths = [c.get('path') or c.get('topicToRender') or c['paths'][0]['value']
              for c in rig_a['configById'].values()]
     assert all(p.startswith(('/rig_a/gear/', '/diagnostics')) for p in paths), paths
+
+
+PLOTJUGGLER = REPO / 'dashboards' / 'gear_crack.plotjuggler.xml'
+
+
+def test_plotjuggler_layout_is_the_generators_and_plots_crack_estimate_numbers():
+    import xml.etree.ElementTree as ET
+
+    from gear_foxglove.plotjuggler import plotjuggler_layout
+
+    text = PLOTJUGGLER.read_text()
+    assert text == plotjuggler_layout(), (
+        'dashboards/gear_crack.plotjuggler.xml is out of date: run '
+        'python -m gear_foxglove.plotjuggler dashboards/gear_crack.plotjuggler.xml')
+    root = ET.fromstring(text)
+    curves = [c.get('name') for c in root.iter('curve')]
+    assert len(curves) >= 10
+    for name in curves:
+        topic, _, field = name.rpartition('/')
+        assert topic == '/gear/crack', name
+        base, is_array = field_type(CRACK_ESTIMATE, [field])
+        assert base in NUMERIC and not is_array, name
+    subscriber = root.find("Plugins/plugin[@ID='ROS2 Topic Subscriber']")
+    assert subscriber.find('selected_topics').get('value') == '/gear/crack'
+    assert '/rig_a/gear/crack/depth_ratio' in plotjuggler_layout('/rig_a')
