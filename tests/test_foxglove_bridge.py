@@ -150,3 +150,36 @@ def test_a_host_that_is_not_an_address_is_refused(processes):
     proc.wait(30)
     _, err = proc.communicate()
     assert proc.returncode == 2 and "host 'rig-pc' is not an IP address" in err, err
+
+
+def test_every_client_that_opens_a_latched_topic_gets_its_latest_message(processes, ros_node):
+    """A newcomer on a latched topic gets its latest message at once, each newcomer.
+
+    One CrackEstimate published once (transient local, as the monitor's): a client that
+    subscribes afterwards gets it, and so does a second one later (the bridge resubscribes
+    for each newcomer), while the unlatched /diagnostics gives a newcomer nothing old.
+    """
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+    from gear_msgs.msg import CrackEstimate
+
+    from gear_msgs_py.topics import CRACK_QOS, CRACK_TOPIC, DIAGNOSIS_QOS, DIAGNOSTICS_TOPIC
+
+    crack_pub = ros_node.create_publisher(CrackEstimate, CRACK_TOPIC, CRACK_QOS)
+    diag_pub = ros_node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSIS_QOS)
+    crack_pub.publish(CrackEstimate(state=CrackEstimate.CRACK, tooth_id=15, depth_ratio=0.8))
+    diag_pub.publish(DiagnosticArray(status=[DiagnosticStatus(name='once', level=b'\x01')]))
+    url = bridge_url(processes.node('gear_foxglove', 'foxglove', '--ros-args', '-p', 'port:=0'))
+    for _ in range(2):
+        client = FoxgloveClient(url)
+        try:
+            client.subscribe('/gear/crack', '/diagnostics')
+            got = []
+            deadline = time.monotonic() + 10.0
+            while time.monotonic() < deadline and not got:
+                if (m := client.receive(timeout=0.5)) is not None:
+                    got.append((m.topic, client.decode(m)))
+            assert got and got[0][0] == '/gear/crack', got
+            assert (got[0][1].state, got[0][1].tooth_id) == (CrackEstimate.CRACK, 15)
+            assert client.receive(timeout=1.0) is None  # nothing else, /diagnostics too
+        finally:
+            client.close()
