@@ -4,6 +4,7 @@ Real processes and real DDS on the test's own domain (conftest); the client is
 ``tests/tools/foxglove_client.py`` (the Foxglove WebSocket protocol over ``websockets``) and
 decodes the CDR payloads from the advertised ``ros2msg`` schemas alone.
 """
+from pathlib import Path
 import re
 import socket
 import threading
@@ -15,10 +16,9 @@ pytest.importorskip('gear_msgs.msg', reason='gear_msgs is not built (run make bu
 
 from foxglove_client import FoxgloveClient, bridge_url  # noqa: E402 (tests/tools)
 
-from conftest import installed_executable  # noqa: E402
-
+REPO = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.skipif(
-    not installed_executable('gear_foxglove', 'foxglove').exists(),
+    not (REPO / 'install' / 'gear_foxglove' / 'lib' / 'gear_foxglove' / 'foxglove').exists(),
     reason='foxglove is not installed (run make build)')
 
 WARN_LEVEL = 1  # diagnostic_msgs/DiagnosticStatus.WARN: crack found (contract)
