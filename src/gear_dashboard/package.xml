@@ -14,6 +14,7 @@
   <exec_depend>gear_msgs_py</exec_depend>
   <exec_depend>gear_runtime</exec_depend>
   <exec_depend>gear_rig</exec_depend>
+  <exec_depend>gear_foxglove</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-bokeh</exec_depend>
   <exec_depend>python3-tornado</exec_depend>

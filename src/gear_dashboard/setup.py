@@ -23,5 +23,7 @@ setup(
     license='Apache-2.0',
     entry_points={'console_scripts': [
         "dashboard = gear_dashboard.dashboard_node:main",
+        # The Foxglove WebSocket bridge lives in gear_foxglove; the contract installs it here.
+        "foxglove = gear_foxglove.foxglove_node:main",
     ]},
 )
