@@ -52,6 +52,7 @@ from gear_sim.response import Response
 
 if TYPE_CHECKING:
     from gear_rig.rig import Rig
+    from gear_sim.crack_growth import CrackGrowth
     from gear_sim.stiffness import CrackSpec
 
 __all__ = [
@@ -216,6 +217,7 @@ class EncoderStream:
         response_fn: ResponseFunction | None = None,
         store_every: int = 2,
         tables_cache: dict | None = None,
+        growth: CrackGrowth | None = None,
     ) -> None:
         """Create the stream.
 
@@ -236,6 +238,9 @@ class EncoderStream:
                 and store_every (e.g. the noise seeds of one curve point): their noise-free
                 edge tables depend on neither the seed nor the counter, so they are solved
                 once. Not used with graduation errors (those depend on the seed).
+            growth: A growing crack (:class:`gear_sim.crack_growth.CrackGrowth`): each
+                revolution is synthesised with the crack scheduled at its start (model)
+                time, replacing ``crack``; None keeps the crack fixed.
         """
         if batch_size < 1:
             raise ValueError("batch_size must be >= 1")
@@ -265,7 +270,8 @@ class EncoderStream:
         self._phase = float(np.random.default_rng(s_phase).uniform(0.0, 1.0 / fc)) if fc else 0.0
         self._cache: dict = {}
         self._shared_tables = tables_cache if self._grad[0] is None else None
-        self._crack = crack
+        self.growth = growth
+        self._crack = growth.crack_at(0.0) if growth is not None else crack
         self._speed = float(speed_rpm if speed_rpm is not None else rig.operation.pinion_speed_rpm)
         dtype = np.int64 if self._quantised else np.float64
         self._buf = {"pinion": _Buffer(dtype), "gear": _Buffer(dtype)}
@@ -375,6 +381,11 @@ class EncoderStream:
         """Synthesise revolution ``self._next_rev`` for both encoders."""
         rev = self._next_rev
         u0, t0_guess, _ = self._rev_start[rev]
+        if self.growth is not None:  # the crack steps at the revolution boundary
+            crack = self.growth.crack_at(u0)
+            if repr(crack) != repr(self._crack):
+                self._crack = crack
+                self._current_key = self._key()
         tables = self._tables(self._current_key)
         local = {"pinion": tables.pinion, "gear": tables.gear_local(rev)}
         out = {}

@@ -4,8 +4,14 @@ Usage (contract)::
 
     make_bag OUT --crack-tooth N --crack-depth Q --revolutions R [--speed-rpm S]
              [--storage mcap|sqlite3] [--seed K] [--rig FILE] [--force]
+             [--crack-growth Q0:Q1 [--crack-onset-s T] [--growth-step DQ]]
 
-Crack depth 0 records a healthy gear. Exit 0 on success, 2 on bad arguments or an unusable
+Crack depth 0 records a healthy gear. ``--crack-growth Q0:Q1`` records a growing crack
+instead (:mod:`gear_sim.crack_growth`, model.md 5.1): healthy for the first T seconds
+(``--crack-onset-s``, default 0), then the depth rises linearly from Q0 to Q1 over the rest of
+the recording (R revolutions at the pinion speed), stepped at revolution boundaries by DQ
+(default 0.005). A schedule outside [0, 1], decreasing, or whose onset is not before the end
+exits 2 with one line. Exit 0 on success, 2 on bad arguments or an unusable
 rig with one line on stderr. An existing OUT is never overwritten without ``--force``, and
 ``--force`` replaces only a recording make_bag wrote (``metadata.yaml`` and its storage files,
 nothing else); the new recording appears only when complete (SIGINT and SIGTERM remove the
@@ -18,11 +24,15 @@ from collections.abc import Iterator, Sequence
 import signal
 import sys
 from types import FrameType
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
 
 from gear_msgs_py.batch import EncoderBatch
+
+if TYPE_CHECKING:
+    from gear_rig.rig import Rig
+    from gear_sim.crack_growth import CrackGrowth
 
 
 class _Parser(argparse.ArgumentParser):
@@ -53,6 +63,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help='period of the speed fluctuation [s]')
     p.add_argument('--drop-pulses', type=float, default=0.0, metavar='FRACTION',
                    help='lose this fraction of pulses at random (index gaps), e.g. 0.001')
+    p.add_argument('--crack-growth', metavar='Q0:Q1', default=None,
+                   help='growing crack: depth rising linearly from Q0 to Q1 over the recording '
+                        '(after --crack-onset-s); replaces --crack-depth')
+    p.add_argument('--crack-onset-s', metavar='T', type=float, default=0.0,
+                   help='with --crack-growth: healthy for the first T seconds [s]')
+    p.add_argument('--growth-step', metavar='DQ', type=float, default=None,
+                   help='with --crack-growth: depth quantum the model steps the crack by '
+                        '(default 0.005)')
     p.add_argument('--force', action='store_true',
                    help='replace an existing OUT that make_bag wrote')
     return p
@@ -91,6 +109,7 @@ def _run(args: argparse.Namespace) -> int:
     from gear_io.bag_writer import RecordingExistsError, drop_pulses, write_bag
     from gear_rig.rig import RigError, load_rig
     from gear_rig.text import one_line
+    from gear_sim.crack_growth import GrowthError
     from gear_sim.encoder import CounterSettings, EncoderStream, SpeedDrift
     from gear_sim.scenario import Scenario, scenario_problem, scenario_rig
 
@@ -119,7 +138,11 @@ def _run(args: argparse.Namespace) -> int:
     drift = (SpeedDrift(args.speed_fluctuation, args.fluctuation_period)
              if args.speed_fluctuation else None)
     rig = scenario_rig(rig, sc)
-    stream = EncoderStream(rig, sc.crack(), batch_size=args.batch_size,
+    try:
+        growth = _growth(args, rig)
+    except GrowthError as exc:
+        return fail(str(exc))
+    stream = EncoderStream(rig, sc.crack(), batch_size=args.batch_size, growth=growth,
                            revolutions=args.revolutions, seed=args.seed, drift=drift,
                            counter=CounterSettings.ideal() if args.noise_free else None)
     rng = np.random.default_rng([args.seed, 7])
@@ -142,10 +165,33 @@ def _run(args: argparse.Namespace) -> int:
         except OSError as exc:
             return fail(one_line(f'cannot write {args.out}: {exc}'))
     n = sum(counts.values())
+    crack = (f'depth {sc.crack_depth:g}' if growth is None else
+             f'depth growing {growth.q0:g} -> {growth.q1:g} from {growth.onset_s:g} s '
+             f'({growth.rate_per_hour:.4g} per hour)')
     print(f'make_bag: wrote {args.out} ({args.storage}): {n} messages, '
-          f'{args.revolutions} revolutions, crack tooth {sc.crack_tooth} depth '
-          f'{sc.crack_depth:g}', file=sys.stderr)
+          f'{args.revolutions} revolutions, crack tooth {sc.crack_tooth} {crack}',
+          file=sys.stderr)
     return 0
+
+
+def _growth(args: argparse.Namespace, rig: Rig) -> CrackGrowth | None:
+    """The growth schedule the flags ask for (None: a fixed crack); GrowthError if bad."""
+    from gear_sim.crack_growth import DEFAULT_STEP, CrackGrowth, GrowthError, parse_growth
+
+    if args.crack_growth is None:
+        if args.crack_onset_s or args.growth_step is not None:
+            raise GrowthError('--crack-onset-s and --growth-step need --crack-growth Q0:Q1')
+        return None
+    q0, q1 = parse_growth(args.crack_growth)
+    if args.crack_depth:
+        raise GrowthError('--crack-growth replaces --crack-depth: give one of them')
+    record_s = args.revolutions * 60.0 / rig.operation.pinion_speed_rpm
+    onset = float(args.crack_onset_s)
+    if not onset < record_s:
+        raise GrowthError(f'--crack-onset-s {onset:g} must be before the end of the recording '
+                          f'({args.revolutions} revolutions = {record_s:g} s)')
+    step = DEFAULT_STEP if args.growth_step is None else float(args.growth_step)
+    return CrackGrowth(args.crack_tooth, q0, q1, onset, record_s - onset, step)
 
 
 if __name__ == '__main__':
