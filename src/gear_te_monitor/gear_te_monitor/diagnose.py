@@ -4,6 +4,11 @@ Usage (contract)::
 
     diagnose BAG --json FILE [--figures DIR] [--rig FILE] [--revolutions N] [--power W]
              [--curves-cache DIR] [--no-progress]
+             [--timeline STEP] [--timeline-out FILE] [--mcap-out FILE] [--force]
+
+``--timeline`` (a diagnosis every STEP revolutions, or seconds with an ``s`` suffix, over
+the whole recording; the JSON adds ``onset`` and ``growth_rate``), ``--timeline-out`` and
+``--mcap-out``: :mod:`gear_te_monitor.diagnose_timeline`.
 
 ``--json -`` writes the JSON to stdout (the one-line result then goes to stderr).
 
@@ -118,6 +123,9 @@ def build_parser() -> Parser:
                         f'(default {DEFAULT_REVOLUTIONS})')
     add_operating_point_arguments(p, speed=False)
     add_cache_argument(p)
+    from gear_te_monitor.diagnose_timeline import add_timeline_arguments
+
+    add_timeline_arguments(p)
     p.add_argument('--no-progress', action='store_true',
                    help='no progress on stderr (default: a bar on a terminal, else a line '
                         'every few seconds)')
@@ -370,6 +378,11 @@ def _run(args: argparse.Namespace) -> int:
                                      settings.revolutions, args.cache_dir, show, op=op)
         return curves, path
 
+    from gear_te_monitor.diagnose_timeline import run_endurance, wants_timeline
+
+    if wants_timeline(args):  # --timeline / --timeline-out / --mcap-out (endurance)
+        return run_endurance(args, bag, rec, rig, settings, curves_at, show,
+                             _batches(rec, rig))
     run = replay(_batches(rec, rig), rig, settings, total=rec.info.message_count, progress=show,
                  curves_at=curves_at)
     curves, curves_path = run.curves, run.curves_path
