@@ -80,7 +80,7 @@ def test_mcap_out_decodes_with_anyreader_and_the_mcap_ros2_decoder(run):
     assert len(seen['/gear/tsa'][-1][1].values) == 3600
     decoded = 0
     with (out / 'o.mcap').open('rb') as f:
-        for _, channel, message, ros in make_reader(
+        for _, channel, _message, ros in make_reader(
                 f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
             assert ros is not None and channel.topic in MCAP_TOPICS
             decoded += 1
