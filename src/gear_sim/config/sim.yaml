@@ -8,6 +8,7 @@
     rig: ''                      # rig YAML file; '' = the paper's Table 1 rig (read-only)
     crack_tooth: 15              # cracked pinion tooth (1-based)
     crack_depth: 0.0             # crack depth ratio (model.md 2); 0 = healthy
+    crack_growth_per_hour: 0.0   # growth from crack_depth [depth ratio / h]; 0 = fixed crack
     speed_rpm: 1000.0            # pinion speed [rpm]
     power: 2700.0                # transmitted power (load) [W] (read-only)
     rate: 1.0                    # 1.0 = real time

@@ -342,6 +342,23 @@ class EncoderStream:
         self._current_key = key
         return first_new
 
+    def set_growth(self, make: Callable[[float], CrackGrowth | None]) -> int:
+        """Grow the crack from the next revolution boundary on (``gear_sim.crack_growth``).
+
+        Revolutions synthesised ahead of the last emitted edge are discarded, as in
+        :meth:`set_operating_point`.
+
+        Args:
+            make: ``make(t0) -> growth``: the schedule, given the model time t0 [s] of the
+                first revolution it applies to (None: stop growing, keep the current crack).
+
+        Returns:
+            The first pinion revolution that uses the new schedule.
+        """
+        first_new = self.set_operating_point()
+        self.growth = make(self._rev_start[first_new][0])
+        return first_new
+
     def _rev_of_edge(self, name: str, k: int) -> int:
         if name == "pinion":
             return k // self.lines

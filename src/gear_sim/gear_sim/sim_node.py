@@ -4,8 +4,10 @@ Publishes ``/gear/encoder/pinion`` and ``/gear/encoder/gear`` (gear_msgs/Encoder
 at real time, or ``rate`` times real time, for as long as it runs. Each operating point's
 revolution is solved once (steady state, edge tables) and replayed with fresh counter noise;
 changing ``crack_depth``, ``crack_tooth`` or ``speed_rpm`` at runtime takes effect at the
-next pinion revolution, so a growing crack can be shown live. Invalid values are rejected
-through the parameter callback with a reason, and the node keeps running.
+next pinion revolution, so a growing crack can be shown live; ``crack_growth_per_hour`` > 0
+grows it from ``crack_depth`` at that rate [depth ratio per hour of rig time] up to 1
+(:mod:`gear_sim.crack_growth`, stepped at revolution boundaries by 0.005). Invalid values are
+rejected through the parameter callback with a reason, and the node keeps running.
 """
 from __future__ import annotations
 
@@ -22,11 +24,15 @@ from gear_msgs_py.codecs import encoder_intervals_msg
 from gear_msgs_py.topics import ENCODER_QOS, ENCODER_TOPICS
 from gear_rig.rig import Rig, RigError, load_rig
 from gear_runtime.node_main import Parameters, declare_all, descriptor, run_node
+from gear_sim.crack_growth import growth_per_hour
 from gear_sim.encoder import CounterSettings, EncoderStream, SpeedDrift
 from gear_sim.scenario import MAX_SPEED_RPM, MIN_SPEED_RPM, Scenario, scenario_problem, scenario_rig
 
 TICK_S = 0.01
 RUNTIME_PARAMETERS = ('crack_tooth', 'crack_depth', 'speed_rpm')
+GROWTH_PARAMETER = 'crack_growth_per_hour'
+MAX_GROWTH_PER_HOUR = 3600.0
+"""Upper bound of crack_growth_per_hour: depth 0 -> 1 in one second of rig time."""
 
 
 def _float(desc: str, lo: float, hi: float, read_only: bool = False) -> ParameterDescriptor:
@@ -49,6 +55,9 @@ def sim_parameters(rig: Rig) -> Parameters:
         'crack_depth': (0.0, _float(
             'crack depth ratio rho (model.md 2); 0 = healthy; changes at the next revolution',
             0.0, 1.0)),
+        GROWTH_PARAMETER: (0.0, _float(
+            'crack growth rate [depth ratio per hour of rig time] from crack_depth up to 1, '
+            'stepped at revolution boundaries; 0 = a fixed crack', 0.0, MAX_GROWTH_PER_HOUR)),
         'speed_rpm': (float(rig.operation.pinion_speed_rpm), _float(
             'pinion speed [rpm]; changes at the next revolution', MIN_SPEED_RPM,
             MAX_SPEED_RPM)),
@@ -104,6 +113,9 @@ class SimNode(Node):
             drift=SpeedDrift(p['speed_fluctuation'], p['fluctuation_period_s'])
             if p['speed_fluctuation'] > 0 else None)
         self.rate = float(p['rate'])
+        self.growth_per_hour = float(self.get_parameter(GROWTH_PARAMETER).value)
+        if self.growth_per_hour > 0:
+            self._start_growth()
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.pubs = {enc_id: self.create_publisher(EncoderIntervals, topic, ENCODER_QOS)
@@ -118,6 +130,12 @@ class SimNode(Node):
             f'sim: {self.rig.gearbox_name}, crack tooth {self.scenario.crack_tooth} depth '
             f'{self.scenario.crack_depth:g}, {self.stream_speed():g} rpm, rate {self.rate:g}x')
 
+    def _start_growth(self) -> int:
+        """(Re)start the growth from the scenario's depth at the next revolution."""
+        sc, rate = self.scenario, self.growth_per_hour
+        return self.stream.set_growth(lambda t0: growth_per_hour(
+            int(sc.crack_tooth), float(sc.crack_depth), rate, onset_s=t0))
+
     def stream_speed(self) -> float:
         """The pinion speed being simulated [rpm]."""
         return float(self.scenario.speed_rpm)
@@ -127,6 +145,11 @@ class SimNode(Node):
         for prm in params:
             if prm.name in RUNTIME_PARAMETERS:
                 sc = Scenario(**{**sc.__dict__, prm.name: prm.value})
+            elif prm.name == GROWTH_PARAMETER and not (
+                    0.0 <= prm.value <= MAX_GROWTH_PER_HOUR):
+                return SetParametersResult(
+                    successful=False,
+                    reason=f'{GROWTH_PARAMETER} must be in 0..{MAX_GROWTH_PER_HOUR:g} per hour')
             elif prm.name == 'rate' and not 0.01 <= prm.value <= 1000.0:
                 return SetParametersResult(successful=False, reason='rate must be in 0.01..1000')
         problem = scenario_problem(self.rig, sc)
@@ -135,11 +158,14 @@ class SimNode(Node):
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
-        changed = False
+        changed = grow = False
         for prm in params:
             if prm.name in RUNTIME_PARAMETERS:
                 self.scenario = Scenario(**{**self.scenario.__dict__, prm.name: prm.value})
                 changed = True
+            elif prm.name == GROWTH_PARAMETER:
+                self.growth_per_hour = float(prm.value)
+                grow = True
             elif prm.name == 'rate':
                 # Re-anchor so the new rate applies from now on, without a jump.
                 self._t0_rig = self._rig_time_now()
@@ -152,6 +178,12 @@ class SimNode(Node):
                 f'operating point: crack tooth {self.scenario.crack_tooth} depth '
                 f'{self.scenario.crack_depth:g}, {self.scenario.speed_rpm:g} rpm '
                 f'from revolution {rev}')
+        if changed or grow:  # a growth restarts from the (new) crack_depth, or stops
+            rev = self._start_growth()
+            if self.growth_per_hour > 0 or grow:
+                self.get_logger().info(
+                    f'crack growth {self.growth_per_hour:g} per hour from depth '
+                    f'{self.scenario.crack_depth:g} from revolution {rev}')
 
     def _rig_time_now(self) -> float:
         return self._t0_rig + (time.monotonic() - self._t0_wall) * self.rate

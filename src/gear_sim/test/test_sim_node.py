@@ -115,3 +115,47 @@ def test_speed_fluctuation(processes, ros_node):
     rpm = revolution_speeds_rpm(got['pinion'])
     assert rpm.max() - rpm.min() > 0.05 * 1000  # most of the +-5 % swing in 4 s of rig time
     assert rpm.max() < 1050.5 and rpm.min() > 949.5
+
+
+def test_crack_growth_per_hour_streams_the_growing_crack(processes, ros_node):
+    """The node streams the growing crack, and refuses a negative rate.
+
+    Its intervals are those of a local stream with the same seed and schedule (not those of
+    the fixed crack); a negative rate is refused with its reason and the node keeps streaming.
+    """
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    from gear_rig.rig import load_rig
+    from gear_sim.crack_growth import growth_per_hour
+    from gear_sim.encoder import CounterSettings, EncoderStream
+    from gear_sim.stiffness import CrackSpec
+
+    rate = 360.0  # per hour: 0.1 per second of rig time
+    sim = processes.node('gear_sim', 'sim', '--ros-args', '-p', f'crack_growth_per_hour:={rate}',
+                         '-p', 'crack_depth:=0.05', '-p', 'clock_hz:=0.0')  # ideal timing
+    got = capture(ros_node, 1.2)
+    assert sim.poll() is None, processes.stop(sim)[2]
+    pinion = np.concatenate([b.intervals for b in got['pinion']])
+    k0 = got['pinion'][0].first_pulse_index  # what the node sent before we subscribed is lost
+    rig = load_rig()
+    n = min(pinion.size, 10 * 3600)
+    assert n >= 5 * 3600
+    revs = (k0 + n) // 3600 + 1
+    ideal = CounterSettings.ideal()
+    grown = EncoderStream(rig, revolutions=revs, seed=0, batch_size=1800, counter=ideal,
+                          growth=growth_per_hour(15, 0.05, rate)).collect()['pinion']
+    fixed = EncoderStream(rig, revolutions=revs, seed=0, batch_size=1800, counter=ideal,
+                          crack=CrackSpec(15, 0.05)).collect()['pinion']
+    np.testing.assert_allclose(pinion[:n], grown[k0:k0 + n], rtol=0, atol=2e-12)
+    assert np.max(np.abs(pinion[:n] - fixed[k0:k0 + n])) > 2e-11
+
+    client = ros_node.create_client(SetParameters, '/sim/set_parameters')
+    assert ros_node.spin_until(lambda: client.service_is_ready(), timeout=30)
+    v = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=-1.0)
+    fut = client.call_async(SetParameters.Request(parameters=[
+        Parameter(name='crack_growth_per_hour', value=v)]))
+    assert ros_node.spin_until(fut.done, timeout=10)
+    res = fut.result().results[0]
+    assert not res.successful and 'crack_growth_per_hour' in res.reason
+    assert sim.poll() is None
