@@ -1,4 +1,4 @@
-"""A crack that grows over a recording: the depth schedule q(t) (model.md section 2.3).
+"""A crack that grows over a recording: the depth schedule q(t) (model.md 5.1).
 
 The growth law is linear in depth: healthy until the onset time T, then
 

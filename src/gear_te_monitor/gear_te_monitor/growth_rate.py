@@ -1,4 +1,4 @@
-"""How fast the crack grows: a straight line through the recent depth estimates (model.md 7.4).
+"""How fast the crack grows: a straight line through the recent depth estimates (model.md 7.1).
 
 Over the last part of the record (default the last half of the span between the first
 crack diagnosis with a depth estimate and the last one), the depth estimates d_i at times

@@ -1,4 +1,4 @@
-"""When a crack started: the persistence rule over a timeline (model.md 7.4).
+"""When a crack started: the persistence rule over a timeline (model.md 7.1).
 
 One diagnosis can be a false alarm (the localiser's threshold is crossed by noise about once
 in a few hundred healthy windows) and a crack near the detection limit comes and goes from

@@ -1,4 +1,4 @@
-"""The monitor's chain over a whole recording, a diagnosis every STEP (model.md 7.4).
+"""The monitor's chain over a whole recording, a diagnosis every STEP (model.md 7.1).
 
 ``diagnose --timeline STEP`` feeds every batch through one
 :class:`gear_te_monitor.pipeline.MonitorPipeline` (the live node's chain) and, every STEP,

@@ -1,0 +1,130 @@
+"""The endurance acceptance case (issue 13): a crack growing over 20 minutes of rig time.
+
+The recording is made by the bench itself, in a temporary directory removed afterwards:
+``make_bag --crack-growth 0:0.9 --crack-onset-s 60`` on tooth 15 at 1000 rpm, healthy for
+60 s, then 0 -> 0.9 over 1200 s (21,000 revolutions, about 151 M pulses). Then
+``diagnose --timeline 10 --timeline-out t.json --mcap-out o.mcap`` runs over it (curves built
+into a temporary cache first, not timed). Printed per seed:
+
+* wall time and peak RSS of make_bag and of diagnose, pulses/s of the whole offline path;
+* the onset (k of n persistence, gear_te_monitor.onset) against the time the true depth first
+  reaches the README's detection limit (0.32): target within 60 s, on tooth 15;
+* the depth trend against the truth (at each window's middle) wherever the truth is above
+  the detection limit: bias, spread, largest error, rows without a depth (target: within
+  0.07), and rows on another tooth;
+* the growth rate (gear_te_monitor.growth_rate) against the truth 2.7 / h (target 15 %).
+
+Usage: ``source scripts/env.sh && python bench/bench_endurance.py [--seeds 0 1 2]
+[--minutes 20]`` (about 3 minutes per seed on the 2-core machine).
+"""
+
+import argparse
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+SRC = [str(p.parent) for p in sorted((REPO / 'src').glob('*/setup.py'))]
+sys.path[:0] = SRC
+DETECTION_LIMIT = 0.32   # README: detection from about q = 0.32
+ONSET_S, TOOTH, Q0, Q1, RPM = 60.0, 15, 0.0, 0.9, 1000.0
+
+
+def env() -> dict:
+    e = dict(os.environ)
+    e['PYTHONPATH'] = os.pathsep.join(SRC + [e.get('PYTHONPATH', '')])
+    return e
+
+
+def timed(cmd: list) -> tuple[float, float]:
+    """Run ``cmd`` under /usr/bin/time; (wall s, peak RSS MB of that process)."""
+    t0 = time.perf_counter()
+    r = subprocess.run(['/usr/bin/time', '-f', 'PEAK_RSS_KB %M', *[str(c) for c in cmd]],
+                       capture_output=True, text=True, env=env())
+    wall = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise SystemExit(f'bench_endurance: {" ".join(map(str, cmd))}: {r.stderr.strip()}')
+    kb = [ln for ln in r.stderr.splitlines() if ln.startswith('PEAK_RSS_KB ')][-1]
+    return wall, int(kb.split()[1]) / 1024.0
+
+
+def one_seed(seed: int, minutes: float, cache: Path, tmp: Path) -> dict:
+    from gear_sim.crack_growth import CrackGrowth
+
+    period = 60.0 / RPM
+    revs = int(round((ONSET_S + 60.0 * minutes) / period))
+    truth = CrackGrowth(TOOTH, Q0, Q1, ONSET_S, revs * period - ONSET_S)
+    bag = tmp / f'grown_{seed}'
+    mb_wall, mb_rss = timed([sys.executable, '-m', 'gear_sim.make_bag', bag, '--revolutions',
+                             revs, '--crack-growth', f'{Q0}:{Q1}', '--crack-onset-s', ONSET_S,
+                             '--crack-tooth', TOOTH, '--speed-rpm', RPM, '--seed', seed])
+    out = tmp / f'out_{seed}'
+    out.mkdir()
+    dg_wall, dg_rss = timed([sys.executable, '-m', 'gear_te_monitor.diagnose', bag, '--json',
+                             out / 'd.json', '--timeline', '10', '--timeline-out',
+                             out / 't.json', '--mcap-out', out / 'o.mcap', '--curves-cache',
+                             cache, '--no-progress'])
+    t = json.loads((out / 't.json').read_text())
+    rows = t['rows']
+    pulses = revs * 3600 * (1 + 44 / 59)  # pinion + gear pulses (44/59 teeth)
+    t_lim = truth.first_time_at(DETECTION_LIMIT)
+    onset = t['onset']
+    half = 0.5 * 10 * period  # the window's middle lies half a window before its end
+    above = [r for r in rows if truth.depth_at(r['time_s'] - half) >= DETECTION_LIMIT]
+    err = np.array([np.nan if r['depth_ratio'] is None else
+                    r['depth_ratio'] - truth.depth_at(r['time_s'] - half) for r in above])
+    g = t['growth_rate']
+    res = {
+        'seed': seed, 'revolutions': revs, 'rows': len(rows),
+        'make_bag_s': mb_wall, 'make_bag_rss_mb': mb_rss,
+        'diagnose_s': dg_wall, 'diagnose_rss_mb': dg_rss, 'pulses_per_s': pulses / dg_wall,
+        'onset_s': onset['time_s'] if onset else None,
+        'onset_tooth': onset['tooth_id'] if onset else None,
+        'limit_reached_s': t_lim,
+        'onset_minus_limit_s': (onset['time_s'] - t_lim) if onset else None,
+        'onset_true_depth': truth.depth_at(onset['time_s']) if onset else None,
+        'above_rows': len(above), 'above_no_depth': int(np.isnan(err).sum()),
+        'above_other_tooth': sum(1 for r in above if r['tooth_id'] != TOOTH),
+        'bias': float(np.nanmean(err)), 'spread': float(np.nanstd(err)),
+        'max_abs_err': float(np.nanmax(np.abs(err))),
+        'frac_within_0.07': float(np.mean(np.abs(err) <= 0.07)),
+        'rate_per_hour': g['per_hour'] if g else None,
+        'rate_interval': [g['low'], g['high']] if g else None,
+        'rate_truth': truth.rate_per_hour,
+        'rate_rel_err': (g['per_hour'] / truth.rate_per_hour - 1.0) if g else None,
+        'mcap_bytes': (out / 'o.mcap').stat().st_size,
+    }
+    return res
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap.add_argument('--seeds', type=int, nargs='+', default=[0])
+    ap.add_argument('--minutes', type=float, default=20.0, help='growth duration [min]')
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory(prefix='bench_endurance_') as d:
+        tmp = Path(d)
+        cache = tmp / 'cache'
+        subprocess.run([sys.executable, '-m', 'gear_te_monitor.curves_cli', '--cache-dir',
+                        cache, '--no-progress'], check=True, env=env(), capture_output=True)
+        results = []
+        for seed in args.seeds:
+            r = one_seed(seed, args.minutes, cache, tmp)
+            results.append(r)
+            print(json.dumps(r, indent=None, default=float), flush=True)
+    if len(results) > 1:
+        for key in ('onset_minus_limit_s', 'bias', 'spread', 'max_abs_err', 'rate_rel_err',
+                    'diagnose_s', 'diagnose_rss_mb'):
+            v = np.array([r[key] for r in results if r[key] is not None], dtype=float)
+            print(f'{key}: mean {v.mean():.4g}, sd {v.std(ddof=1):.3g}, '
+                  f'min {v.min():.4g}, max {v.max():.4g} over {v.size} seeds')
+
+
+if __name__ == '__main__':
+    main()
