@@ -381,8 +381,14 @@ def _run(args: argparse.Namespace) -> int:
     from gear_te_monitor.diagnose_timeline import run_endurance, wants_timeline
 
     if wants_timeline(args):  # --timeline / --timeline-out / --mcap-out (endurance)
+        def json_of(pipe: MonitorPipeline, a: Analysis, revolutions: int, batches: int,
+                    seconds: float, figures: list) -> dict:
+            used, used_op, _ = pipe.depth_curves()
+            run = Replay(pipe, a, revolutions, [], batches, seconds, used, None, used_op)
+            return diagnosis_json(run, rig, settings, rec.info, None, figures)
+
         return run_endurance(args, bag, rec, rig, settings, curves_at, show,
-                             _batches(rec, rig))
+                             _batches(rec, rig), json_of)
     run = replay(_batches(rec, rig), rig, settings, total=rec.info.message_count, progress=show,
                  curves_at=curves_at)
     curves, curves_path = run.curves, run.curves_path

@@ -18,6 +18,7 @@ A STEP shorter than the average or longer than the recording exits 2 with one li
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable, Iterable
 import csv
 import io
 from pathlib import Path
@@ -30,11 +31,16 @@ from gear_te_monitor.cli import CliError, StagedJson, json_safe, json_text, prog
 if TYPE_CHECKING:
     from gear_io.sources import Recording
     from gear_rig.rig import Rig
-    from gear_te_monitor.diagnose import CurvesAt
-    from gear_te_monitor.pipeline import MonitorSettings
-    from gear_te_monitor.timeline import Timeline, TimelineStep
+    from gear_te_monitor.pipeline import Analysis, MonitorPipeline, MonitorSettings
+    from gear_te_monitor.timeline import CurvesAt, Timeline, TimelineStep
 
 TIMELINE_SUFFIXES = ('.csv', '.json')
+PROG = 'diagnose'
+
+JsonOf = Callable[['MonitorPipeline', 'Analysis', int, int, float, list], dict]
+"""``json_of(pipeline, analysis, revolutions, batches, seconds, figures)``: the diagnose JSON
+of one analysis (``gear_te_monitor.diagnose`` passes its own, so this module does not import
+it)."""
 
 
 def add_timeline_arguments(p: argparse.ArgumentParser) -> None:
@@ -58,8 +64,6 @@ def wants_timeline(args: argparse.Namespace) -> bool:
 
 def _outputs(args: argparse.Namespace, bag: Path) -> tuple[Path | None, Path | None]:
     """The checked ``--timeline-out`` and ``--mcap-out`` paths (CliError if unusable)."""
-    from gear_te_monitor.diagnose import _inside
-
     outs = []
     for flag, text, suffixes in (('--timeline-out', args.timeline_out, TIMELINE_SUFFIXES),
                                  ('--mcap-out', args.mcap_out, ('.mcap',))):
@@ -69,7 +73,7 @@ def _outputs(args: argparse.Namespace, bag: Path) -> tuple[Path | None, Path | N
         out = Path(text).expanduser()
         if out.suffix.lower() not in suffixes:
             raise CliError(f'{flag} {out}: the file name must end in {" or ".join(suffixes)}')
-        if bag.exists() and ((bag.is_dir() and _inside(out, bag))
+        if bag.exists() and ((bag.is_dir() and out.resolve().is_relative_to(bag.resolve()))
                              or out.resolve() == bag.resolve()):
             raise CliError(f'{flag} {out}: refusing to write into the recording {bag}')
         if out.is_dir():
@@ -133,9 +137,8 @@ def endurance_json(tl: Timeline, onset: object, growth: object) -> dict:
 
 def run_endurance(args: argparse.Namespace, bag: Path, rec: Recording, rig: Rig,
                   settings: MonitorSettings, curves_at: CurvesAt, show: bool | None,
-                  batches: object) -> int:
+                  batches: Iterable, json_of: JsonOf) -> int:
     """Run the timeline and write the JSON, timeline file, mcap and trend figure."""
-    from gear_te_monitor.diagnose import PROG, STDOUT, Replay, diagnosis_json
     from gear_te_monitor.growth_rate import timeline_growth_rate
     from gear_te_monitor.onset import find_onset
     from gear_te_monitor.timeline import TimelineRunner
@@ -164,10 +167,6 @@ def run_endurance(args: argparse.Namespace, bag: Path, rec: Recording, rig: Rig,
         if tl.last is None:
             raise CliError(f'{bag}: too short for a timeline: {tl.revolutions} complete '
                            f'revolutions, {settings.revolutions} needed')
-        pipe = tl.pipeline
-        used, used_op, _ = pipe.depth_curves()
-        run = Replay(pipe, tl.last, tl.revolutions, [], tl.batches,
-                     time.perf_counter() - t_start, used, None, used_op)
         figures = []
         if args.figures:
             from gear_te_monitor.figures_timeline import write_trend_figure
@@ -179,7 +178,8 @@ def run_endurance(args: argparse.Namespace, bag: Path, rec: Recording, rig: Rig,
             except OSError as exc:
                 raise CliError(f'{fig_dir}: cannot write the figures '
                                f'({exc.strerror or exc})') from None
-        payload = diagnosis_json(run, rig, settings, rec.info, None, figures)
+        payload = json_of(tl.pipeline, tl.last, tl.revolutions, tl.batches,
+                          time.perf_counter() - t_start, figures)
         payload.update(endurance_json(tl, onset, growth))
         payload['timing_s']['total'] = time.perf_counter() - t_start
         if timeline_out is not None:
@@ -197,18 +197,19 @@ def run_endurance(args: argparse.Namespace, bag: Path, rec: Recording, rig: Rig,
     finally:
         if mcap is not None:
             mcap.discard()
-    if json_path == STDOUT:
+    to_stdout = args.json == '-'
+    if to_stdout:
         sys.stdout.write(json_text(payload))
     else:
         StagedJson(json_path, payload).commit()
-    where = 'stdout' if json_path == STDOUT else str(json_path)
+    where = 'stdout' if to_stdout else str(json_path)
     o = (f'onset {onset.time_s:.1f} s on tooth {onset.tooth_id}' if onset is not None
          else 'no onset')
     g = (f', growth {growth.per_hour:.3g}/h ({growth.low:.3g}-{growth.high:.3g})'
          if growth is not None else '')
     print(f'{PROG}: timeline of {len(tl.rows)} diagnoses every {step}: {o}{g}; last: '
           f'{tl.last.message} (JSON {where})',
-          file=sys.stderr if json_path == STDOUT else sys.stdout)
+          file=sys.stderr if to_stdout else sys.stdout)
     return 0 if tl.last.estimate.state_name in ('healthy', 'crack') else 2
 
 
