@@ -7,7 +7,9 @@
   (:mod:`gear_te_monitor.growth_rate`) and ``timeline`` (step, rows, persistence rule).
 * ``--timeline-out FILE``: every row, as CSV (``.csv``) or JSON (``.json``).
 * ``--mcap-out FILE``: the monitor's topics over time (:mod:`gear_te_monitor.mcap_out`);
-  without ``--timeline`` the step is the N revolutions averaged.
+  without ``--timeline`` the step is the N revolutions averaged. Each ``/gear/crack`` carries
+  the trend known at its time: ``onset_time`` (NaN before the onset is confirmed) and
+  ``growth_rate_per_hour`` (NaN until there are enough depth estimates).
 * ``--figures DIR``: with a timeline, the trend figure ``timeline.png`` (depth with its
   interval over time, state bands, onset marked) instead of the single-diagnosis figures.
 * ``--force``: replace an existing ``--timeline-out`` / ``--mcap-out`` file; without it an
@@ -21,6 +23,7 @@ import argparse
 from collections.abc import Callable, Iterable
 import csv
 import io
+import math
 from pathlib import Path
 import sys
 import time
@@ -140,7 +143,7 @@ def run_endurance(args: argparse.Namespace, bag: Path, rec: Recording, rig: Rig,
                   batches: Iterable, json_of: JsonOf) -> int:
     """Run the timeline and write the JSON, timeline file, mcap and trend figure."""
     from gear_te_monitor.growth_rate import timeline_growth_rate
-    from gear_te_monitor.onset import find_onset
+    from gear_te_monitor.onset import OnsetTracker, find_onset, onset_time
     from gear_te_monitor.timeline import TimelineRunner
 
     t_start = time.perf_counter()
@@ -154,11 +157,19 @@ def run_endurance(args: argparse.Namespace, bag: Path, rec: Recording, rig: Rig,
         mcap = McapOutput(mcap_path, rig, rig.encoder.lines)
     try:
         runner = TimelineRunner(rig, settings, step, curves_at)
+        tracker = OnsetTracker()
         with progress_bar(rec.info.message_count or None, f'{PROG} timeline', 'batch',
                           show) as bar:
             for item in batches:
                 rows = runner.feed(item[1] if isinstance(item, tuple) else item)
                 if mcap is not None and rows:
+                    # /gear/crack carries the trend so far, as the live monitor's would
+                    so_far = tracker.update(runner.rows)
+                    est = runner.last.estimate
+                    est.onset_time = onset_time(so_far)
+                    rate = (timeline_growth_rate(runner.rows, so_far.tooth_id)
+                            if so_far is not None else None)
+                    est.growth_rate_per_hour = rate.per_hour if rate is not None else math.nan
                     mcap.add(runner.last, rows[-1].time_s, runner.pipeline.counters())
                 bar.update(1)
         tl = runner.result()

@@ -73,6 +73,31 @@ def find_onset(rows: Sequence[TimelineRow], k: int = DEFAULT_K,
     return None
 
 
+class OnsetTracker:
+    """:func:`find_onset` over a growing list of rows, checking only what each new row adds.
+
+    Once confirmed the onset never changes (it is the first). Before that, a window that
+    starts more than n rows before the newest row was already complete at the previous
+    update and failed, so only the last n + 1 starts are checked.
+    """
+
+    def __init__(self, k: int = DEFAULT_K, n: int = DEFAULT_N) -> None:
+        """Persistence k of n (as :func:`find_onset`)."""
+        self.k, self.n = k, n
+        self.onset: Onset | None = None
+
+    def update(self, rows: Sequence[TimelineRow]) -> Onset | None:
+        """The onset of ``rows`` (the same list, grown since the last call)."""
+        if self.onset is None:
+            start = max(len(rows) - self.n - 1, 0)
+            found = find_onset(rows[start:], self.k, self.n)
+            if found is not None:
+                self.onset = Onset(found.time_s, found.revolution, found.tooth_id,
+                                   found.depth_ratio, found.depth_low, found.depth_high,
+                                   found.index + start)
+        return self.onset
+
+
 def onset_time(onset: Onset | None) -> float:
     """The onset time for CrackEstimate.onset_time [s]; NaN when there is none."""
     return math.nan if onset is None else onset.time_s

@@ -16,7 +16,7 @@ depths as ratios.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 import math
 import re
 from typing import TYPE_CHECKING
@@ -164,7 +164,7 @@ class Timeline:
         step: The step used.
         batches: Batches fed.
         revolutions: Complete pinion revolutions.
-        analyses: The :class:`~gear_te_monitor.pipeline.Analysis` of the last row.
+        last: The :class:`~gear_te_monitor.pipeline.Analysis` of the last row.
     """
 
     rows: list[TimelineRow]
@@ -173,7 +173,6 @@ class Timeline:
     batches: int = 0
     revolutions: int = 0
     last: Analysis | None = None
-    extra: dict = field(default_factory=dict)
 
 
 class TimelineRunner:

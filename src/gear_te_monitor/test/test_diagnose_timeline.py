@@ -1,6 +1,7 @@
 """``diagnose --timeline / --timeline-out / --mcap-out`` on a small growing-crack recording."""
 import csv
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -75,6 +76,12 @@ def test_mcap_out_decodes_with_anyreader_and_the_mcap_ros2_decoder(run):
     assert set(seen) == MCAP_TOPICS and all(len(v) == n_rows for v in seen.values())
     last = seen['/gear/crack'][-1][1]
     assert last.tooth_id == 15 and last.state == 2
+    # the trend so far: the onset once confirmed, the growth rate once it can be fitted
+    d = json.loads((out / 'd.json').read_text())
+    assert last.onset_time == pytest.approx(d['onset']['time_s'], abs=1e-6)
+    assert last.growth_rate_per_hour == pytest.approx(d['growth_rate']['per_hour'], rel=1e-9)
+    first = seen['/gear/crack'][0][1]
+    assert math.isnan(first.onset_time) and math.isnan(first.growth_rate_per_hour)
     status = seen['/gear/diagnosis'][-1][1].status[0]
     assert status.hardware_id and any(kv.key == 'depth_ratio' for kv in status.values)
     assert len(seen['/gear/tsa'][-1][1].values) == 3600

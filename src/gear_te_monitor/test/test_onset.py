@@ -62,3 +62,17 @@ def test_growth_rate_uses_the_last_part_and_leaves_out_no_depth_and_other_teeth(
     whole = timeline_growth_rate(rows, 15, fraction=1.0)
     assert whole.per_hour < 12.0
     assert timeline_growth_rate(rows[:3], 15) is None
+
+
+def test_tracker_gives_find_onset_of_every_prefix():
+    from gear_te_monitor.onset import OnsetTracker
+
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        states = [('crack', int(rng.integers(1, 3))) if rng.random() < 0.35 else 'healthy'
+                  for _ in range(40)]
+        rows = rows_of(states)
+        tracker, grown = OnsetTracker(), []
+        for r in rows:
+            grown.append(r)
+            assert tracker.update(grown) == find_onset(grown)
