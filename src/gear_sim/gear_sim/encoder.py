@@ -52,6 +52,7 @@ from gear_sim.response import Response
 
 if TYPE_CHECKING:
     from gear_rig.rig import Rig
+    from gear_sim.crack_growth import CrackGrowth
     from gear_sim.stiffness import CrackSpec
 
 __all__ = [
@@ -220,6 +221,7 @@ class EncoderStream:
         response_fn: ResponseFunction | None = None,
         store_every: int = 2,
         tables_cache: dict | None = None,
+        growth: CrackGrowth | None = None,
     ) -> None:
         """Create the stream.
 
@@ -241,6 +243,9 @@ class EncoderStream:
                 and store_every (e.g. the noise seeds of one curve point): their noise-free
                 edge tables depend on neither the seed nor the counter, so they are solved
                 once. Not used with graduation errors.
+            growth: A growing crack (:class:`gear_sim.crack_growth.CrackGrowth`): each
+                revolution is synthesised with the crack scheduled at its start (model)
+                time, replacing ``crack``; None keeps the crack fixed.
         """
         if batch_size < 1:
             raise ValueError("batch_size must be >= 1")
@@ -271,7 +276,8 @@ class EncoderStream:
         self._phase = float(np.random.default_rng(s_phase).uniform(0.0, 1.0 / fc)) if fc else 0.0
         self._cache: dict = {}
         self._shared_tables = tables_cache if self._grad[0] is None else None
-        self._crack = crack
+        self.growth = growth
+        self._crack = growth.crack_at(0.0) if growth is not None else crack
         self._speed = float(speed_rpm if speed_rpm is not None else rig.operation.pinion_speed_rpm)
         dtype = np.int64 if self._quantised else np.float64
         self._buf = {"pinion": _Buffer(dtype), "gear": _Buffer(dtype)}
@@ -342,6 +348,23 @@ class EncoderStream:
         self._current_key = key
         return first_new
 
+    def set_growth(self, make: Callable[[float], CrackGrowth | None]) -> int:
+        """Grow the crack from the next revolution boundary on (``gear_sim.crack_growth``).
+
+        Revolutions synthesised ahead of the last emitted edge are discarded, as in
+        :meth:`set_operating_point`.
+
+        Args:
+            make: ``make(t0) -> growth``: the schedule, given the model time t0 [s] of the
+                first revolution it applies to (None: stop growing, keep the current crack).
+
+        Returns:
+            The first pinion revolution that uses the new schedule.
+        """
+        first_new = self.set_operating_point()
+        self.growth = make(self._rev_start[first_new][0])
+        return first_new
+
     def _rev_of_edge(self, name: str, k: int) -> int:
         if name == "pinion":
             return k // self.lines
@@ -381,6 +404,11 @@ class EncoderStream:
         """Synthesise revolution ``self._next_rev`` for both encoders."""
         rev = self._next_rev
         u0, t0_guess, _ = self._rev_start[rev]
+        if self.growth is not None:  # the crack steps at the revolution boundary
+            crack = self.growth.crack_at(u0)
+            if repr(crack) != repr(self._crack):
+                self._crack = crack
+                self._current_key = self._key()
         tables = self._tables(self._current_key)
         local = {"pinion": tables.pinion, "gear": tables.gear_local(rev)}
         out = {}
