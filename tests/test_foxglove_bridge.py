@@ -18,7 +18,7 @@ from foxglove_client import FoxgloveClient, bridge_url  # noqa: E402 (tests/tool
 
 REPO = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.skipif(
-    not (REPO / 'install' / 'gear_foxglove' / 'lib' / 'gear_foxglove' / 'foxglove').exists(),
+    not (REPO / 'install' / 'gear_dashboard' / 'lib' / 'gear_dashboard' / 'foxglove').exists(),
     reason='foxglove is not installed (run make build)')
 
 WARN_LEVEL = 1  # diagnostic_msgs/DiagnosticStatus.WARN: crack found (contract)

@@ -40,7 +40,8 @@ def test_every_declared_executable_is_a_contract_one_with_a_module():
         declared = declared_entry_points(pkg)
         assert set(declared) <= set(exes), f'{pkg}: {set(declared) - set(exes)} not in contract'
         for exe, module in declared.items():
-            path = REPO / 'src' / pkg / (module.replace('.', '/') + '.py')
+            # the module's own package (gear_dashboard installs gear_foxglove's node)
+            path = REPO / 'src' / module.split('.')[0] / (module.replace('.', '/') + '.py')
             assert path.is_file(), f'{pkg} {exe}: entry point module {module} does not exist'
 
 

@@ -1,6 +1,5 @@
 """Build description of the gear_foxglove ament_python package."""
 
-from glob import glob
 
 from setuptools import find_packages, setup
 
@@ -14,7 +13,6 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
-        ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -315,15 +315,25 @@ def tooth_json(a: Analysis) -> dict:
     (score / the score of a perfect fit in this noise), why not decided, and
     ``signature_shift_deg``: the rotation within half a pitch of the best tooth that fits
     best (a wrong ``encoder.index_offset_deg`` shows here; README).
+
+    ``named_by``: ``detection`` when the long average's detection found the crack and the
+    JSON's ``tooth_id`` / ``runner_up_tooth`` / ``tooth_confidence`` come from its
+    whitened per-tooth statistic (``z_per_tooth``, same index; ``gear_te_monitor.crack_call``),
+    else ``scores``.
     """
     from gear_te_monitor.tooth_scores import signature_shift
 
-    s, d = a.tooth_scores, a.tooth
+    s, d, det = a.tooth_scores, a.tooth, a.detection
+    by_detection = (det is not None and det.detected and det.tooth_z is not None
+                    and not (d is not None and d.misfit))
     return {'status': d.status if d is not None else None, 'best': s.best,
             'runner_up': s.runner_up, 'scores': [float(v) for v in s.scores],
             'noise': s.noise, 'z': s.z, 'fit': s.fit, 'confidence': s.confidence,
             'signature_shift_deg': math.degrees(signature_shift(a.tsa, s.template, s.best)),
-            'reason': d.reason if d is not None else ''}
+            'reason': d.reason if d is not None else '',
+            'named_by': 'detection' if by_detection else 'scores',
+            'z_per_tooth': ([float(v) for v in det.tooth_z] if det is not None
+                            and det.tooth_z is not None else None)}
 
 
 def _open(bag: Path) -> Recording:

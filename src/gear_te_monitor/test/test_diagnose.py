@@ -105,8 +105,14 @@ def test_cracked_recording_json_follows_the_contract(cracked):
     assert isinstance(data['runner_up_tooth'], int) and data['runner_up_tooth'] not in (0, 15)
     assert 0.2 <= data['tooth_confidence'] <= 1.0
     tooth = data['tooth']
-    assert (tooth['status'], tooth['best'], tooth['runner_up']) == (
-        'decided', 15, data['runner_up_tooth'])
+    assert (tooth['status'], tooth['best']) == ('decided', 15)
+    if tooth['named_by'] == 'detection':  # the detection's whitened z named the teeth
+        z = tooth['z_per_tooth']
+        ranked = sorted(range(1, 45), key=lambda k: -z[k - 1])
+        assert ranked[:2] == [15, data['runner_up_tooth']]
+        assert data['tooth_confidence'] == pytest.approx(1 - z[ranked[1] - 1] / z[14])
+    else:
+        assert tooth['runner_up'] == data['runner_up_tooth']
     assert len(tooth['scores']) == 44 and max(tooth['scores']) == tooth['scores'][14]
     assert tooth['z'] >= 5.0 and tooth['noise'] > 0
     assert abs(tooth['signature_shift_deg']) < 0.25  # the rig's index offset is right

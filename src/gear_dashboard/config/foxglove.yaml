@@ -1,6 +1,6 @@
-# Parameters of the `foxglove` node (gear_foxglove), with their defaults.
-#   scripts/ros2run gear_foxglove foxglove --ros-args --params-file config/foxglove.yaml
-# (`ros2 run ...` on a real Jazzy install; the file is installed in share/gear_foxglove/config).
+# Parameters of the `foxglove` node (gear_foxglove, installed by gear_dashboard), with their defaults.
+#   scripts/ros2run gear_dashboard foxglove --ros-args --params-file config/foxglove.yaml
+# (`ros2 run ...` on a real Jazzy install; the file is installed in share/gear_dashboard/config).
 # `/**` applies to a bridge in any namespace; `foxglove --help` lists every parameter.
 /**:
   ros__parameters:
