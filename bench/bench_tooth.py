@@ -80,7 +80,7 @@ def main():
     args = ap.parse_args()
     speeds = (1000.0,) if args.quick else SPEEDS
     times = []
-    total = {'matched': 0, 'reported': 0, 'zone': 0, 'n': 0, 'detected': 0}
+    total = {'matched': 0, 'reported': 0, 'zone': 0, 'n': 0, 'detected': 0, 'wrong': 0}
     by_group = {}
     print(f'{"preset":9s}{"material":10s}{"rpm":>6s}{"tooth":>6s}{"q":>5s} | '
           f'{"matched":>8s}{"reported":>9s}{"detected":>9s}{"zone rule":>10s} | '
@@ -97,8 +97,12 @@ def main():
                 ok = s.best == tooth and decide_tooth(s).status == DECIDED
                 m += ok
                 det += a.localiser.detected
+                # what the monitor reports: CRACK on this tooth, one tooth named (not "14 or
+                # 15"); a CRACK on another tooth is a wrong report
                 r += (a.estimate.state == CRACK and a.estimate.tooth_id == tooth
-                      and a.tooth.status == 'decided')
+                      and ' or ' not in a.message.split(',')[0])
+                total['wrong'] += (a.estimate.state == CRACK
+                                   and a.estimate.tooth_id not in (0, tooth))
                 zr += a.localiser.detected and a.localiser.tooth_id == tooth
                 confs.append(s.confidence if s.best == tooth else 0.0)
                 zs.append(s.z)
@@ -122,7 +126,8 @@ def main():
           f'{total["matched"]}/{n} = {100 * total["matched"] / n:.1f} % (target >= 95 %); '
           f'reported as CRACK on it {total["reported"]}/{n} = '
           f'{100 * total["reported"] / n:.1f} % (zone rule detected {total["detected"]}/{n}); '
-          f'the zone coverage rule alone: {total["zone"]}/{n}')
+          f'the zone coverage rule alone: {total["zone"]}/{n}; CRACK reported on a wrong '
+          f'tooth: {total["wrong"]}/{n}')
     print('per preset/material/speed (matched, reported of n):')
     for key, (m, r, n) in by_group.items():
         print(f'  {key[0]:9s}{key[1]:10s}{key[2]:6.0f} rpm: {m}/{n} matched, {r}/{n} reported')
