@@ -8,9 +8,11 @@ into a temporary cache first, not timed). Printed per seed:
 
 * wall time and peak RSS of make_bag and of diagnose, pulses/s of the whole offline path;
 * the onset (k of n persistence, gear_te_monitor.onset) against the time the true depth first
-  reaches the README's detection limit (0.32): target within 60 s, on tooth 15;
+  reaches the README's detection limit (0.2: the long-average detection finds q 0.2 at
+  1000 rpm in 40 of 40 seeds, README "Crack or not"): target within 60 s, on tooth 15;
 * the depth trend against the truth (at each window's middle) wherever the truth is above
-  the detection limit: bias, spread, largest error, rows without a depth (target: within
+  the depth's own limit (0.32: below it the curves give "depth below", README "What the
+  depth number means"): bias, spread, largest error, rows without a depth (target: within
   0.07), and rows on another tooth;
 * the growth rate (gear_te_monitor.growth_rate) against the truth 2.7 / h (target 15 %).
 
@@ -32,7 +34,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 SRC = [str(p.parent) for p in sorted((REPO / 'src').glob('*/setup.py'))]
 sys.path[:0] = SRC
-DETECTION_LIMIT = 0.32   # README: detection from about q = 0.32
+DETECTION_LIMIT = 0.2    # README: the long-average detection finds q = 0.2 (40/40 seeds)
+DEPTH_LIMIT = 0.32       # README: a depth number from about q = 0.32 (below: "depth below")
 ONSET_S, TOOTH, Q0, Q1, RPM = 60.0, 15, 0.0, 0.9, 1000.0
 
 
@@ -76,7 +79,7 @@ def one_seed(seed: int, minutes: float, cache: Path, tmp: Path) -> dict:
     t_lim = truth.first_time_at(DETECTION_LIMIT)
     onset = t['onset']
     half = 0.5 * 10 * period  # the window's middle lies half a window before its end
-    above = [r for r in rows if truth.depth_at(r['time_s'] - half) >= DETECTION_LIMIT]
+    above = [r for r in rows if truth.depth_at(r['time_s'] - half) >= DEPTH_LIMIT]
     err = np.array([np.nan if r['depth_ratio'] is None else
                     r['depth_ratio'] - truth.depth_at(r['time_s'] - half) for r in above])
     g = t['growth_rate']
