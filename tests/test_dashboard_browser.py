@@ -31,7 +31,9 @@ def test_browser_shows_crack_on_tooth_15_then_stale(processes, browser, curves_c
     deadline, page = time.monotonic() + 150, None
     while time.monotonic() < deadline:
         page = read_page(browser)
-        if page and banner_state(page) == 'CRACK' and 'depth 0.' in page['facts']:
+        # the signals are redrawn at most every 0.5 s, after the banner: wait for both
+        if page and banner_state(page) == 'CRACK' and 'depth 0.' in page['facts'] \
+                and page['ma_max'] is not None:
             break
         time.sleep(0.5)
     shot = tmp_path / 'dashboard_crack.png'
