@@ -24,6 +24,18 @@ sys.path.insert(0, str(REPO / 'tests' / 'tools'))
 from ros_domains import acquire  # noqa: E402
 
 
+@pytest.fixture(autouse=True)
+def state_home(tmp_path_factory, monkeypatch) -> Path:
+    """Every test's own ``XDG_STATE_HOME`` (the monitor's default history file's home).
+
+    So a monitor started by a test never writes the user's state directory, and two tests
+    never share a history (gear_te_monitor.history).
+    """
+    path = tmp_path_factory.mktemp('state')
+    monkeypatch.setenv('XDG_STATE_HOME', str(path))
+    return path
+
+
 @pytest.fixture
 def ros_domain() -> Iterator[int]:
     """A ROS domain id this test holds alone on this machine (``tests/tools/ros_domains``).

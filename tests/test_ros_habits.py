@@ -22,7 +22,8 @@ NODES = {('gear_sim', 'sim'): 'gear_sim.sim_node',
          ('gear_dashboard', 'dashboard'): 'gear_dashboard.dashboard_node',
          ('gear_dashboard', 'foxglove'): 'gear_foxglove.foxglove_node'}
 CLIS = (('gear_sim', 'make_bag'), ('gear_te_monitor', 'diagnose'), ('gear_te_monitor', 'curves'),
-        ('gear_te_monitor', 'estimate_depth'), ('gear_te_monitor', 'calibrate'))
+        ('gear_te_monitor', 'estimate_depth'), ('gear_te_monitor', 'calibrate'),
+        ('gear_te_monitor', 'history'))
 
 
 def node_parameters(module: str) -> dict:

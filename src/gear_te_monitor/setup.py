@@ -31,5 +31,6 @@ setup(
         "curves = gear_te_monitor.curves_cli:main",
         "estimate_depth = gear_te_monitor.estimate_depth_cli:main",
         "calibrate = gear_te_monitor.calibrate_cli:main",
+        "history = gear_te_monitor.history_cli:main",
     ]},
 )

@@ -23,3 +23,4 @@
     stale_timeout_s: 1.0         # encoders silent this long -> STALE [s]
     curves_cache: ''             # depth-curve cache; '' = ~/.cache/gear_te_monitor (read-only)
     build_curves: true           # simulate missing depth curves in the background (read-only)
+    history_db: default          # diagnosis history; default = $XDG_STATE_HOME/gear_te_monitor/, '' = off (read-only)

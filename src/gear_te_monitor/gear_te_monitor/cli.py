@@ -371,3 +371,20 @@ def write_json(path: str | os.PathLike[str], payload: dict) -> Path:
         CliError: The file cannot be written.
     """
     return StagedJson(path, payload).commit()
+
+
+def replace_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically (a temporary file beside it, then a rename).
+
+    The file's mode follows the umask; on any failure the temporary file is removed and
+    ``path`` is untouched.
+    """
+    fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.part', dir=path.parent)
+    try:
+        with os.fdopen(fd, 'w', encoding='utf-8') as f:
+            f.write(text)
+        os.chmod(tmp, 0o666 & ~umask())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

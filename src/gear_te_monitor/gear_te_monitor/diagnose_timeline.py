@@ -29,7 +29,14 @@ import sys
 import time
 from typing import TYPE_CHECKING
 
-from gear_te_monitor.cli import CliError, StagedJson, json_safe, json_text, progress_bar
+from gear_te_monitor.cli import (
+    CliError,
+    StagedJson,
+    json_safe,
+    json_text,
+    progress_bar,
+    replace_text,
+)
 
 if TYPE_CHECKING:
     from gear_io.sources import Recording
@@ -201,7 +208,7 @@ def run_endurance(args: argparse.Namespace, bag: Path, rec: Recording, rig: Rig,
                     [*tl.rows[0].flat()] if tl.rows else [])),
                     'rows': [json_safe(r.flat()) for r in tl.rows],
                     **endurance_json(tl, onset, growth)})
-            _replace_text(timeline_out, text)
+            replace_text(timeline_out, text)
         if mcap is not None:
             mcap.commit()
             mcap = None
@@ -222,21 +229,3 @@ def run_endurance(args: argparse.Namespace, bag: Path, rec: Recording, rig: Rig,
           f'{tl.last.message} (JSON {where})',
           file=sys.stderr if to_stdout else sys.stdout)
     return 0 if tl.last.estimate.state_name in ('healthy', 'crack') else 2
-
-
-def _replace_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (a temporary file beside it, then a rename)."""
-    import os
-    import tempfile
-
-    from gear_te_monitor.cli import umask
-
-    fd, tmp = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.part', dir=path.parent)
-    try:
-        with os.fdopen(fd, 'w', encoding='utf-8') as f:
-            f.write(text)
-        os.chmod(tmp, 0o666 & ~umask())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

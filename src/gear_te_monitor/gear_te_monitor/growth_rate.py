@@ -94,10 +94,29 @@ def timeline_growth_rate(rows: Sequence[TimelineRow], tooth_id: int,
         raise ValueError(f'fraction {fraction!r} must be in (0, 1]')
     pts = [(r.time_s, r.depth_ratio) for r in rows
            if r.state == 'crack' and r.tooth_id == tooth_id and math.isfinite(r.depth_ratio)]
-    if not pts:
+    return points_growth_rate([p[0] for p in pts], [p[1] for p in pts], fraction, min_points)
+
+
+def points_growth_rate(times_s: Sequence[float], depths: Sequence[float],
+                       fraction: float = DEFAULT_FRACTION,
+                       min_points: int = MIN_POINTS) -> GrowthRate | None:
+    """:func:`timeline_growth_rate` of the onset tooth's finite crack depths, oldest first.
+
+    The live monitor (:class:`gear_te_monitor.history.LiveTrend`) keeps these points
+    instead of every row; both paths fit the same selection.
+
+    Args:
+        times_s: Times of the crack diagnoses with a depth [s], increasing.
+        depths: Their depth ratios (finite).
+        fraction: Part of the span with depth estimates that is fitted, (0, 1].
+        min_points: Fewest estimates to fit.
+    """
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f'fraction {fraction!r} must be in (0, 1]')
+    if len(times_s) == 0:
         return None
-    t = np.array([p[0] for p in pts])
-    d = np.array([p[1] for p in pts])
+    t = np.asarray(times_s, dtype=float)
+    d = np.asarray(depths, dtype=float)
     start = t[-1] - fraction * (t[-1] - t[0])
     sel = t >= start
     return fit_growth_rate(t[sel], d[sel], min_points)

@@ -30,6 +30,7 @@ FAULT "internal error: <reason>".
 from __future__ import annotations
 
 from collections import deque
+import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -64,7 +65,9 @@ from gear_runtime.feedback import ConsumerFeedback
 from gear_runtime.node_main import Parameters, declare_all, descriptor, run_node
 from gear_te_monitor.curves import CurvesLoader, CurvesSpec
 from gear_te_monitor.estimator import IndicatorCurves
+from gear_te_monitor.history import HistoryRecorder
 from gear_te_monitor.localiser_levels import moving_average_levels
+from gear_te_monitor.onset import onset_time
 from gear_te_monitor.operating_point import (
     MAX_POWER_W,
     CurvesFollower,
@@ -73,6 +76,7 @@ from gear_te_monitor.operating_point import (
     rig_at,
 )
 from gear_te_monitor.pipeline import Analysis, MonitorPipeline, MonitorSettings
+from gear_te_monitor.timeline import TimelineRow
 from gear_te_monitor.update_policy import HEARTBEAT_S, ErrorBoundary, UpdatePolicy
 
 MM_PER_M = 1e3
@@ -140,6 +144,10 @@ def monitor_parameters() -> Parameters:
         'build_curves': (True, ParameterDescriptor(
             description='simulate the depth curves in the background when not cached',
             read_only=True)),
+        'history_db': ('default', ParameterDescriptor(
+            description="SQLite diagnosis history (onset and trend survive a restart); "
+                        "'default' = $XDG_STATE_HOME (~/.local/state)/gear_te_monitor/"
+                        "history.sqlite, '' = off", read_only=True)),
     }
 
 
@@ -184,6 +192,8 @@ class MonitorNode(Node):
         self._message = f'collecting 0/{self.settings.revolutions} revolutions'
         self._proc_ms: deque = deque(maxlen=200)
         self._follow_operating_point()
+        self.history = HistoryRecorder(self.get_parameter('history_db').value, self.rig,
+                                       self._log)
         self.get_logger().info(
             f'monitor: {self.rig.gearbox_name}, averaging {self.settings.revolutions} '
             f'revolutions, update every {self.settings.update_every}')
@@ -332,6 +342,7 @@ class MonitorNode(Node):
             return
         self._follow_operating_point()
         a = self.pipeline.evaluate(now, final=False)  # issue 11 item 4: held revolution
+        self._record(a)
         self._analysis, self._message = a, a.message
         if a.tsa is not None:
             n = a.estimate.revolutions
@@ -342,6 +353,20 @@ class MonitorNode(Node):
                 0.5 * self._step_deg, self._step_deg, n, now))
         self.pub_crack.publish(crack_estimate_msg(a.estimate))
         self._publish_diagnosis(now)
+
+    def _record(self, a: Analysis) -> None:
+        """Record a diagnosis in the history and put the trend on its estimate.
+
+        The row's time is the rig time at the end of its last averaged revolution (as in the
+        offline timeline); the trend is onset time and growth rate (model.md 7.1).
+        """
+        rev = self.pipeline.last_revolution
+        if a.estimate.state != COLLECTING and rev is not None:
+            end_s = rev.start_time_s + 2.0 * math.pi / rev.mean_speed_rad_s
+            self.history.record(TimelineRow.from_analysis(
+                a, end_s, rev.revolution, self.pipeline.health.recent_pulse_loss))
+        a.estimate.onset_time = onset_time(self.history.trend.onset)
+        a.estimate.growth_rate_per_hour = self.history.trend.growth_per_hour
 
     def _publish_diagnosis(self, now: float, level: int | None = None,
                            message: str | None = None) -> None:
