@@ -246,7 +246,10 @@ class MonitorNode(Node):
     def _log(self, level: str, text: str) -> None:
         """The follower's log lines."""
         logger = self.get_logger()
-        (logger.error if level == 'error' else logger.info)(text)
+        if level == 'error':  # one call site per severity: rclpy refuses a change at one
+            logger.error(text)
+        else:
+            logger.info(text)
 
     def _follow_operating_point(self, force: bool = False) -> None:
         """Request curves when the measured operating point left that of the last request."""

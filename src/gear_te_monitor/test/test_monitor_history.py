@@ -49,6 +49,13 @@ def test_onset_and_trend_survive_kill_9_and_the_file_stays_sound(processes, ros_
     assert ros_node.spin_until(lambda: any(e.state == CRACK for e in got), timeout=60)
     cracks = [e for e in got if e.state == CRACK]
     assert all(e.onset_time == first.onset_time for e in cracks)
+    # A second monitor on the same file: one line, history off, and it keeps running.
+    other = processes.node('gear_te_monitor', 'monitor', '--ros-args', '-r', '__ns:=/other',
+                           '-p', f'history_db:={db}')
+    ros_node.spin_until(lambda: other.poll() is not None, timeout=4.0)
+    assert other.poll() is None, processes.stop(other)[2]
+    _, _, err_other = processes.stop(other)
+    assert err_other.count('history off') == 1 and 'in use by another monitor' in err_other
     rc, _, err = processes.stop(mon2)
     assert 'rows reloaded, onset' in err and 'history off' not in err, err
     con, meta = open_read_only(db)
