@@ -38,11 +38,12 @@ from gear_te_monitor.growth_rate import (
     GrowthRate,
     points_growth_rate,
 )
-from gear_te_monitor.onset import DEFAULT_K, DEFAULT_N, Onset, OnsetTracker
+from gear_te_monitor.onset import DEFAULT_K, DEFAULT_N, Onset, OnsetTracker, onset_time
 from gear_te_monitor.timeline import TimelineRow
 
 if TYPE_CHECKING:
     from gear_rig.rig import Rig
+    from gear_te_monitor.pipeline import Analysis, MonitorPipeline
 
 SCHEMA_VERSION = 1
 DEFAULT_PARAM = 'default'
@@ -301,6 +302,20 @@ class LiveTrend:
         return math.nan if self.growth is None else self.growth.per_hour
 
 
+def live_row(a: Analysis, pipeline: MonitorPipeline) -> TimelineRow | None:
+    """The history row of a live diagnosis; None while COLLECTING or before any revolution.
+
+    Stamped like the timeline's rows: the rig time at the end of the last averaged
+    revolution [s], its revolution number, the recent pulse loss.
+    """
+    rev = pipeline.last_revolution
+    if a.estimate.state_name == 'collecting' or rev is None:
+        return None
+    end_s = rev.start_time_s + 2.0 * math.pi / rev.mean_speed_rad_s
+    return TimelineRow.from_analysis(a, end_s, rev.revolution,
+                                     pipeline.health.recent_pulse_loss)
+
+
 class HistoryRecorder:
     """What the monitor node calls: the trend of its diagnoses, stored when history is on.
 
@@ -337,6 +352,14 @@ class HistoryRecorder:
         onset = self.trend.onset
         said = 'none' if onset is None else f'{onset.time_s:.1f} s, tooth {onset.tooth_id}'
         log('info', f'history {path}: {self.trend.rows} rows reloaded, onset {said}')
+
+    def record_analysis(self, a: Analysis, pipeline: MonitorPipeline) -> None:
+        """Record a live diagnosis (:func:`live_row`) and put the trend on its estimate."""
+        row = live_row(a, pipeline)
+        if row is not None:
+            self.record(row)
+        a.estimate.onset_time = onset_time(self.trend.onset)
+        a.estimate.growth_rate_per_hour = self.trend.growth_per_hour
 
     def record(self, row: TimelineRow) -> bool:
         """Add one diagnosis to the trend and the file; False if not later than the last.

@@ -30,7 +30,6 @@ FAULT "internal error: <reason>".
 from __future__ import annotations
 
 from collections import deque
-import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -67,7 +66,6 @@ from gear_te_monitor.curves import CurvesLoader, CurvesSpec
 from gear_te_monitor.estimator import IndicatorCurves
 from gear_te_monitor.history import HistoryRecorder
 from gear_te_monitor.localiser_levels import moving_average_levels
-from gear_te_monitor.onset import onset_time
 from gear_te_monitor.operating_point import (
     MAX_POWER_W,
     CurvesFollower,
@@ -76,7 +74,6 @@ from gear_te_monitor.operating_point import (
     rig_at,
 )
 from gear_te_monitor.pipeline import Analysis, MonitorPipeline, MonitorSettings
-from gear_te_monitor.timeline import TimelineRow
 from gear_te_monitor.update_policy import HEARTBEAT_S, ErrorBoundary, UpdatePolicy
 
 MM_PER_M = 1e3
@@ -345,7 +342,7 @@ class MonitorNode(Node):
             return
         self._follow_operating_point()
         a = self.pipeline.evaluate(now, final=False)  # issue 11 item 4: held revolution
-        self._record(a)
+        self.history.record_analysis(a, self.pipeline)  # onset and trend (model.md 7.1)
         self._analysis, self._message = a, a.message
         if a.tsa is not None:
             n = a.estimate.revolutions
@@ -356,20 +353,6 @@ class MonitorNode(Node):
                 0.5 * self._step_deg, self._step_deg, n, now))
         self.pub_crack.publish(crack_estimate_msg(a.estimate))
         self._publish_diagnosis(now)
-
-    def _record(self, a: Analysis) -> None:
-        """Record a diagnosis in the history and put the trend on its estimate.
-
-        The row's time is the rig time at the end of its last averaged revolution (as in the
-        offline timeline); the trend is onset time and growth rate (model.md 7.1).
-        """
-        rev = self.pipeline.last_revolution
-        if a.estimate.state != COLLECTING and rev is not None:
-            end_s = rev.start_time_s + 2.0 * math.pi / rev.mean_speed_rad_s
-            self.history.record(TimelineRow.from_analysis(
-                a, end_s, rev.revolution, self.pipeline.health.recent_pulse_loss))
-        a.estimate.onset_time = onset_time(self.history.trend.onset)
-        a.estimate.growth_rate_per_hour = self.history.trend.growth_per_hour
 
     def _publish_diagnosis(self, now: float, level: int | None = None,
                            message: str | None = None) -> None:
