@@ -331,6 +331,7 @@ class HistoryRecorder:
         self.calibration = calibration_label(rig)
         self.trend = LiveTrend()
         self.store: HistoryStore | None = None
+        self._went_back = False
         path = resolve_history_path(param)
         if path is None:
             log('info', "history off (history_db '')")
@@ -367,7 +368,14 @@ class HistoryRecorder:
         A failing write (disk full, file removed) turns history off with one log line; the
         trend in memory goes on.
         """
+        last = self.trend.last_time_s
         if not self.trend.add(row):
+            if row.time_s < last - 1.0 and not self._went_back:  # not a repeated revolution
+                self._went_back = True
+                self.log('error', f'history: rig time went back from {last:.1f} s to '
+                                  f'{row.time_s:.1f} s (a new encoder time base?); no rows are '
+                                  'recorded before it passes the last stored time; set a '
+                                  'new history_db for a new time base')
             return False
         if self.store is not None:
             try:

@@ -1,14 +1,15 @@
 """``history``: export and summarise the monitor's diagnosis history (gear_te_monitor.history).
 
-``history [DB] [--out FILE.csv|FILE.json] [--force]``: DB defaults to the monitor's default
-file ($XDG_STATE_HOME or ~/.local/state, then ``gear_te_monitor/history.sqlite``). The
+``history [DB] [--out FILE.csv|FILE.json] [--force] [--rig FILE]``: DB defaults to the
+monitor's default file ($XDG_STATE_HOME or ~/.local/state, then
+``gear_te_monitor/history.sqlite``). The
 summary (rows, rig, span of rig time, onset, growth rate) goes to stdout; ``--out`` writes
 every row (columns :data:`gear_te_monitor.history.COLUMNS`; the JSON adds ``meta`` and the
 ``summary`` with ``onset`` and ``growth_rate`` as ``diagnose --timeline`` writes them).
 The file is read only (a running monitor keeps writing it); the onset and growth rate are
 recomputed from the rows by the monitor's own :class:`gear_te_monitor.history.LiveTrend`.
 An existing output is refused without ``--force``; a file that is not a history, is
-corrupt, or does not exist: one line, exit 2.
+corrupt, does not exist or (with ``--rig``) belongs to another rig: one line, exit 2.
 """
 from __future__ import annotations
 
@@ -18,7 +19,14 @@ import io
 from pathlib import Path
 import sys
 
-from gear_te_monitor.cli import CliError, Parser, json_text, replace_text, run_main
+from gear_te_monitor.cli import (
+    CliError,
+    Parser,
+    json_text,
+    load_rig_or_fail,
+    replace_text,
+    run_main,
+)
 from gear_te_monitor.history import (
     COLUMNS,
     HistoryError,
@@ -41,6 +49,8 @@ def build_parser() -> Parser:
     p.add_argument('--out', metavar='FILE', default=None,
                    help='write every row to FILE (.csv or .json)')
     p.add_argument('--force', action='store_true', help='replace an existing --out file')
+    p.add_argument('--rig', metavar='FILE', default=None,
+                   help='rig YAML the history must belong to (its rig_id); default: any')
     return p
 
 
@@ -115,6 +125,11 @@ def _run(args: argparse.Namespace) -> int:
         raise CliError(f'{db}: rows unreadable ({exc})') from None
     finally:
         con.close()
+    if args.rig is not None:
+        rig = load_rig_or_fail(args.rig)
+        if meta.get('rig_id') != rig.rig_id:
+            raise CliError(f"{db}: belongs to rig {meta.get('rig_id')!r}, not {rig.rig_id!r} "
+                           f'({args.rig})')
     s = summary(records, trend, meta)
     if out is not None:
         text = (_csv_text(records) if out.suffix.lower() == '.csv'

@@ -272,12 +272,14 @@ def test_history_cli_exports_and_summarises(tmp_path, rig, capsys):
     (['h.sqlite', '--out', 'x.txt'], 'must end in .csv or .json'),
     (['notes.txt'], 'not an SQLite database'),
     (['other.sqlite'], 'not a gear_te_monitor history'),
+    (['h.sqlite', '--rig', 'rig_b.yaml'], "belongs to rig 'rezaei2021-table1', not 'rig_b'"),
 ])
 def test_history_cli_bad_input_is_one_line_exit_2(tmp_path, rig, capsys, monkeypatch, args,
                                                   why):
     monkeypatch.chdir(tmp_path)
     HistoryStore.open(tmp_path / 'h.sqlite', rig).close()
     (tmp_path / 'notes.txt').write_text('not a db')
+    (tmp_path / 'rig_b.yaml').write_text(rig.with_values(rig_id='rig_b').to_yaml())
     con = sqlite3.connect(tmp_path / 'other.sqlite')
     con.execute('CREATE TABLE t (x)')
     con.commit()
@@ -285,6 +287,19 @@ def test_history_cli_bad_input_is_one_line_exit_2(tmp_path, rig, capsys, monkeyp
     assert history_main(args) == 2
     err = capsys.readouterr().err
     assert why in err and err.count('\n') == 1, err
+
+
+def test_a_new_time_base_is_said_once_and_not_mixed_into_the_trend(tmp_path, rig):
+    log = Log()
+    rec = HistoryRecorder(str(tmp_path / 'h.sqlite'), rig, log)
+    rows = grown_rows(20)
+    for r in rows[10:]:
+        rec.record(r)
+    for r in rows[:10]:  # the counter restarted: its times lie before the stored ones
+        assert not rec.record(r)
+    assert len(log.errors()) == 1 and 'rig time went back' in log.errors()[0]
+    assert rec.trend.rows == 10
+    rec.close()
 
 
 def test_live_trend_ignores_rows_not_later_than_the_last():
