@@ -26,6 +26,12 @@ or CRACK; FAULT with a reason for broken input, also when one encoder is silent 
 silent for ``stale_timeout_s``. The node keeps running in every case; bad messages are
 counted and reported, and an exception in the update path is logged once and published as
 FAULT "internal error: <reason>".
+
+History (issue 13 item 4): every diagnosis goes to
+:class:`gear_te_monitor.history.HistoryRecorder` (an SQLite file, parameter ``history_db``;
+'' = off), which puts the onset time and the growth rate of the timeline's rules (model.md
+7.1) on ``/gear/crack``; a restarted monitor reloads them. A file it cannot use (another
+writer, another rig, corrupt) is one log line and history off, never the node's end.
 """
 from __future__ import annotations
 
