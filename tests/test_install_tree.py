@@ -14,7 +14,8 @@ PACKAGES = ('gear_msgs', 'gear_msgs_py', 'gear_runtime', 'gear_rig', 'gear_io', 
 CONTRACT_EXECUTABLES = {
     'gear_sim': ('sim', 'make_bag'),
     'gear_encoder_bridge': ('replay', 'live'),
-    'gear_te_monitor': ('monitor', 'diagnose', 'curves', 'estimate_depth', 'calibrate'),
+    'gear_te_monitor': ('monitor', 'diagnose', 'curves', 'estimate_depth', 'calibrate',
+                        'history'),
     'gear_dashboard': ('dashboard', 'foxglove'),
 }
 
