@@ -26,6 +26,12 @@ or CRACK; FAULT with a reason for broken input, also when one encoder is silent 
 silent for ``stale_timeout_s``. The node keeps running in every case; bad messages are
 counted and reported, and an exception in the update path is logged once and published as
 FAULT "internal error: <reason>".
+
+History (issue 13 item 4): every diagnosis goes to
+:class:`gear_te_monitor.history.HistoryRecorder` (an SQLite file, parameter ``history_db``;
+'' = off), which puts the onset time and the growth rate of the timeline's rules (model.md
+7.1) on ``/gear/crack``; a restarted monitor reloads them. A file it cannot use (another
+writer, another rig, corrupt) is one log line and history off, never the node's end.
 """
 from __future__ import annotations
 
@@ -64,6 +70,7 @@ from gear_runtime.feedback import ConsumerFeedback
 from gear_runtime.node_main import Parameters, declare_all, descriptor, run_node
 from gear_te_monitor.curves import CurvesLoader, CurvesSpec
 from gear_te_monitor.estimator import IndicatorCurves
+from gear_te_monitor.history import HistoryRecorder
 from gear_te_monitor.localiser_levels import moving_average_levels
 from gear_te_monitor.operating_point import (
     MAX_POWER_W,
@@ -140,6 +147,10 @@ def monitor_parameters() -> Parameters:
         'build_curves': (True, ParameterDescriptor(
             description='simulate the depth curves in the background when not cached',
             read_only=True)),
+        'history_db': ('default', ParameterDescriptor(
+            description="SQLite diagnosis history (onset and trend survive a restart); "
+                        "'default' = $XDG_STATE_HOME (~/.local/state)/gear_te_monitor/"
+                        "history.sqlite, '' = off", read_only=True)),
     }
 
 
@@ -184,6 +195,8 @@ class MonitorNode(Node):
         self._message = f'collecting 0/{self.settings.revolutions} revolutions'
         self._proc_ms: deque = deque(maxlen=200)
         self._follow_operating_point()
+        self.history = HistoryRecorder(self.get_parameter('history_db').value, self.rig,
+                                       self._log)
         self.get_logger().info(
             f'monitor: {self.rig.gearbox_name}, averaging {self.settings.revolutions} '
             f'revolutions, update every {self.settings.update_every}')
@@ -236,7 +249,10 @@ class MonitorNode(Node):
     def _log(self, level: str, text: str) -> None:
         """The follower's log lines."""
         logger = self.get_logger()
-        (logger.error if level == 'error' else logger.info)(text)
+        if level == 'error':  # one call site per severity: rclpy refuses a change at one
+            logger.error(text)
+        else:
+            logger.info(text)
 
     def _follow_operating_point(self, force: bool = False) -> None:
         """Request curves when the measured operating point left that of the last request."""
@@ -332,6 +348,7 @@ class MonitorNode(Node):
             return
         self._follow_operating_point()
         a = self.pipeline.evaluate(now, final=False)  # issue 11 item 4: held revolution
+        self.history.record_analysis(a, self.pipeline)  # onset and trend (model.md 7.1)
         self._analysis, self._message = a, a.message
         if a.tsa is not None:
             n = a.estimate.revolutions
