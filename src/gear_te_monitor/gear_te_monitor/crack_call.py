@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from gear_te_monitor.tooth_scores import MAX_RATIO, MIN_GAP_Z, UNDECIDED
+from gear_te_monitor.tooth_scores import UNDECIDED, margin_confidence, margin_problem
 
 if TYPE_CHECKING:
     from gear_te_monitor.detection import Detection
@@ -73,21 +73,18 @@ def _tooth_call(decision: ToothDecision, note: str = '') -> CrackCall:
 def _z_call(detection: Detection, decision: ToothDecision | None) -> CrackCall:
     """A detected crack's tooth from the detection's whitened per-tooth z (module docstring).
 
-    The same rule as :func:`gear_te_monitor.tooth_scores.decide_tooth` on the whitened
-    scores: decided when the runner-up's z is at most :data:`MAX_RATIO` of the winner's and
-    :data:`MIN_GAP_Z` sqrt(2) below it, else ambiguous ("tooth 14 or 15").
+    The tooth decision's margin rule (:func:`gear_te_monitor.tooth_scores.margin_problem`)
+    on the whitened scores (noise 1): decided, else ambiguous ("tooth 14 or 15").
     """
     z = np.asarray(detection.tooth_z, dtype=np.float64)
     order = np.argsort(-z, kind='stable')
     best, second = int(order[0]) + 1, int(order[1]) + 1
     z1, z2 = float(z[order[0]]), float(z[order[1]])
-    conf = float(min(1.0, max(0.0, 1.0 - z2 / z1))) if z1 > 0 else math.nan
-    gap = (z1 - z2) / math.sqrt(2.0)
-    if conf >= 1.0 - MAX_RATIO and gap >= MIN_GAP_Z:
+    conf, problem = margin_confidence(z1, z2), margin_problem(z1, z2, 1.0)
+    if not problem:
         return CrackCall(True, best, second, conf, f'tooth {best}')
     a, b = sorted((best, second))
-    return CrackCall(True, best, second, conf, f'tooth {a} or {b}',
-                     f'tooth margin too small (confidence {conf:.2f}, {gap:.1f} sigma apart)')
+    return CrackCall(True, best, second, conf, f'tooth {a} or {b}', problem)
 
 
 def call_crack(detection: Detection | None, loc: LocaliserResult,

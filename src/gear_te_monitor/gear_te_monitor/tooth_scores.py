@@ -221,10 +221,29 @@ class ToothScores:
         0 is a tie; 1 means the signature matches no other tooth at all. Issue 10's
         usable margin (runner-up <= 80 % of the winner) is confidence >= 0.2.
         """
-        best = self.best_score
-        if not best > 0.0:
-            return math.nan
-        return float(min(1.0, max(0.0, 1.0 - self.runner_up_score / best)))
+        return margin_confidence(self.best_score, self.runner_up_score)
+
+
+def margin_confidence(best: float, runner_up: float) -> float:
+    """``tooth_confidence`` of two scores: 1 - runner-up / winner in [0, 1] (NaN: winner <= 0)."""
+    if not best > 0.0:
+        return math.nan
+    return float(min(1.0, max(0.0, 1.0 - runner_up / best)))
+
+
+def margin_problem(best: float, runner_up: float, noise: float, max_ratio: float = MAX_RATIO,
+                   min_gap_z: float = MIN_GAP_Z) -> str:
+    """Why the winner cannot be told from the runner-up, '' when it can (docs/model.md 6.1).
+
+    The one margin rule of every tooth decision: the runner-up at most ``max_ratio`` of the
+    winner and ``min_gap_z`` sqrt(2) ``noise`` below it (the difference of two scores of
+    noise ``noise`` has noise sqrt(2) ``noise``). ``noise`` is 1 for z-scores.
+    """
+    conf = margin_confidence(best, runner_up)
+    gap = (best - runner_up) / (math.sqrt(2.0) * noise)
+    if conf >= 1.0 - max_ratio and gap >= min_gap_z:
+        return ''
+    return f'tooth margin too small (confidence {conf:.2f}, {gap:.1f} sigma apart)'
 
 
 def tooth_scores(tsa_x: ArrayLike, template: SignatureTemplate,
@@ -335,11 +354,10 @@ def decide_tooth(scores: ToothScores, min_z: float = MIN_Z, max_ratio: float = M
                              f"the model's crack signature fits no tooth (fit {scores.fit:.2f}, "
                              f'needs {min_fit:g}): check encoder.index_offset_deg and the rig '
                              'model', misfit=True)
-    gap = (scores.best_score - scores.runner_up_score) / (math.sqrt(2.0) * scores.noise)
-    if not (conf >= 1.0 - max_ratio and gap >= min_gap_z):
-        return ToothDecision(AMBIGUOUS, scores.best, scores.runner_up, conf,
-                             f'tooth margin too small (confidence {conf:.2f}, '
-                             f'{gap:.1f} sigma apart)')
+    problem = margin_problem(scores.best_score, scores.runner_up_score, scores.noise,
+                             max_ratio, min_gap_z)
+    if problem:
+        return ToothDecision(AMBIGUOUS, scores.best, scores.runner_up, conf, problem)
     return ToothDecision(DECIDED, scores.best, scores.runner_up, conf)
 
 
