@@ -20,6 +20,7 @@ Run ``python -m gear_foxglove.layout dashboards/gear_rig.foxglove.json`` after c
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 import json
 from pathlib import Path
 import sys
@@ -113,19 +114,33 @@ def layout_text(namespace: str = '/') -> str:
     return json.dumps(foxglove_layout(namespace), indent=2) + '\n'
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Write the layout file; exit 2 with one line when it cannot be written."""
-    parser = argparse.ArgumentParser(prog='python -m gear_foxglove.layout',
-                                     description='Write the Foxglove layout of a rig.')
-    parser.add_argument('out', help='layout file to write (.json)')
+def write_layout_main(prog: str, what: str, suffix: str, text: Callable[[str], str],
+                      argv: list[str] | None = None) -> int:
+    """The layout writers' command line: ``OUT [--namespace NS]``; exit 2 with one line.
+
+    Args:
+        prog: Program name for the usage line.
+        what: The layout's kind ("Foxglove", "PlotJuggler").
+        suffix: The file's suffix, for the help.
+        text: The layout's text for a namespace.
+        argv: Arguments (None: the process's).
+    """
+    parser = argparse.ArgumentParser(prog=prog, description=f'Write the {what} layout of a rig.')
+    parser.add_argument('out', help=f'layout file to write ({suffix})')
     parser.add_argument('--namespace', default='/', help="the rig's namespace (default /)")
     args = parser.parse_args(argv)
     try:
-        Path(args.out).write_text(layout_text(args.namespace))
+        Path(args.out).write_text(text(args.namespace))
     except OSError as err:
         print(f'cannot write {args.out}: {err.strerror or err}', file=sys.stderr)
         return 2
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Write the Foxglove layout file; exit 2 with one line when it cannot be written."""
+    return write_layout_main('python -m gear_foxglove.layout', 'Foxglove', '.json', layout_text,
+                             argv)
 
 
 if __name__ == '__main__':

@@ -12,8 +12,6 @@ changing it; in PlotJuggler: *File -> Load layout*, then start the ROS 2 topic s
 """
 from __future__ import annotations
 
-import argparse
-from pathlib import Path
 import sys
 import xml.etree.ElementTree as ET
 
@@ -65,18 +63,11 @@ def plotjuggler_layout(namespace: str = '/') -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Write the layout file; exit 2 with one line when it cannot be written."""
-    parser = argparse.ArgumentParser(prog='python -m gear_foxglove.plotjuggler',
-                                     description='Write the PlotJuggler layout of a rig.')
-    parser.add_argument('out', help='layout file to write (.xml)')
-    parser.add_argument('--namespace', default='/', help="the rig's namespace (default /)")
-    args = parser.parse_args(argv)
-    try:
-        Path(args.out).write_text(plotjuggler_layout(args.namespace))
-    except OSError as err:
-        print(f'cannot write {args.out}: {err.strerror or err}', file=sys.stderr)
-        return 2
-    return 0
+    """Write the PlotJuggler layout file; exit 2 with one line when it cannot be written."""
+    from gear_foxglove.layout import write_layout_main
+
+    return write_layout_main('python -m gear_foxglove.plotjuggler', 'PlotJuggler', '.xml',
+                             plotjuggler_layout, argv)
 
 
 if __name__ == '__main__':
