@@ -13,7 +13,7 @@ No file I/O, no ROS code.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 import math
 from typing import Literal
 
@@ -205,12 +205,31 @@ class MonotoneCurve:
                        float(self.knot_q[-1]), xtol=1e-15, rtol=8.9e-16)
         return float(q_hat), 0
 
-    @property
+    def values(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """:meth:`value` at every depth of ``q`` (one PCHIP evaluation, same numbers)."""
+        p = self._pchip()
+        if p is None:
+            return np.full(np.shape(q), float(self.knot_v[0]))
+        return np.asarray(p(np.clip(q, float(self.knot_q[0]), float(self.knot_q[-1]))),
+                          dtype=np.float64)
+
+    def noises(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """:meth:`noise` at every depth of ``q`` (NaN without a spread)."""
+        if self.sigma is None:
+            return np.full(np.shape(q), math.nan)
+        spread = np.interp(q, self.depths, self.sigma)
+        if self.mean_var is None:
+            mean = spread / math.sqrt(self.n_seeds)
+        else:
+            mean = np.sqrt(np.interp(q, self.depths, self.mean_var))
+        return np.sqrt(spread ** 2 + mean ** 2)
+
+    @cached_property
     def resolution(self) -> float:
         """Lowest resolvable depth: the rise from q = 0 reaches z90 (sigma(0) + sigma(q)).
 
         Without a spread, the first knot (where the fit starts to rise). NaN when the rise
-        never reaches it (a flat curve).
+        never reaches it (a flat curve). Computed once per curve (a curve never changes).
         """
         return curve_resolution(self)
 
@@ -230,11 +249,9 @@ def curve_resolution(curve: MonotoneCurve) -> float:
         return first
     v0, s0 = curve.value(curve.q_start), curve.noise(curve.q_start)
     grid = np.linspace(curve.q_start, curve.q_end, 401)
-    for q in grid:
-        rise = curve.direction * (curve.value(float(q)) - v0)
-        if rise > 0 and rise >= Z90 * (s0 + curve.noise(float(q))):
-            return max(float(q), first)
-    return math.nan
+    rise = curve.direction * (curve.values(grid) - v0)
+    hit = np.flatnonzero((rise > 0) & (rise >= Z90 * (s0 + curve.noises(grid))))
+    return max(float(grid[hit[0]]), first) if hit.size else math.nan
 
 
 def monotone_fit(depths: ArrayLike, values: ArrayLike, spread: ArrayLike | None = None,
