@@ -10,6 +10,7 @@ second whatever came before, and clears as fast. SI units (s).
 from __future__ import annotations
 
 from collections import deque
+from functools import lru_cache
 import math
 from typing import TYPE_CHECKING
 
@@ -37,6 +38,9 @@ class RatioWindow:
     def __init__(self) -> None:
         # Per encoder, (pulse index, edge time) samples of its recent batches.
         self._edges: dict = {'pinion': deque(), 'gear': deque()}
+        # Per encoder, the newest kept edge time (the max over its samples' last times).
+        self._newest: dict = {'pinion': -math.inf, 'gear': -math.inf}
+        self._ratio: float | None = None  # ratio() of the samples as they are now
 
     def record(self, batch: EncoderBatch) -> None:
         """Keep a thinned copy of the batch's (pulse index, edge time) for the ratio window.
@@ -49,18 +53,25 @@ class RatioWindow:
         iv = np.asarray(batch.intervals, dtype=float)
         if hist is None or iv.size == 0 or not np.all((iv > 0) & (iv < 1.0)):
             return
-        t = float(batch.stamp_s) + np.cumsum(iv)
-        k = int(batch.first_pulse_index) + np.arange(1, iv.size + 1)
-        keep = np.unique(np.r_[np.arange(0, iv.size, RATIO_EDGE_STEP), iv.size - 1])
-        if hist and t[-1] < max(h[1][-1] for h in hist) - RATIO_KEEP_S:
+        keep = _kept_edges(iv.size)
+        t = (float(batch.stamp_s) + np.cumsum(iv))[keep]
+        k = (int(batch.first_pulse_index) + 1 + keep).astype(float)
+        newest = self._newest[batch.encoder_id]
+        if hist and t[-1] < newest - RATIO_KEEP_S:
             hist.clear()
-        hist.append((k[keep].astype(float), t[keep]))
-        newest = max(h[1][-1] for h in hist)
+            newest = -math.inf
+        hist.append((k, t))
+        # The newest sample never leaves below, so the max only grows until a clear.
+        newest = max(newest, float(t[-1]))
+        self._newest[batch.encoder_id] = newest
         while hist and hist[0][1][-1] < newest - RATIO_KEEP_S:
             hist.popleft()
+        self._ratio = None
 
     def ratio(self) -> float:
         """Pinion/gear speed ratio over the last :data:`RATIO_WINDOW_S` of edges (NaN: too little).
+
+        Computed once per change of the samples (:meth:`record`), then kept.
 
         The window ends at the older of the two encoders' newest edges, so both rates are
         measured over the same stretch of time; if the two encoders' edge times do not
@@ -69,6 +80,12 @@ class RatioWindow:
         indices, so lost pulses do not bias it). NaN until each encoder has
         :data:`RATIO_MIN_SPAN_S` of edges in its window.
         """
+        if self._ratio is None:
+            self._ratio = self._measure()
+        return self._ratio
+
+    def _measure(self) -> float:
+        """:meth:`ratio` from the samples."""
         series = []
         for enc in ('pinion', 'gear'):
             hist = self._edges[enc]
@@ -95,6 +112,14 @@ class RatioWindow:
                for r, span in rates):
             return math.nan
         return rates[0][0] / rates[1][0]
+
+
+@lru_cache(maxsize=16)
+def _kept_edges(n: int) -> np.ndarray:
+    """Indices of the edges of an n-interval batch kept: every RATIO_EDGE_STEP-th and the last."""
+    keep = np.unique(np.r_[np.arange(0, n, RATIO_EDGE_STEP), n - 1])
+    keep.setflags(write=False)
+    return keep
 
 
 __all__ = ['RATIO_EDGE_STEP', 'RATIO_KEEP_S', 'RATIO_MIN_SPAN_S', 'RATIO_WINDOW_S', 'RatioWindow']
