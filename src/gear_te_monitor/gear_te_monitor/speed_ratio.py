@@ -36,9 +36,13 @@ class RatioWindow:
     """Thinned (pulse index, edge time) samples of each encoder's recent batches."""
 
     def __init__(self) -> None:
-        # Per encoder, (pulse index, edge time) samples of its recent batches.
+        # Per encoder, (samples, last edge time) of each recent batch kept, oldest first,
+        # and all those batches' (pulse index, edge time) samples as two arrays in the same
+        # order (kept concatenated, so the ratio does not join dozens of batches each time).
         self._edges: dict = {'pinion': deque(), 'gear': deque()}
-        # Per encoder, the newest kept edge time (the max over its samples' last times).
+        self._k: dict = {'pinion': np.empty(0), 'gear': np.empty(0)}
+        self._t: dict = {'pinion': np.empty(0), 'gear': np.empty(0)}
+        # Per encoder, the newest kept edge time (the max over its batches' last times).
         self._newest: dict = {'pinion': -math.inf, 'gear': -math.inf}
         self._ratio: float | None = None  # ratio() of the samples as they are now
 
@@ -47,25 +51,31 @@ class RatioWindow:
 
         A batch with an unusable interval (not finite, <= 0 or >= 1 s) is left out (it is
         counted as bad intervals by the TE stream). Edge times going back by more than the
-        kept history (a restarted clock) forget the encoder's history.
+        kept history (a restarted clock) forget the encoder's history. Whole batches leave
+        the history once their last edge is :data:`RATIO_KEEP_S` older than the newest.
         """
-        hist = self._edges.get(batch.encoder_id)
+        enc = batch.encoder_id
+        hist = self._edges.get(enc)
         iv = np.asarray(batch.intervals, dtype=float)
         if hist is None or iv.size == 0 or not np.all((iv > 0) & (iv < 1.0)):
             return
         keep = _kept_edges(iv.size)
         t = (float(batch.stamp_s) + np.cumsum(iv))[keep]
         k = (int(batch.first_pulse_index) + 1 + keep).astype(float)
-        newest = self._newest[batch.encoder_id]
+        newest = self._newest[enc]
+        drop = 0  # samples of the oldest batches that leave
         if hist and t[-1] < newest - RATIO_KEEP_S:
+            drop = self._k[enc].size
             hist.clear()
             newest = -math.inf
-        hist.append((k, t))
-        # The newest sample never leaves below, so the max only grows until a clear.
+        hist.append((k.size, float(t[-1])))
+        # The newest batch never leaves below, so the max only grows until a clear.
         newest = max(newest, float(t[-1]))
-        self._newest[batch.encoder_id] = newest
-        while hist and hist[0][1][-1] < newest - RATIO_KEEP_S:
-            hist.popleft()
+        self._newest[enc] = newest
+        while hist and hist[0][1] < newest - RATIO_KEEP_S:
+            drop += hist.popleft()[0]
+        self._k[enc] = np.concatenate([self._k[enc][drop:], k])
+        self._t[enc] = np.concatenate([self._t[enc][drop:], t])
         self._ratio = None
 
     def ratio(self) -> float:
@@ -88,11 +98,9 @@ class RatioWindow:
         """:meth:`ratio` from the samples."""
         series = []
         for enc in ('pinion', 'gear'):
-            hist = self._edges[enc]
-            if not hist:
+            if not self._edges[enc]:
                 return math.nan
-            k = np.concatenate([h[0] for h in hist])
-            t = np.concatenate([h[1] for h in hist])
+            k, t = self._k[enc], self._t[enc]
             order = np.argsort(t, kind='stable')
             series.append((k[order], t[order]))
         end = min(t[-1] for _, t in series)
