@@ -35,13 +35,11 @@ writer, another rig, corrupt) is one log line and history off, never the node's 
 """
 from __future__ import annotations
 
-from collections import deque
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from gear_msgs.msg import AngleSignal, EncoderIntervals
 from gear_msgs.msg import CrackEstimate as CrackEstimateMsg
-import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -80,6 +78,7 @@ from gear_te_monitor.operating_point import (
     rig_at,
 )
 from gear_te_monitor.pipeline import Analysis, MonitorPipeline, MonitorSettings
+from gear_te_monitor.processing_time import RevolutionCost
 from gear_te_monitor.update_policy import HEARTBEAT_S, ErrorBoundary, UpdatePolicy
 
 MM_PER_M = 1e3
@@ -193,7 +192,7 @@ class MonitorNode(Node):
 
         self._analysis = None
         self._message = f'collecting 0/{self.settings.revolutions} revolutions'
-        self._proc_ms: deque = deque(maxlen=200)
+        self._cost = RevolutionCost()  # per revolution, its diagnosis included
         self._follow_operating_point()
         self.history = HistoryRecorder(self.get_parameter('history_db').value, self.rig,
                                        self._log)
@@ -281,18 +280,17 @@ class MonitorNode(Node):
             self.pipeline.count_bad_message()
             return
         self.policy.data_received(time.monotonic(), topic_encoder)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         revs = self.pipeline.feed(encoder_batch_from_msg(msg))
         now = self._now_s()
         for rev in revs:
             self.pub_te.publish(angle_signal_msg(  # NaN where pulses were lost
                 'te_speed', 'mm/s', rev.te_speed * MM_PER_M, 0.5 * self._step_deg,
                 self._step_deg, 1, now, allow_nan=True))
+        self._cost.batch(time.perf_counter() - t0, time.thread_time() - c0, len(revs))
         if self.policy.update_after_batch(time.monotonic(), len(revs), self.pipeline.update_due,
                                           bool(self.pipeline.health.lines_mismatch)):
             self._update(now)
-        if revs:
-            self._proc_ms.append((time.perf_counter() - t0) * 1e3 / len(revs))
         self.feedback.taken(msg.encoder_id, msg.first_pulse_index + len(msg.intervals))
 
     @property
@@ -306,11 +304,13 @@ class MonitorNode(Node):
 
     def _update(self, now: float) -> None:
         """Diagnose now and publish; an exception becomes a FAULT (:meth:`_failed`)."""
+        t0, c0 = time.perf_counter(), time.thread_time()
         try:
             self._diagnose(now)
             self.errors.succeeded()
         except Exception as exc:  # noqa: BLE001 - the monitor must outlive its own bugs
             self._failed(exc, now)
+        self._cost.diagnosis(time.perf_counter() - t0, time.thread_time() - c0)
 
     def _failed(self, exc: Exception, now: float) -> None:
         """Log ``exc`` once per reason and publish FAULT "internal error: <reason>".
@@ -372,9 +372,7 @@ class MonitorNode(Node):
             if self._analysis is not None:
                 extra.update(self._analysis.metrics)
                 extra.update(moving_average_levels(self._analysis.localiser, self.settings))
-            if self._proc_ms:
-                extra['processing_ms_median'] = float(np.median(self._proc_ms))
-                extra['processing_ms_p95'] = float(np.percentile(self._proc_ms, 95))
+            extra.update(self._cost.figures())  # gear_te_monitor.processing_time
             extra['curves_ready'] = int(self.pipeline.depth_curves()[0] is not None)
             op = self.pipeline.curves_op
             extra['curves_speed_rpm'] = op.pinion_speed_rpm if op is not None else float('nan')

@@ -1,0 +1,104 @@
+"""The live monitor's processing time per pinion revolution, diagnosis included (ROS-free).
+
+The node reports what one revolution costs it (issue 10: p95 <= 5 ms; a revolution lasts
+60 ms at 1000 rpm). A revolution's cost is
+
+* its **feed**: the node's processing of every batch callback since the previous revolution
+  completed, up to and including the batch that completed it (decoding, the chain's
+  :meth:`~gear_te_monitor.pipeline.MonitorPipeline.feed`, the ``/gear/te_speed``
+  publication); a batch that completes k revolutions shares its time equally among them;
+* plus its **diagnosis**: every diagnosis made after it completed and before the next
+  revolution completed, with all its publishing, wherever it was triggered (the batch
+  callback or the node's 50 ms timer: :class:`gear_te_monitor.update_policy.UpdatePolicy`
+  holds an update back when the rate limit says so), shared equally among the revolutions
+  completed by the same batch.
+
+A revolution's figure is final once the next revolution completes (until then a diagnosis
+may still be due). :meth:`RevolutionCost.figures` gives the KeyValues: the median and p95 of
+the last :data:`KEEP` revolutions with the diagnosis (``processing_ms_*``, the issue's
+figure), of the feed alone (``processing_feed_ms_*``) and of the diagnoses alone
+(``diagnosis_ms_*``, per diagnosis), and the p95 of the same per-revolution total in CPU
+time of the node's thread (``processing_cpu_ms_p95``): a wall-time tail far above the CPU
+tail is time the node spent waiting for a core (other processes, its own threads), not
+work. Times are passed in [s] and reported in ms.
+"""
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+KEEP = 200
+"""Revolutions (and diagnoses) the figures are taken over."""
+
+
+class RevolutionCost:
+    """Per-revolution processing time of the live node (module docstring).
+
+    Args:
+        keep: Revolutions kept for the figures.
+    """
+
+    def __init__(self, keep: int = KEEP) -> None:
+        self._wall: deque = deque(maxlen=keep)  # per revolution: feed + diagnosis [s]
+        self._cpu: deque = deque(maxlen=keep)
+        self._feed: deque = deque(maxlen=keep)  # per revolution: feed only [s]
+        self._diag: deque = deque(maxlen=keep)  # per diagnosis [s]
+        self._pending = [0.0, 0.0]  # feed (wall, cpu) of batches since the last revolution
+        # The revolutions completed last, not yet final: their count, shared feed
+        # (wall, cpu) and the diagnosis time (wall, cpu) since.
+        self._open: tuple[int, float, float] | None = None
+        self._open_diag = [0.0, 0.0]
+
+    def batch(self, wall_s: float, cpu_s: float, revolutions: int) -> None:
+        """One batch callback took ``wall_s`` (``cpu_s`` of CPU) and completed ``revolutions``."""
+        self._pending[0] += wall_s
+        self._pending[1] += cpu_s
+        if revolutions <= 0:
+            return
+        self._close()
+        self._open = (int(revolutions), self._pending[0], self._pending[1])
+        self._pending = [0.0, 0.0]
+
+    def diagnosis(self, wall_s: float, cpu_s: float) -> None:
+        """A diagnosis with its publishing took ``wall_s`` (``cpu_s`` of CPU)."""
+        self._diag.append(wall_s)
+        if self._open is None:  # before any revolution (a FAULT, a reset): feed time
+            self._pending[0] += wall_s
+            self._pending[1] += cpu_s
+            return
+        self._open_diag[0] += wall_s
+        self._open_diag[1] += cpu_s
+
+    def _close(self) -> None:
+        """Make the open revolutions' figures final."""
+        if self._open is None:
+            return
+        n, wall, cpu = self._open
+        for _ in range(n):
+            self._feed.append(wall / n)
+            self._wall.append((wall + self._open_diag[0]) / n)
+            self._cpu.append((cpu + self._open_diag[1]) / n)
+        self._open, self._open_diag = None, [0.0, 0.0]
+
+    @property
+    def revolutions(self) -> int:
+        """Revolutions behind the figures."""
+        return len(self._wall)
+
+    def figures(self) -> dict[str, float]:
+        """The KeyValues [ms] (module docstring); {} before a revolution is final."""
+        if not self._wall:
+            return {}
+
+        def ms(values: deque, q: float) -> float:
+            return float(np.percentile(np.asarray(values), q)) * 1e3
+
+        out = {'processing_ms_median': ms(self._wall, 50), 'processing_ms_p95': ms(self._wall, 95),
+               'processing_feed_ms_median': ms(self._feed, 50),
+               'processing_feed_ms_p95': ms(self._feed, 95),
+               'processing_cpu_ms_p95': ms(self._cpu, 95)}
+        if self._diag:
+            out['diagnosis_ms_median'] = ms(self._diag, 50)
+            out['diagnosis_ms_p95'] = ms(self._diag, 95)
+        return out
