@@ -67,6 +67,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import lru_cache
 import json
 import math
 import os
@@ -367,10 +368,28 @@ class DepthEstimate:
 
 
 def fitted_curves(curves: IndicatorCurves) -> dict[str, MonotoneCurve]:
-    """The monotone fit of every indicator curve (cached per curve content)."""
-    return {k: monotone_fit(curves.depths, curves.values[k],
+    """The monotone fit of every indicator curve (cached per curve content).
+
+    Kept with ``curves`` too (the live monitor inverts the same curves at every update),
+    as long as it holds the same arrays.
+    """
+    held = (curves.depths, curves.n_seeds, *(curves.values[k] for k in INDICATOR_KEYS),
+            *(() if curves.spread is None else (curves.spread[k] for k in INDICATOR_KEYS)))
+    kept = curves.__dict__.get('_fitted')
+    if kept is not None and len(kept[0]) == len(held) \
+            and all(a is b for a, b in zip(kept[0], held, strict=True)):
+        return dict(kept[1])
+    fits = {k: monotone_fit(curves.depths, curves.values[k],
                             None if curves.spread is None else curves.spread[k],
                             curves.n_seeds) for k in INDICATOR_KEYS}
+    object.__setattr__(curves, '_fitted', (held, fits))  # frozen: not a field
+    return dict(fits)
+
+
+@lru_cache(maxsize=64)
+def _t_quantile(p: float, dof: float) -> float:
+    """Student t quantile ``p`` at ``dof`` degrees of freedom (one scipy call per pair)."""
+    return float(student_t.ppf(p, dof))
 
 
 def estimate_depth(curves: IndicatorCurves, measured: Mapping[str, float], *,
@@ -413,7 +432,7 @@ def estimate_depth(curves: IndicatorCurves, measured: Mapping[str, float], *,
     has_spread = curves.spread is not None and all(fits[k].sigma is not None
                                                    for k in INDICATOR_KEYS)
     dof = min(fits[k].dof for k in INDICATOR_KEYS)
-    z = float(student_t.ppf(0.5 + level / 2, dof)) if has_spread and dof > 0 else 0.0
+    z = _t_quantile(0.5 + level / 2, dof) if has_spread and dof > 0 else 0.0
     # The resolution reported: a crack this deep reads above the detection depth with the
     # interval's confidence (ref.resolution + z sigma_q there).
     resolution = ref.resolution

@@ -12,6 +12,7 @@ No file I/O, no ROS code.
 """
 from __future__ import annotations
 
+from bisect import bisect_right
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 import math
@@ -127,13 +128,18 @@ class MonotoneCurve:
             return None
         return _pchip(self.knot_q.tobytes(), self.knot_v.tobytes())
 
+    def _scalar(self) -> ScalarCubic | None:
+        if self.knot_q.size < 2:
+            return None
+        return _scalar_pchip(self.knot_q.tobytes(), self.knot_v.tobytes())
+
     def value(self, q: float) -> float:
         """Fitted indicator value at depth ``q`` (constant beyond the first / last knot)."""
-        p = self._pchip()
+        p = self._scalar()
         if p is None:
             return float(self.knot_v[0])
         qq = min(max(float(q), float(self.knot_q[0])), float(self.knot_q[-1]))
-        return float(p(qq))
+        return p(qq)
 
     def slope(self, q: float) -> float:
         """Secant slope of the fit over [q - h, q + h] within the range (h = SLOPE_STEP)."""
@@ -199,9 +205,9 @@ class MonotoneCurve:
             return self.q_end, 1
         if s == s_last:
             return float(self.knot_q[-1]), 0
-        p = self._pchip()
+        p = self._scalar()
         assert p is not None  # s_first < s_last needs two knots
-        q_hat = brentq(lambda q: d * (float(p(q)) - measured), float(self.knot_q[0]),
+        q_hat = brentq(lambda q: d * (p(q) - measured), float(self.knot_q[0]),
                        float(self.knot_q[-1]), xtol=1e-15, rtol=8.9e-16)
         return float(q_hat), 0
 
@@ -238,6 +244,45 @@ class MonotoneCurve:
 def _pchip(q_bytes: bytes, v_bytes: bytes) -> PchipInterpolator:
     """PCHIP through the knots, built once per curve (the monitor inverts at every update)."""
     return PchipInterpolator(np.frombuffer(q_bytes), np.frombuffer(v_bytes))
+
+
+class ScalarCubic:
+    """One PCHIP evaluated at one depth at a time, in plain floats (same numbers as scipy).
+
+    ``PchipInterpolator.__call__`` costs about 5 us of array handling per scalar; the
+    inversion's root search and the slopes call it dozens of times per diagnosis. This
+    evaluates the same piecewise cubic the same way (the interval by bisection of the
+    breakpoints, then ``c3 + c2 s + c1 s^2 + c0 s^3`` accumulated in that order with the
+    powers of ``s = q - x_i`` built by repeated products, as scipy's ``PPoly`` does), so
+    every value equals ``float(pchip(q))`` bit for bit (tests/test_monotone.py checks it).
+    Inside the breakpoints only (the callers clamp).
+    """
+
+    __slots__ = ('_x', '_c0', '_c1', '_c2', '_c3', '_last')
+
+    def __init__(self, pchip: PchipInterpolator) -> None:
+        self._x = [float(v) for v in pchip.x]
+        self._c0, self._c1, self._c2, self._c3 = ([float(v) for v in pchip.c[i]]
+                                                  for i in range(4))
+        self._last = len(self._x) - 2
+
+    def __call__(self, q: float) -> float:
+        """The cubic's value at ``q`` (``x[0] <= q <= x[-1]``)."""
+        i = min(max(bisect_right(self._x, q) - 1, 0), self._last)
+        s = q - self._x[i]
+        res = self._c3[i]
+        z = s
+        res = res + self._c2[i] * z
+        z = z * s
+        res = res + self._c1[i] * z
+        z = z * s
+        return res + self._c0[i] * z
+
+
+@lru_cache(maxsize=256)
+def _scalar_pchip(q_bytes: bytes, v_bytes: bytes) -> ScalarCubic:
+    """:class:`ScalarCubic` of the PCHIP through the knots, built once per curve."""
+    return ScalarCubic(_pchip(q_bytes, v_bytes))
 
 
 def curve_resolution(curve: MonotoneCurve) -> float:

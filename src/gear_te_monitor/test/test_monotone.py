@@ -57,3 +57,33 @@ def test_resolution_of_a_curve_that_never_resolves_is_nan() -> None:
     curve = monotone_fit(q, 1.0 + 1e-4 * q, np.full(q.size, 0.1), 3)
     assert curve.direction == 1
     assert math.isnan(curve.resolution)
+
+
+def test_scalar_cubic_equals_scipy_bit_for_bit() -> None:
+    """The plain-float PCHIP of value() and the root search against scipy's PPoly."""
+    from scipy.interpolate import PchipInterpolator
+
+    from gear_te_monitor.monotone import ScalarCubic
+
+    rng = np.random.default_rng(11)
+    for _ in range(60):
+        x = np.unique(rng.uniform(0.0, 1.0, int(rng.integers(2, 25))))
+        if x.size < 2:
+            continue
+        y = np.cumsum(rng.uniform(0.0, 1.0, x.size)) * rng.choice([-1.0, 1.0]) \
+            * 10.0 ** rng.uniform(-3, 3)
+        p = PchipInterpolator(x, y)
+        q = np.concatenate([rng.uniform(x[0], x[-1], 300), x])
+        fast = ScalarCubic(p)
+        np.testing.assert_array_equal([fast(float(v)) for v in q], p(q))
+
+
+@pytest.mark.parametrize('index', range(4))
+def test_inversion_roundtrip(index: int) -> None:
+    curve = _curves()[index]
+    if curve.direction == 0:
+        return
+    for q in np.linspace(float(curve.knot_q[0]), float(curve.knot_q[-1]), 9)[1:-1]:
+        got, side = curve.invert(curve.value(float(q)))
+        assert side == 0
+        assert curve.value(got) == pytest.approx(curve.value(float(q)), abs=1e-12)
