@@ -5,8 +5,13 @@
    MonitorPipeline, (a) TE + TSA only, (b) with a full diagnosis every revolution.
    Target >= 5 M pulses/s (about 50x the Table 1 rig's 104,760 pulses/s).
 2. The live node's processing time per revolution, median and p95, as the node itself
-   reports it in /gear/diagnosis while the sim node feeds it at real time.
-   Target p95 <= 5 ms (the revolution period is 60 ms).
+   reports it in /gear/diagnosis while the sim node feeds it at real time: the revolution's
+   batches *and* the diagnosis it triggered, wherever that ran (batch callback or timer;
+   gear_te_monitor.processing_time). Printed beside it: the feed alone, one diagnosis with
+   its publishing alone, and the p95 in CPU time of the node's thread (a wall-time tail far
+   above it is waiting for a core, not work). Target p95 <= 5 ms (the revolution period
+   is 60 ms). The nodes run at the bench's own priority: under ``nice`` they wait for the
+   other processes' time slices and the tail measures the machine, not the node.
 
 Run: ``source scripts/env.sh && python bench/bench_monitor.py`` (or ``make bench``).
 """
@@ -93,9 +98,16 @@ def node_latency(seconds=20.0):
     if med is None:
         print('node: no processing figures received', file=sys.stderr)
         return
-    print(f'node, per revolution (last 200, real-time sim feed): median {med:.2f} ms, '
-          f'p95 {p95:.2f} ms; target p95 <= {TARGET_P95_MS} ms '
+    print(f'node, per revolution incl. its diagnosis (last 200, real-time sim feed): median '
+          f'{med:.2f} ms, p95 {p95:.2f} ms; target p95 <= {TARGET_P95_MS} ms '
           f'({TARGET_P95_MS / p95:.1f}x margin); diagnosis: {last.get("message")}')
+    if 'processing_feed_ms_p95' in v:
+        print(f'  feed only: median {v["processing_feed_ms_median"]:.2f} ms, p95 '
+              f'{v["processing_feed_ms_p95"]:.2f} ms; one diagnosis with its publishing: '
+              f'median {v.get("diagnosis_ms_median", float("nan")):.2f} ms, p95 '
+              f'{v.get("diagnosis_ms_p95", float("nan")):.2f} ms; per revolution in CPU time '
+              f'of the node thread: p95 {v["processing_cpu_ms_p95"]:.2f} ms')
+    print(f'  load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores')
 
 
 if __name__ == '__main__':
