@@ -76,9 +76,14 @@ def speed_problem(batch: EncoderBatch, rig: Rig) -> str | None:
         return None
     if not np.all(np.isfinite(iv) & (iv > 0.0)):
         return f'{batch.encoder_id} encoder: intervals must be finite and > 0 s'
+    lo, hi = PLAUSIBLE_SPEED_RPM
+    # Fast path (every batch of a recording): the speed falls as the interval grows, so if
+    # the shortest and the longest interval imply plausible speeds, so does the median.
+    if all(lo <= pinion_speed_rpm(batch.encoder_id, float(x), batch.pulses_per_rev, rig) <= hi
+           for x in (iv.min(), iv.max())):
+        return None
     median = float(np.median(iv))
     rpm = pinion_speed_rpm(batch.encoder_id, median, batch.pulses_per_rev, rig)
-    lo, hi = PLAUSIBLE_SPEED_RPM
     if lo <= rpm <= hi:
         return None
     return (f'{batch.encoder_id} encoder intervals of {median:.3g} s ({batch.pulses_per_rev} '
