@@ -368,6 +368,21 @@ class OrderAccumulator:
         """Mean speeds of the held revolutions [rad/s] (any order)."""
         return self._speed[: self.count] if self.count < self.capacity else self._speed
 
+    def newest(self, n: int, max_order: int) -> NDArray | None:
+        """(n, max_order + 1) coefficients of orders 0..max_order of the newest n revolutions.
+
+        Oldest first; None when fewer are held or the stored orders are not 0, 1, ...,
+        max_order (the pipeline stores exactly those, so the tooth scores' noise,
+        ``tooth_scores.spectral_noise_power``, reuses them instead of transforming the
+        short TSA's revolutions again).
+        """
+        top = int(max_order) + 1
+        if n < 1 or self.count < n or self.orders.size < top \
+                or not np.array_equal(self.orders[:top], np.arange(top)):
+            return None
+        rows = (self._next - n + np.arange(n)) % self.capacity
+        return self._coef[rows, :top]
+
     @property
     def coefficients(self) -> NDArray:
         """(count, K) coefficients of the held revolutions, oldest first."""

@@ -55,7 +55,7 @@ from gear_te_monitor.operating_point import (
 from gear_te_monitor.restarts import RestartState, implausible_reason, speed_changed
 from gear_te_monitor.speed_ratio import RatioWindow
 from gear_te_monitor.te import TeRevolution, TeSpeedStream, sample_angles
-from gear_te_monitor.tooth_scores import order_noise_power
+from gear_te_monitor.tooth_scores import order_noise_power, spectral_noise_power
 from gear_te_monitor.tsa import TsaAccumulator
 
 if TYPE_CHECKING:
@@ -439,8 +439,12 @@ class MonitorPipeline:
         curves, curves_op, note = self.depth_curves()
         power = curves_op.power_w if curves_op is not None else self.power_w
         template = self.tooth_template()
-        noise = (order_noise_power(self.accumulator.revolutions, self.n_teeth,
-                                   template.max_order) if template is not None else None)
+        noise = None
+        if template is not None:  # the long average holds the same revolutions' spectra
+            spectra = self.detector.newest(n, template.max_order)
+            noise = (order_noise_power(self.accumulator.revolutions, self.n_teeth,
+                                       template.max_order) if spectra is None else
+                     spectral_noise_power(spectra, self.n_teeth, template.max_order))
         detection, long_tsa = long_detection(self.detector, self.rig, template,
                                              self.settings.max_order(self.n_teeth),
                                              self.lines, self.settings.detect_false_alarm)

@@ -135,10 +135,30 @@ def order_noise_power(revolutions: ArrayLike, n_teeth: int,
         raise ValueError('order_noise_power needs (J, M) revolutions with J >= 2')
     if not np.all(np.isfinite(revs)):
         revs = np.array([fill_missing(r) if np.isnan(r).any() else r for r in revs])
-    spec = np.fft.rfft(revs, axis=1)[:, : int(max_order) + 1]
+    return spectral_noise_power(np.fft.rfft(revs, axis=1), n_teeth, max_order)
+
+
+def spectral_noise_power(spectra: NDArray[np.complex128], n_teeth: int,
+                         max_order: int) -> NDArray[np.float64]:
+    """:func:`order_noise_power` from the revolutions' rfft coefficients, oldest first.
+
+    Args:
+        spectra: (J, >= max_order + 1) rfft coefficients of orders 0, 1, ... of the J >= 2
+            revolutions behind the TSA (NaN samples filled before the transform), e.g. the
+            long detection average's (``detection.OrderAccumulator.newest``), so a
+            diagnosis transforms no revolution twice.
+        n_teeth: Pinion teeth N1.
+        max_order: Highest shaft order used.
+
+    Returns:
+        P_n for orders 0..max_order (0 at DC and the mesh harmonics).
+    """
+    spec = np.array(spectra[:, : int(max_order) + 1], dtype=np.complex128)
+    if spec.ndim != 2 or spec.shape[0] < 2 or spec.shape[1] != int(max_order) + 1:
+        raise ValueError('spectral_noise_power needs (J, max_order + 1) spectra with J >= 2')
     spec[:, ::int(n_teeth)] = 0.0
     dev = spec - spec.mean(axis=0)
-    j = revs.shape[0]
+    j = spec.shape[0]
     return np.sum(dev.real ** 2 + dev.imag ** 2, axis=0) / ((j - 1) * j)
 
 

@@ -254,3 +254,30 @@ def test_with_the_baseline_a_0_4_crack_behind_5e_6_graduation_is_found(graduated
     h = diagnose(None, 7)
     assert h.estimate.state == HEALTHY, h.message
     assert 'no crack signature over 118 revolutions' in h.message
+
+
+def test_newest_coefficients_oldest_first_across_the_ring() -> None:
+    acc = OrderAccumulator(4, np.arange(6))
+    revs = [np.cos(np.arange(64) * 2 * np.pi / 64 * (1 + i)) + i for i in range(6)]
+    for r in revs:
+        acc.add(r)
+    full = np.array([np.fft.rfft(r)[:6] for r in revs])
+    np.testing.assert_array_equal(acc.newest(3, 5), full[3:])
+    np.testing.assert_array_equal(acc.newest(3, 2), full[3:, :3])
+    assert acc.newest(5, 5) is None          # only 4 held
+    assert acc.newest(2, 6) is None          # order 6 not stored
+    assert OrderAccumulator(4, np.arange(1, 6)).newest(1, 3) is None  # not orders 0, 1, ...
+
+
+def test_pipeline_long_average_holds_the_tsa_revolutions_spectra() -> None:
+    """What the tooth scores' noise reuses is the rfft of the short TSA's revolutions."""
+    rig = load_rig()
+    pipe = MonitorPipeline(rig, MonitorSettings())
+    for b in EncoderStream(rig, CrackSpec(15, 0.5), batch_size=1800, revolutions=14, seed=2):
+        pipe.feed(b)
+    n, top = pipe.accumulator.count, MonitorSettings().max_order(rig.pinion.teeth)
+    assert n == 10
+    spectra = pipe.detector.newest(n, top)
+    assert spectra is not None
+    expected = np.fft.rfft(pipe.accumulator.revolutions, axis=1)[:, :top + 1]
+    np.testing.assert_array_equal(spectra, expected)

@@ -165,3 +165,20 @@ def test_bad_inputs_are_refused(template):
 def test_a_flat_tsa_is_undecided(template):
     s = tooth_scores(np.zeros(M), template, np.zeros(ORDER + 1))
     assert decide_tooth(s).status == UNDECIDED
+
+
+def test_spectral_noise_power_equals_the_noise_of_the_revolutions() -> None:
+    """From the revolutions' spectra (the long average's) it is the same number, bit for bit."""
+    from gear_te_monitor.tooth_scores import spectral_noise_power
+
+    rng = np.random.default_rng(8)
+    revs = signature(0.3)[None, :] + rng.normal(0.0, 1e-3, (10, M))
+    revs[3, 100:140] = np.nan  # a few lost samples, filled before either transform
+    expected = order_noise_power(revs, N1, ORDER)
+    from gear_te_monitor.tsa import fill_missing
+
+    filled = np.array([fill_missing(r) if np.isnan(r).any() else r for r in revs])
+    spectra = np.array([np.fft.rfft(r) for r in filled])  # one revolution at a time
+    np.testing.assert_array_equal(spectral_noise_power(spectra, N1, ORDER), expected)
+    with pytest.raises(ValueError):
+        spectral_noise_power(spectra[:1], N1, ORDER)
