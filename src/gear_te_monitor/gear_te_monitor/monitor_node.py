@@ -78,7 +78,7 @@ from gear_te_monitor.operating_point import (
     rig_at,
 )
 from gear_te_monitor.pipeline import Analysis, MonitorPipeline, MonitorSettings
-from gear_te_monitor.processing_time import RevolutionCost
+from gear_te_monitor.processing_time import GcPauses, RevolutionCost
 from gear_te_monitor.update_policy import HEARTBEAT_S, ErrorBoundary, UpdatePolicy
 
 MM_PER_M = 1e3
@@ -193,6 +193,7 @@ class MonitorNode(Node):
         self._analysis = None
         self._message = f'collecting 0/{self.settings.revolutions} revolutions'
         self._cost = RevolutionCost()  # per revolution, its diagnosis included
+        self._gc = GcPauses()  # the collector's own pauses, for the gc_* KeyValues
         self._follow_operating_point()
         self.history = HistoryRecorder(self.get_parameter('history_db').value, self.rig,
                                        self._log)
@@ -373,6 +374,7 @@ class MonitorNode(Node):
                 extra.update(self._analysis.metrics)
                 extra.update(moving_average_levels(self._analysis.localiser, self.settings))
             extra.update(self._cost.figures())  # gear_te_monitor.processing_time
+            extra.update(self._gc.figures())
             extra['curves_ready'] = int(self.pipeline.depth_curves()[0] is not None)
             op = self.pipeline.curves_op
             extra['curves_speed_rpm'] = op.pinion_speed_rpm if op is not None else float('nan')

@@ -20,11 +20,15 @@ figure), of the feed alone (``processing_feed_ms_*``) and of the diagnoses alone
 (``diagnosis_ms_*``, per diagnosis), and the p95 of the same per-revolution total in CPU
 time of the node's thread (``processing_cpu_ms_p95``): a wall-time tail far above the CPU
 tail is time the node spent waiting for a core (other processes, its own threads), not
-work. Times are passed in [s] and reported in ms.
+work. :class:`GcPauses` times the garbage collector's own pauses (``gc.callbacks``) for
+the ``gc_*`` KeyValues, so a tail made by the collector shows as such. Times are passed in
+[s] and reported in ms.
 """
 from __future__ import annotations
 
 from collections import deque
+import gc
+import time
 
 import numpy as np
 
@@ -101,4 +105,44 @@ class RevolutionCost:
         if self._diag:
             out['diagnosis_ms_median'] = ms(self._diag, 50)
             out['diagnosis_ms_p95'] = ms(self._diag, 95)
+        return out
+
+
+class GcPauses:
+    """The garbage collector's pauses in this process, timed by ``gc.callbacks``.
+
+    Args:
+        keep: Pauses kept for the figures.
+    """
+
+    def __init__(self, keep: int = KEEP) -> None:
+        self._pauses: deque = deque(maxlen=keep)  # (generation, seconds)
+        self._t0 = 0.0
+        self.count = 0
+        gc.callbacks.append(self._callback)
+
+    def _callback(self, phase: str, info: dict) -> None:
+        if phase == 'start':
+            self._t0 = time.perf_counter()
+        elif self._t0:
+            self._pauses.append((int(info.get('generation', -1)), time.perf_counter() - self._t0))
+            self.count += 1
+
+    def close(self) -> None:
+        """Stop timing."""
+        if self._callback in gc.callbacks:
+            gc.callbacks.remove(self._callback)
+
+    def figures(self) -> dict[str, float]:
+        """The ``gc_*`` KeyValues: pauses since start, and over the last kept ones.
+
+        ``gc_pauses``; ``gc_ms_max``, ``gc_ms_p95`` and ``gc_gen2_pauses`` (full
+        collections, the long ones) of the last :data:`KEEP`.
+        """
+        out: dict[str, float] = {'gc_pauses': float(self.count)}
+        if self._pauses:
+            ms = np.array([d for _, d in self._pauses]) * 1e3
+            out['gc_ms_max'] = float(ms.max())
+            out['gc_ms_p95'] = float(np.percentile(ms, 95))
+            out['gc_gen2_pauses'] = float(sum(1 for g, _ in self._pauses if g == 2))
         return out

@@ -59,3 +59,20 @@ def test_only_the_last_revolutions_count() -> None:
         c.batch(ms * 1e-3, ms * 1e-3, 1)
     assert c.revolutions == 3
     assert c.figures()['processing_ms_p95'] == pytest.approx(1.0)
+
+
+def test_gc_pauses_are_timed() -> None:
+    import gc
+
+    from gear_te_monitor.processing_time import GcPauses
+
+    pauses = GcPauses()
+    try:
+        assert pauses.figures() == {'gc_pauses': 0.0}
+        gc.collect()
+        f = pauses.figures()
+        assert f['gc_pauses'] >= 1 and f['gc_gen2_pauses'] >= 1 and f['gc_ms_max'] >= 0.0
+    finally:
+        pauses.close()
+    gc.collect()
+    assert pauses.figures()['gc_pauses'] == f['gc_pauses']
