@@ -13,7 +13,8 @@ for the operating point are built into a temporary cache first (not timed). Then
   2-core machine), the timeline's rows, and the pulses/s of the whole offline path
   (read + decode + TE + TSA + localise + estimate: every pulse of the recording over the
   diagnose wall time, process start included);
-* the load average before and after (other jobs on the machine slow both).
+* the CPU time (user + system) of each: on a shared machine the wall time is the CPU time
+  plus the waiting for a core, and the load average before and after says how much.
 
 Usage: ``source scripts/env.sh && nice -n 10 python bench/bench_timeline_hour.py
 [--minutes 60] [--seed 0]`` (about 3-5 minutes; about 3 GB in the temp directory while
@@ -44,17 +45,18 @@ def env() -> dict:
     return e
 
 
-def timed(cmd: list) -> tuple[float, float, str]:
-    """Run ``cmd`` under /usr/bin/time: (wall s, peak RSS MB, stdout)."""
+def timed(cmd: list) -> tuple[float, float, float]:
+    """Run ``cmd`` under /usr/bin/time: (wall s, peak RSS MB, CPU s = user + system)."""
     t0 = time.perf_counter()
-    r = subprocess.run(['/usr/bin/time', '-f', 'PEAK_RSS_KB %M', *[str(c) for c in cmd]],
+    r = subprocess.run(['/usr/bin/time', '-f', 'PEAK_RSS_KB %M CPU_S %U %S',
+                        *[str(c) for c in cmd]],
                        capture_output=True, text=True, env=env())
     wall = time.perf_counter() - t0
     if r.returncode != 0:
         raise SystemExit(f'bench_timeline_hour: {" ".join(map(str, cmd))}: '
                          f'{r.stderr.strip()[-2000:]}')
-    kb = [ln for ln in r.stderr.splitlines() if ln.startswith('PEAK_RSS_KB ')][-1]
-    return wall, int(kb.split()[1]) / 1024.0, r.stdout
+    kb = [ln for ln in r.stderr.splitlines() if ln.startswith('PEAK_RSS_KB ')][-1].split()
+    return wall, int(kb[1]) / 1024.0, float(kb[3]) + float(kb[4])
 
 
 def main() -> int:
@@ -72,16 +74,16 @@ def main() -> int:
         subprocess.run([sys.executable, '-m', 'gear_te_monitor.curves_cli', '--cache-dir',
                         cache, '--no-progress'], check=True, env=env(), capture_output=True)
         bag = tmp / 'hour'
-        mb_wall, mb_rss, _ = timed([
+        mb_wall, mb_rss, mb_cpu = timed([
             sys.executable, '-m', 'gear_sim.make_bag', bag, '--revolutions', revs,
             '--crack-growth', '0:0.9', '--crack-onset-s', ONSET_S, '--crack-tooth', TOOTH,
             '--speed-rpm', RPM, '--seed', args.seed])
         size = sum(f.stat().st_size for f in bag.rglob('*') if f.is_file())
         print(f'make_bag: {revs} revolutions ({pulses / 1e6:.0f} M pulses, {size / 1e9:.2f} GB) '
-              f'in {mb_wall:.1f} s, peak RSS {mb_rss:.0f} MB', flush=True)
+              f'in {mb_wall:.1f} s ({mb_cpu:.1f} s CPU), peak RSS {mb_rss:.0f} MB', flush=True)
         out = tmp / 'out'
         out.mkdir()
-        dg_wall, dg_rss, _ = timed([
+        dg_wall, dg_rss, dg_cpu = timed([
             sys.executable, '-m', 'gear_te_monitor.diagnose', bag, '--json', out / 'd.json',
             '--timeline', '10', '--timeline-out', out / 't.json', '--curves-cache', cache,
             '--no-progress'])
@@ -96,6 +98,8 @@ def main() -> int:
           f'{dg_wall:.1f} s (target <= {TARGET_S:g} s: {met(dg_wall <= TARGET_S)}), '
           f'peak RSS {dg_rss:.0f} MB (target <= {TARGET_MB:g} MB: {met(dg_rss <= TARGET_MB)}); '
           f'whole offline path {pulses / dg_wall / 1e6:.2f} M pulses/s')
+    print(f'  CPU time of diagnose {dg_cpu:.1f} s (user + system; what the wall time would be '
+          f'with a core to itself): {pulses / dg_cpu / 1e6:.2f} M pulses per CPU second')
     if onset:
         print(f'  onset {onset["time_s"]:.1f} s on tooth {onset["tooth_id"]}; last row: '
               f'{rows[-1]["message"]}')
