@@ -106,7 +106,9 @@ def node_latency(seconds=20.0):
               f'{v["processing_feed_ms_p95"]:.2f} ms; one diagnosis with its publishing: '
               f'median {v.get("diagnosis_ms_median", float("nan")):.2f} ms, p95 '
               f'{v.get("diagnosis_ms_p95", float("nan")):.2f} ms; per revolution in CPU time '
-              f'of the node thread: p95 {v["processing_cpu_ms_p95"]:.2f} ms')
+              f'of the node thread: median '
+              f'{v.get("processing_cpu_ms_median", float("nan")):.2f} ms, '
+              f'p95 {v["processing_cpu_ms_p95"]:.2f} ms')
     if 'gc_pauses' in v:
         print(f'  garbage collector in the monitor: {v["gc_pauses"]:.0f} pauses since start; '
               f'of the last 200: max {v.get("gc_ms_max", float("nan")):.2f} ms, p95 '

@@ -17,9 +17,9 @@ A revolution's figure is final once the next revolution completes (until then a 
 may still be due). :meth:`RevolutionCost.figures` gives the KeyValues: the median and p95 of
 the last :data:`KEEP` revolutions with the diagnosis (``processing_ms_*``, the issue's
 figure), of the feed alone (``processing_feed_ms_*``) and of the diagnoses alone
-(``diagnosis_ms_*``, per diagnosis), and the p95 of the same per-revolution total in CPU
-time of the node's thread (``processing_cpu_ms_p95``): a wall-time tail far above the CPU
-tail is time the node spent waiting for a core (other processes, its own threads), not
+(``diagnosis_ms_*``, per diagnosis), and the median and p95 of the same per-revolution
+total in CPU time of the node's thread (``processing_cpu_ms_*``): a wall-time tail far
+above the CPU tail is time the node spent waiting for a core (other processes, its own threads), not
 work. :class:`GcPauses` times the garbage collector's own pauses (``gc.callbacks``) for
 the ``gc_*`` KeyValues, so a tail made by the collector shows as such. Times are passed in
 [s] and reported in ms.
@@ -101,6 +101,7 @@ class RevolutionCost:
         out = {'processing_ms_median': ms(self._wall, 50), 'processing_ms_p95': ms(self._wall, 95),
                'processing_feed_ms_median': ms(self._feed, 50),
                'processing_feed_ms_p95': ms(self._feed, 95),
+               'processing_cpu_ms_median': ms(self._cpu, 50),
                'processing_cpu_ms_p95': ms(self._cpu, 95)}
         if self._diag:
             out['diagnosis_ms_median'] = ms(self._diag, 50)
