@@ -19,10 +19,10 @@ the last :data:`KEEP` revolutions with the diagnosis (``processing_ms_*``, the i
 figure), of the feed alone (``processing_feed_ms_*``) and of the diagnoses alone
 (``diagnosis_ms_*``, per diagnosis), and the median and p95 of the same per-revolution
 total in CPU time of the node's thread (``processing_cpu_ms_*``): a wall-time tail far
-above the CPU tail is time the node spent waiting for a core (other processes, its own threads), not
-work. :class:`GcPauses` times the garbage collector's own pauses (``gc.callbacks``) for
-the ``gc_*`` KeyValues, so a tail made by the collector shows as such. Times are passed in
-[s] and reported in ms.
+above the CPU tail is time the node spent waiting for a core (other processes, its own
+threads), not work. :class:`GcPauses` times the garbage collector's own pauses
+(``gc.callbacks``) for the ``gc_*`` KeyValues, so a tail made by the collector shows as
+such. Times are passed in [s] and reported in ms.
 """
 from __future__ import annotations
 
