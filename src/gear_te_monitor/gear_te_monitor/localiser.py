@@ -12,6 +12,7 @@ meant for reports and messages. The module imports no ROS code.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 import math
 
 import numpy as np
@@ -81,9 +82,16 @@ def moving_average(x_abs: ArrayLike, n_teeth: int) -> NDArray[np.float64]:
     if not np.all(np.isfinite(x)):
         raise ValueError("moving_average input contains non-finite values")
     mesh_window(n_teeth)  # validates n_teeth
-    orders = np.arange(x.size // 2 + 1, dtype=np.float64)
+    return np.fft.irfft(np.fft.rfft(x) * _boxcar_transfer(x.size, int(n_teeth)), n=x.size)
+
+
+@lru_cache(maxsize=16)
+def _boxcar_transfer(n_samples: int, n_teeth: int) -> NDArray[np.float64]:
+    """H(k) = sinc(k / N1) for orders 0..M/2 (read-only, one per grid and pinion)."""
+    orders = np.arange(n_samples // 2 + 1, dtype=np.float64)
     transfer = np.sinc(orders / float(n_teeth))
-    return np.fft.irfft(np.fft.rfft(x) * transfer, n=x.size)
+    transfer.setflags(write=False)
+    return transfer
 
 
 def correct_zone(alpha1: float, alpha2: float, n_teeth: int) -> tuple[float, float, bool]:
@@ -211,6 +219,14 @@ def find_crack_zone(
     Raises:
         ValueError: If the arrays do not match or the grid is not uniform.
     """
+    return _zone_rule(m, angles, n_teeth, None, detect_sigma, detect_rel, thresh_sigma,
+                      thresh_rel, merge_gap_frac)
+
+
+def _zone_rule(m: ArrayLike, angles: ArrayLike, n_teeth: int, step: float | None,
+               detect_sigma: float, detect_rel: float, thresh_sigma: float,
+               thresh_rel: float, merge_gap_frac: float) -> CrackZone:
+    """:func:`find_crack_zone`; ``step`` given: ``angles`` is known to be that uniform grid."""
     mv = np.asarray(m, dtype=np.float64)
     ang = np.asarray(angles, dtype=np.float64)
     if mv.ndim != 1 or mv.shape != ang.shape or mv.size < 4:
@@ -218,7 +234,8 @@ def find_crack_zone(
     if not (np.all(np.isfinite(mv)) and np.all(np.isfinite(ang))):
         raise ValueError("m and angles must be finite")
     width = mesh_window(n_teeth)
-    step = _uniform_step(ang)
+    if step is None:
+        step = _uniform_step(ang)
     n = mv.size
 
     mu0 = float(np.median(mv))
@@ -367,7 +384,8 @@ def identify_tooth(zone: tuple[float, float], contact_zones: ArrayLike) -> Tooth
     else:
         scores = np.array([1.0 if _contains(z0, z1, c0) else 0.0 for z0, z1 in zones])
     centre = 0.5 * (c0 + c1)
-    dist = np.array([circular_distance(0.5 * (z0 + z1), centre) for z0, z1 in zones])
+    d = np.mod(0.5 * (zones[:, 0] + zones[:, 1]) - centre, TWO_PI)  # circular_distance
+    dist = np.minimum(d, TWO_PI - d)
 
     def pick(candidates: NDArray[np.intp]) -> int:
         best = float(np.max(scores[candidates]))
@@ -472,16 +490,10 @@ def localise(
         raise ValueError(f"contact_zones has {zones.shape[0]} rows, expected N1 = {n_teeth}")
     mv = moving_average(np.abs(x), n_teeth)
     angles = angle_start + np.arange(x.size) * (TWO_PI / x.size)
-    cz = find_crack_zone(
-        mv,
-        angles,
-        n_teeth,
-        detect_sigma=detect_sigma,
-        detect_rel=detect_rel,
-        thresh_sigma=thresh_sigma,
-        thresh_rel=thresh_rel,
-        merge_gap_frac=merge_gap_frac,
-    )
+    # The grid is uniform by construction: the zone rule skips find_crack_zone's check of it
+    # (the step it would find is TWO_PI / M).
+    cz = _zone_rule(mv, angles, n_teeth, TWO_PI / angles.size, detect_sigma, detect_rel,
+                    thresh_sigma, thresh_rel, merge_gap_frac)
     if not cz.detected:
         return LocaliserResult(
             detected=False,
