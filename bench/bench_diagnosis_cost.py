@@ -12,8 +12,10 @@ publication of all four through rclpy (a real publisher in this process, a subsc
 on each topic so the data is actually serialised and delivered; LOCALHOST, a locked domain).
 
 Every stage is timed by wrapping the function the chain calls (same code, same order);
-times are inclusive (a stage's sub-stages are indented below it). The garbage collector's
-own pauses during the diagnoses are timed by ``gc.callbacks``.
+times are inclusive (a stage's sub-stages are indented below it); a stage the chain did not
+call is left out (the tooth scores' noise comes from the long average's stored spectra once
+it holds the short TSA's revolutions, else from ``order_noise_power``'s own transforms).
+The garbage collector's own pauses during the diagnoses are timed by ``gc.callbacks``.
 
 Run: ``source scripts/env.sh && python bench/bench_diagnosis_cost.py``.
 """
@@ -42,6 +44,7 @@ STAGES = (
     ('gear_te_monitor.pipeline', 'MonitorPipeline.depth_curves', 'curves lookup', 1),
     ('gear_te_monitor.pipeline', 'MonitorPipeline.tooth_template', 'template lookup', 1),
     ('gear_te_monitor.pipeline', 'order_noise_power', 'order_noise_power (10 x rfft)', 1),
+    ('gear_te_monitor.pipeline', 'spectral_noise_power', 'score noise (stored spectra)', 1),
     ('gear_te_monitor.pipeline', 'long_detection', 'long detection', 1),
     ('gear_te_monitor.detection', 'detect', 'detect (noise, z, thresholds)', 2),
     ('gear_te_monitor.pipeline', 'analyse', 'analyse', 1),
