@@ -111,7 +111,8 @@ def install(timer: Timer) -> None:
         if '.' in attr:
             cls, name = attr.split('.')
             owner = getattr(mod, cls)
-        setattr(owner, name, timer.wrap(getattr(owner, name), label))
+        if hasattr(owner, name):  # (an older version of the chain may lack a stage)
+            setattr(owner, name, timer.wrap(getattr(owner, name), label))
 
 
 class GcClock:
