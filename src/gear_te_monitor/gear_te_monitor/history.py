@@ -30,6 +30,8 @@ import sqlite3
 import time
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from gear_msgs_py.estimate import INDICATOR_KEYS
 from gear_rig.text import one_line
 from gear_te_monitor.growth_rate import (
@@ -252,6 +254,26 @@ def iter_rows(con: sqlite3.Connection) -> Iterator[TimelineRow]:
                           r['pulse_loss'], r['message'])
 
 
+class _Points:
+    """(time, depth) points in two growing float arrays: each fit reads views, copies none."""
+
+    def __init__(self) -> None:
+        self._t = np.empty(64)
+        self._d = np.empty(64)
+        self.size = 0
+
+    def append(self, time_s: float, depth: float) -> None:
+        if self.size == self._t.size:  # doubling: amortised O(1) per point
+            self._t = np.concatenate([self._t, np.empty(self.size)])
+            self._d = np.concatenate([self._d, np.empty(self.size)])
+        self._t[self.size], self._d[self.size] = time_s, depth
+        self.size += 1
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """Times [s] and depths so far, oldest first (views)."""
+        return self._t[:self.size], self._d[:self.size]
+
+
 class LiveTrend:
     """Onset and growth rate of a growing sequence of diagnoses (the timeline's rules).
 
@@ -266,7 +288,7 @@ class LiveTrend:
         self.tracker = OnsetTracker(k, n)
         self.fraction, self.min_points = fraction, min_points
         self._recent: list[TimelineRow] = []
-        self._points: dict[int, tuple[list[float], list[float]]] = {}
+        self._points: dict[int, _Points] = {}  # per tooth (the fit reads arrays, O(1))
         self.rows = 0
         self.last_time_s = -math.inf
         self.growth: GrowthRate | None = None
@@ -287,12 +309,11 @@ class LiveTrend:
             del self._recent[:-(self.tracker.n + 1)]
             self.tracker.update(self._recent)
         if row.state == 'crack' and math.isfinite(row.depth_ratio):
-            t, d = self._points.setdefault(row.tooth_id, ([], []))
-            t.append(row.time_s)
-            d.append(row.depth_ratio)
+            self._points.setdefault(row.tooth_id, _Points()).append(row.time_s,
+                                                                    row.depth_ratio)
         onset = self.tracker.onset
         if onset is not None:
-            t, d = self._points.get(onset.tooth_id, ([], []))
+            t, d = self._points.get(onset.tooth_id, _Points()).arrays()
             self.growth = points_growth_rate(t, d, self.fraction, self.min_points)
         return True
 

@@ -95,17 +95,17 @@ class RevolutionCost:
         if not self._wall:
             return {}
 
-        def ms(values: deque, q: float) -> float:
-            return float(np.percentile(np.asarray(values), q)) * 1e3
+        def ms(values: deque) -> tuple[float, float]:  # (median, p95), one sort each
+            med, p95 = np.percentile(np.fromiter(values, float, len(values)), (50, 95))
+            return float(med) * 1e3, float(p95) * 1e3
 
-        out = {'processing_ms_median': ms(self._wall, 50), 'processing_ms_p95': ms(self._wall, 95),
-               'processing_feed_ms_median': ms(self._feed, 50),
-               'processing_feed_ms_p95': ms(self._feed, 95),
-               'processing_cpu_ms_median': ms(self._cpu, 50),
-               'processing_cpu_ms_p95': ms(self._cpu, 95)}
+        wall, feed, cpu = ms(self._wall), ms(self._feed), ms(self._cpu)
+        out = {'processing_ms_median': wall[0], 'processing_ms_p95': wall[1],
+               'processing_feed_ms_median': feed[0], 'processing_feed_ms_p95': feed[1],
+               'processing_cpu_ms_median': cpu[0], 'processing_cpu_ms_p95': cpu[1]}
         if self._diag:
-            out['diagnosis_ms_median'] = ms(self._diag, 50)
-            out['diagnosis_ms_p95'] = ms(self._diag, 95)
+            diag = ms(self._diag)
+            out['diagnosis_ms_median'], out['diagnosis_ms_p95'] = diag
         return out
 
 
