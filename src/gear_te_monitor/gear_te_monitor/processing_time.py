@@ -30,8 +30,6 @@ from collections import deque
 import gc
 import time
 
-import numpy as np
-
 KEEP = 200
 """Revolutions (and diagnoses) the figures are taken over."""
 
@@ -95,9 +93,10 @@ class RevolutionCost:
         if not self._wall:
             return {}
 
-        def ms(values: deque) -> tuple[float, float]:  # (median, p95), one sort each
-            med, p95 = np.percentile(np.fromiter(values, float, len(values)), (50, 95))
-            return float(med) * 1e3, float(p95) * 1e3
+        def ms(values: deque) -> tuple[float, float]:
+            """(median, p95) [ms]: one sort, linear interpolation (np.percentile's rule)."""
+            a = sorted(values)
+            return _quantile(a, 0.5) * 1e3, _quantile(a, 0.95) * 1e3
 
         wall, feed, cpu = ms(self._wall), ms(self._feed), ms(self._cpu)
         out = {'processing_ms_median': wall[0], 'processing_ms_p95': wall[1],
@@ -107,6 +106,16 @@ class RevolutionCost:
             diag = ms(self._diag)
             out['diagnosis_ms_median'], out['diagnosis_ms_p95'] = diag
         return out
+
+
+def _quantile(ordered: list[float], q: float) -> float:
+    """Quantile ``q`` of sorted values, linear between neighbours (numpy's default)."""
+    x = q * (len(ordered) - 1)
+    i = int(x)
+    frac = x - i
+    if frac == 0.0 or i + 1 >= len(ordered):
+        return float(ordered[i])
+    return float(ordered[i] + (ordered[i + 1] - ordered[i]) * frac)
 
 
 class GcPauses:
@@ -142,8 +151,8 @@ class GcPauses:
         """
         out: dict[str, float] = {'gc_pauses': float(self.count)}
         if self._pauses:
-            ms = np.array([d for _, d in self._pauses]) * 1e3
-            out['gc_ms_max'] = float(ms.max())
-            out['gc_ms_p95'] = float(np.percentile(ms, 95))
+            ms = sorted(d * 1e3 for _, d in self._pauses)
+            out['gc_ms_max'] = ms[-1]
+            out['gc_ms_p95'] = _quantile(ms, 0.95)
             out['gc_gen2_pauses'] = float(sum(1 for g, _ in self._pauses if g == 2))
         return out

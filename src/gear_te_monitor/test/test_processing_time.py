@@ -76,3 +76,17 @@ def test_gc_pauses_are_timed() -> None:
         pauses.close()
     gc.collect()
     assert pauses.figures()['gc_pauses'] == f['gc_pauses']
+
+
+def test_figures_follow_numpys_percentile_rule() -> None:
+    import numpy as np
+
+    c = RevolutionCost()
+    rng = np.random.default_rng(3)
+    walls = rng.exponential(0.002, 150)
+    for w in walls:
+        c.batch(float(w), float(w), 1)
+    final = walls[:-1] * 1e3  # the last revolution is not final yet
+    f = c.figures()
+    assert f['processing_ms_median'] == pytest.approx(np.percentile(final, 50), rel=1e-12)
+    assert f['processing_ms_p95'] == pytest.approx(np.percentile(final, 95), rel=1e-12)
