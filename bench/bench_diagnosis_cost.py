@@ -267,6 +267,7 @@ def main() -> int:
     timer.active = False
     gc.callbacks.remove(clock._cb)
     got = dds[2]() if dds is not None else {}
+    history.close()
     tmp.cleanup()
 
     rows = [('evaluate (the pipeline)', 0)] + [(label, depth) for *_, label, depth in STAGES]
