@@ -113,7 +113,7 @@ def main() -> None:
                     total_fa += new
                     total_healthy += n_trials
                 ok = f'{exact}/{new}' if q > 0 else '-'
-                print(f'{mhz:>4g}MHz {rpm:>6g} {q:>5.2f} {n_trials:>6} {new:>4}/{n_trials:<4} '
+                print(f'{mhz:>4g}MHz {rpm:>6g} {q:>5.3f} {n_trials:>6} {new:>4}/{n_trials:<4} '
                       f'{old:>4}/{n_trials:<4} {ok:>8} {np.mean(zs):>7.2f} {np.max(zs):>7.2f} '
                       f'{th:>5.2f} {patterns:>7} {time.perf_counter() - t0:>5.1f}')
     print(f'false alarms: {total_fa} of {total_healthy} healthy trials')

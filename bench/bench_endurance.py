@@ -57,22 +57,26 @@ def timed(cmd: list) -> tuple[float, float]:
     return wall, int(kb.split()[1]) / 1024.0
 
 
-def one_seed(seed: int, minutes: float, cache: Path, tmp: Path) -> dict:
+def one_seed(seed: int, minutes: float, cache: Path, tmp: Path, reuse: bool) -> dict:
     from gear_sim.crack_growth import CrackGrowth
 
     period = 60.0 / RPM
     revs = int(round((ONSET_S + 60.0 * minutes) / period))
     truth = CrackGrowth(TOOTH, Q0, Q1, ONSET_S, revs * period - ONSET_S)
-    bag = tmp / f'grown_{seed}'
-    mb_wall, mb_rss = timed([sys.executable, '-m', 'gear_sim.make_bag', bag, '--revolutions',
+    bag = tmp / f'grown_{seed}_{minutes:g}min'
+    mb_wall = mb_rss = float('nan')
+    if not bag.exists():  # a --work directory keeps the recordings for the next run
+        mb_wall, mb_rss = timed([sys.executable, '-m', 'gear_sim.make_bag', bag, '--revolutions',
                              revs, '--crack-growth', f'{Q0}:{Q1}', '--crack-onset-s', ONSET_S,
-                             '--crack-tooth', TOOTH, '--speed-rpm', RPM, '--seed', seed])
-    out = tmp / f'out_{seed}'
-    out.mkdir()
-    dg_wall, dg_rss = timed([sys.executable, '-m', 'gear_te_monitor.diagnose', bag, '--json',
-                             out / 'd.json', '--timeline', '10', '--timeline-out',
-                             out / 't.json', '--mcap-out', out / 'o.mcap', '--curves-cache',
-                             cache, '--no-progress'])
+                                 '--crack-tooth', TOOTH, '--speed-rpm', RPM, '--seed', seed])
+    out = tmp / f'out_{seed}_{minutes:g}min'
+    out.mkdir(exist_ok=True)
+    dg_wall = dg_rss = float('nan')
+    if not (reuse and (out / 't.json').exists()):
+        dg_wall, dg_rss = timed([sys.executable, '-m', 'gear_te_monitor.diagnose', bag, '--json',
+                                 out / 'd.json', '--timeline', '10', '--timeline-out',
+                                 out / 't.json', '--mcap-out', out / 'o.mcap',
+                                 '--curves-cache', cache, '--no-progress', '--force'])
     t = json.loads((out / 't.json').read_text())
     rows = t['rows']
     pulses = revs * 3600 * (1 + 44 / 59)  # pinion + gear pulses (44/59 teeth)
@@ -110,15 +114,21 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--seeds', type=int, nargs='+', default=[0])
     ap.add_argument('--minutes', type=float, default=20.0, help='growth duration [min]')
+    ap.add_argument('--work', type=Path, default=None,
+                    help='keep the recordings and outputs in this directory and reuse the '
+                         'recordings on the next run (default: a temporary directory, removed)')
+    ap.add_argument('--reuse-timeline', action='store_true',
+                    help='with --work: analyse the timelines already there, run no diagnose')
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix='bench_endurance_') as d:
-        tmp = Path(d)
+        tmp = Path(d) if args.work is None else args.work
+        tmp.mkdir(parents=True, exist_ok=True)
         cache = tmp / 'cache'
         subprocess.run([sys.executable, '-m', 'gear_te_monitor.curves_cli', '--cache-dir',
                         cache, '--no-progress'], check=True, env=env(), capture_output=True)
         results = []
         for seed in args.seeds:
-            r = one_seed(seed, args.minutes, cache, tmp)
+            r = one_seed(seed, args.minutes, cache, tmp, args.reuse_timeline)
             results.append(r)
             print(json.dumps(r, indent=None, default=float), flush=True)
     if len(results) > 1:

@@ -30,7 +30,10 @@ How a measured value becomes a number a person can trust (model.md 7, "Inversion
    mean of the three sigmas (perfect correlation). S_r and S_alpha are families of their
    own. Families above their resolution are combined by generalised least squares with the
    pooled seed-residual correlation the curves carry, at least
-   :data:`FAMILY_CORRELATION_FLOOR` (weights kept non-negative).
+   :data:`FAMILY_CORRELATION_FLOOR` (weights kept non-negative), after a consistency test
+   (:func:`consistent_families`): a family whose depth differs from the best-resolving
+   family's by more than the 1e-3 two-sided quantile of the difference's spread is left
+   out (a flat curve just over its resolution reads a deep crack with a small spread).
 4. **Interval.** depth_ratio +- t sigma_c, t the 95 % Student quantile for the dof of the
    pooled spread (90 % two-sided), clipped to the curve's depth range; ``extra_sigma`` (a
    calibration's parameter uncertainty, depth units) is added in quadrature.
@@ -65,7 +68,7 @@ of one curve (steps 1-2): no file I/O, no ROS code.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 import json
 import math
@@ -108,6 +111,9 @@ recordings (12 seeds, 20 revolutions, q = 0.6) it is 0.49 / 0.65, and S_r / S_al
 pulling the estimate on the strength of a correlation the curves understate."""
 OUTSIDE_SIGMA = 3.0
 """Sigmas beyond the curve's end past which a value is outside the model."""
+CONSISTENCY_FALSE_REJECT = 1e-3
+"""Probability that a family which measures the same depth as the best-resolving one is
+left out of the combination by the consistency test (:func:`consistent_families`)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -267,6 +273,47 @@ def family_correlation(curves: IndicatorCurves, families: list[FamilyEstimate],
                     for i in families[a].keys for j in families[b].keys])))
             out[a, b] = out[b, a] = min(r, 0.99)
     return out
+
+
+def consistent_families(curves: IndicatorCurves, families: Sequence[FamilyEstimate],
+                        good: list[int], ref: int,
+                        directions: Mapping[str, int]) -> list[int]:
+    """The families of ``good`` whose depth agrees with the reference family's (step 3).
+
+    The combination assumes every family measures one depth with Gaussian errors of
+    spread sigma_q. Near a flat curve's resolution that fails: S_r is flat up to about
+    q = 0.6 and then steep, so a noise draw that lifts it over its detection depth reads a
+    deep crack with a small sigma_q (a true 0.37 read S_r 0.75 +- 0.04 beside CF 0.375 +-
+    0.037, and the combination said 0.49). A family is kept when its difference from the
+    reference family ``ref`` (the best-resolving one) lies within the two-sided
+    ``1 - CONSISTENCY_FALSE_REJECT`` quantile of its spread,
+    sqrt(sigma_f^2 + sigma_ref^2 - 2 r sigma_f sigma_ref) with r from
+    :func:`family_correlation`; one that agrees is thus dropped with probability 1e-3.
+
+    Args:
+        curves: The curves (their residual correlation).
+        families: Every family's estimate.
+        good: Indices of the families with an estimate and a finite spread.
+        ref: Index of the reference family (in ``good``).
+        directions: Slope sign per indicator key.
+
+    Returns:
+        The indices kept, in ``good``'s order (``ref`` always among them).
+    """
+    from scipy.stats import norm
+
+    z = float(norm.ppf(1.0 - CONSISTENCY_FALSE_REJECT / 2.0))
+    a = families[ref]
+    kept = []
+    for i in good:
+        b = families[i]
+        if i != ref:
+            r = float(family_correlation(curves, [a, b], directions)[0, 1])
+            var = a.sigma_q ** 2 + b.sigma_q ** 2 - 2.0 * r * a.sigma_q * b.sigma_q
+            if abs(b.q - a.q) > z * math.sqrt(max(var, 0.0)):
+                continue
+        kept.append(i)
+    return kept
 
 
 def gls_combine(q: ArrayLike, sigma: ArrayLike, corr: ArrayLike) -> tuple[float, float, NDArray]:
@@ -434,6 +481,8 @@ def estimate_depth(curves: IndicatorCurves, measured: Mapping[str, float], *,
     if not good:
         return result(ref.q, nan, nan, nan, resolution, "estimate")
     directions = {k: fits[k].direction for k in INDICATOR_KEYS}
+    if fams.index(ref) in good:
+        good = consistent_families(curves, fams, good, fams.index(ref), directions)
     corr = family_correlation(curves, [fams[i] for i in good], directions)
     q_c, sigma_c, w = gls_combine([fams[i].q for i in good], [fams[i].sigma_q for i in good],
                                   corr)

@@ -11,10 +11,12 @@ import math
 
 import numpy as np
 import pytest
+from scipy.stats import norm
 from scipy.stats import t as student_t
 
 from gear_te_monitor.curves import DEFAULT_DEPTHS
 from gear_te_monitor.estimator import (
+    CONSISTENCY_FALSE_REJECT,
     FAMILY_CORRELATION_FLOOR,
     IndicatorCurves,
     estimate_depth,
@@ -170,7 +172,7 @@ def test_second_family_combined_with_its_correlation() -> None:
     corr = np.eye(len(INDICATOR_KEYS))
     curves = linear_curves(sa_slope=0.8, correlation=corr)
     measured = cf_values(0.6)
-    measured["s_alpha"] = 1.7 + 0.8 * 0.7  # S_alpha says 0.7
+    measured["s_alpha"] = 1.7 + 0.8 * 0.65  # S_alpha says 0.65 (2 sigma off: consistent)
     est = estimate_depth(curves, measured)
     s1, s2 = delta_sigma(0.02, 1.0), delta_sigma(0.02, 0.8)
     assert s2 < s1 / FAMILY_CORRELATION_FLOOR  # a positive weight
@@ -178,8 +180,32 @@ def test_second_family_combined_with_its_correlation() -> None:
     w2 = (s1**2 - rho * s1 * s2) / (s1**2 + s2**2 - 2 * rho * s1 * s2)
     var = (s1**2 * s2**2 * (1 - rho**2)) / (s1**2 + s2**2 - 2 * rho * s1 * s2)
     assert est.weights[2] == pytest.approx(w2, rel=1e-9) and est.weights[1] == 0.0
-    assert est.depth_ratio == pytest.approx(0.6 + w2 * 0.1, rel=1e-9)
+    assert est.depth_ratio == pytest.approx(0.6 + w2 * 0.05, rel=1e-9)
     assert est.sigma == pytest.approx(math.sqrt(var), rel=1e-9)
+
+
+def test_inconsistent_family_left_out() -> None:
+    """A family beyond the 1e-3 two-sided quantile of its difference from CF does not join.
+
+    Near a flat curve's resolution a noise draw reads a deep crack with a small spread (the
+    endurance case's S_r: 0.75 +- 0.04 beside CF's 0.375); the GLS would move the depth by
+    a third of that. The threshold is z(1 - 5e-4) of the difference's spread at the
+    correlation floor, so 3.2 spreads stay in and 3.4 go out.
+    """
+    corr = np.eye(len(INDICATOR_KEYS))
+    curves = linear_curves(sa_slope=0.8, correlation=corr)
+    s1, s2 = delta_sigma(0.02, 1.0), delta_sigma(0.02, 0.8)
+    rho = FAMILY_CORRELATION_FLOOR
+    s_diff = math.sqrt(s1**2 + s2**2 - 2 * rho * s1 * s2)
+    z = norm.ppf(1 - CONSISTENCY_FALSE_REJECT / 2)
+    for k, joins in ((0.97, True), (1.03, False)):
+        measured = cf_values(0.6)
+        measured["s_alpha"] = 1.7 + 0.8 * (0.6 + k * z * s_diff)
+        est = estimate_depth(curves, measured)
+        assert (est.weights[2] > 0) == joins, k
+        if not joins:
+            assert est.depth_ratio == pytest.approx(0.6, rel=1e-9)
+            assert est.sigma == pytest.approx(s1, rel=1e-9)
 
 
 def test_gls_drops_negative_weights() -> None:
