@@ -8,12 +8,17 @@ into a temporary cache first, not timed). Printed per seed:
 
 * wall time and peak RSS of make_bag and of diagnose, pulses/s of the whole offline path;
 * the onset (k of n persistence, gear_te_monitor.onset) against the time the true depth first
-  reaches the README's detection limit (0.2: the long-average detection finds q 0.2 at
-  1000 rpm in 40 of 40 seeds, README "Crack or not"): target within 60 s, on tooth 15;
-* the depth trend against the truth (at each window's middle) wherever the truth is above
-  the depth's own limit (0.32: below it the curves give "depth below", README "What the
-  depth number means"): bias, spread, largest error, rows without a depth (target: within
-  0.07), and rows on another tooth;
+  reaches the README's detection limit, q = 0.1 at 1000 rpm (the depth the 60-revolution
+  detection finds in 90 % of windows: 67/80 at 0.100, 78/80 at 0.105, 29/80 at 0.090;
+  ``bench_detection.py --speeds 1000 --clocks 80 --depths 0.085 0.09 0.095 0.1 0.105 0.11
+  0.115 --seeds 80``): target within 60 s, on tooth 15;
+* from the detection limit up: the rows on another tooth or not CRACK, and the rows whose
+  reported depth (a number, or "depth below R" = [0, R]) misses the truth by more than 0.07;
+* the depth numbers against the truth (at each window's middle) wherever the truth is above
+  the depth curves' own limits (0.32, where the curves start to rise out of their noise,
+  and 0.39, the resolution: README "What the depth number means"): bias, spread, largest
+  error, the share within 0.07 (target: all), the share of 90 % intervals holding the truth
+  (stated: 90 %), rows without a number;
 * the growth rate (gear_te_monitor.growth_rate) against the truth 2.7 / h (target 15 %).
 
 Usage: ``source scripts/env.sh && python bench/bench_endurance.py [--seeds 0 1 2]
@@ -34,8 +39,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 SRC = [str(p.parent) for p in sorted((REPO / 'src').glob('*/setup.py'))]
 sys.path[:0] = SRC
-DETECTION_LIMIT = 0.2    # README: the long-average detection finds q = 0.2 (40/40 seeds)
-DEPTH_LIMIT = 0.32       # README: a depth number from about q = 0.32 (below: "depth below")
+DETECTION_LIMIT = 0.1    # README: the 60-revolution detection finds q >= 0.1 in 90 % of windows
+DEPTH_LIMITS = (0.32, 0.39)  # README: the curves rise from about 0.32, resolution 0.39
 ONSET_S, TOOTH, Q0, Q1, RPM = 60.0, 15, 0.0, 0.9, 1000.0
 
 
@@ -83,9 +88,27 @@ def one_seed(seed: int, minutes: float, cache: Path, tmp: Path, reuse: bool) -> 
     t_lim = truth.first_time_at(DETECTION_LIMIT)
     onset = t['onset']
     half = 0.5 * 10 * period  # the window's middle lies half a window before its end
-    above = [r for r in rows if truth.depth_at(r['time_s'] - half) >= DEPTH_LIMIT]
-    err = np.array([np.nan if r['depth_ratio'] is None else
-                    r['depth_ratio'] - truth.depth_at(r['time_s'] - half) for r in above])
+    true = [truth.depth_at(r['time_s'] - half) for r in rows]
+    detectable = [(r, q) for r, q in zip(rows, true, strict=True) if q >= DETECTION_LIMIT]
+
+    def misses(r: dict, q: float) -> bool:
+        if r['depth_ratio'] is not None:
+            return abs(r['depth_ratio'] - q) > 0.07
+        return not (r['depth_high'] is not None and q <= r['depth_high'] + 0.07)
+
+    depth = {}
+    for lim in DEPTH_LIMITS:
+        above = [(r, q) for r, q in zip(rows, true, strict=True) if q >= lim]
+        err = np.array([np.nan if r['depth_ratio'] is None else r['depth_ratio'] - q
+                        for r, q in above])
+        inside = [r['depth_low'] <= q <= r['depth_high'] for r, q in above
+                  if r['depth_ratio'] is not None]
+        depth[f'q>={lim}'] = {
+            'rows': len(above), 'no_depth': int(np.isnan(err).sum()),
+            'bias': float(np.nanmean(err)), 'spread': float(np.nanstd(err)),
+            'max_abs_err': float(np.nanmax(np.abs(err))),
+            'frac_within_0.07': float(np.mean(np.abs(err) <= 0.07)),
+            'interval_coverage': float(np.mean(inside))}
     g = t['growth_rate']
     res = {
         'seed': seed, 'revolutions': revs, 'rows': len(rows),
@@ -96,11 +119,11 @@ def one_seed(seed: int, minutes: float, cache: Path, tmp: Path, reuse: bool) -> 
         'limit_reached_s': t_lim,
         'onset_minus_limit_s': (onset['time_s'] - t_lim) if onset else None,
         'onset_true_depth': truth.depth_at(onset['time_s']) if onset else None,
-        'above_rows': len(above), 'above_no_depth': int(np.isnan(err).sum()),
-        'above_other_tooth': sum(1 for r in above if r['tooth_id'] != TOOTH),
-        'bias': float(np.nanmean(err)), 'spread': float(np.nanstd(err)),
-        'max_abs_err': float(np.nanmax(np.abs(err))),
-        'frac_within_0.07': float(np.mean(np.abs(err) <= 0.07)),
+        'detectable_rows': len(detectable),
+        'detectable_not_crack_on_tooth': sum(1 for r, _ in detectable
+                                             if r['state'] != 'crack' or r['tooth_id'] != TOOTH),
+        'detectable_misses_0.07': sum(1 for r, q in detectable if misses(r, q)),
+        'depth': depth,
         'rate_per_hour': g['per_hour'] if g else None,
         'rate_interval': [g['low'], g['high']] if g else None,
         'rate_truth': truth.rate_per_hour,
@@ -132,9 +155,14 @@ def main() -> None:
             results.append(r)
             print(json.dumps(r, indent=None, default=float), flush=True)
     if len(results) > 1:
-        for key in ('onset_minus_limit_s', 'bias', 'spread', 'max_abs_err', 'rate_rel_err',
-                    'diagnose_s', 'diagnose_rss_mb'):
-            v = np.array([r[key] for r in results if r[key] is not None], dtype=float)
+        for key in ('onset_minus_limit_s', 'q>=0.32.max_abs_err', 'q>=0.32.frac_within_0.07',
+                    'q>=0.32.interval_coverage', 'q>=0.39.max_abs_err',
+                    'q>=0.39.frac_within_0.07', 'rate_rel_err', 'diagnose_s', 'diagnose_rss_mb'):
+            if key.startswith('q>='):
+                lim, _, name = key.rpartition('.')
+                v = np.array([r['depth'][lim][name] for r in results], dtype=float)
+            else:
+                v = np.array([r[key] for r in results if r[key] is not None], dtype=float)
             print(f'{key}: mean {v.mean():.4g}, sd {v.std(ddof=1):.3g}, '
                   f'min {v.min():.4g}, max {v.max():.4g} over {v.size} seeds')
 
