@@ -159,7 +159,7 @@ def main() -> None:
                     'q>=0.32.interval_coverage', 'q>=0.39.max_abs_err',
                     'q>=0.39.frac_within_0.07', 'rate_rel_err', 'diagnose_s', 'diagnose_rss_mb'):
             if key.startswith('q>='):
-                lim, _, name = key.rpartition('.')
+                lim, name = key[:7], key[8:]  # 'q>=0.32.name'
                 v = np.array([r['depth'][lim][name] for r in results], dtype=float)
             else:
                 v = np.array([r[key] for r in results if r[key] is not None], dtype=float)
