@@ -3,11 +3,34 @@
 Over the last part of the record (default the last half of the span between the first
 crack diagnosis with a depth estimate and the last one), the depth estimates d_i at times
 t_i of the crack diagnoses on the onset's tooth are fitted by least squares,
-d = a + b t. The growth rate is b [depth ratio per hour] and its 90 % interval
-b +- t_{0.95, m-2} s_b, with s_b the slope's standard error from the fit's residuals (the
-windows are disjoint, so their noise is taken as independent). Diagnoses below the curves'
+d = a + b t. The growth rate is b [depth ratio per hour]. Diagnoses below the curves'
 resolution (no depth) or beyond them are left out; fewer than ``min_points`` estimates give
 no rate.
+
+Its 90 % interval is b +- t_{0.95, m-2} s_b with two parts in s_b (model.md 7.1):
+
+* **Window noise**, by the Newey-West (Bartlett kernel) estimator of the slope's variance
+  with the usual bandwidth L = floor(4 (m/100)^(2/9)) (6 lags for 800 windows). Successive
+  windows share no revolution, but their noise is not independent: the gear encoder's and
+  the counter's patterns repeat with the 44/59 hunting period (59 pinion revolutions,
+  about 6 windows of 10), and the residuals correlate by 0.05-0.15 over those lags.
+* **The curves' error**, which every window at one depth shares and no number of windows
+  averages away. Each depth of the curves is the mean of ``n_seeds`` noise seeds, so its
+  error in depth units has the spread sigma(q) / sqrt(n_seeds), sigma(q) one window's depth
+  spread, independent from one grid depth to the next (each depth draws its own seeds);
+  the fit then smooths the grid by the local quadratic over +-SMOOTH_WINDOW depths
+  (:func:`gear_te_monitor.monotone.local_quadratic`), so neighbouring depths share it, and
+  a window at depth q sees the smoothed error interpolated between grid depths. The slope
+  is linear in these errors, so its variance is sum_j v_j^2 sigma_j^2 / n_seeds, with v
+  the slope's weights on the grid depths' errors (:func:`curves_slope_variance`);
+  sigma_j is the windows' spread interpolated at grid depth j and each window's spread
+  comes from its 90 % interval, (high - low) / (2 z_0.95) (the estimator's Student factor
+  for the curves' pooled dof is within 2 % of z). The isotonic pooling after the smoother
+  is left out (it only pools where the curve is flat against its noise).
+
+On the 20-minute acceptance case the window noise is about 0.6 % of the rate and the
+curves' part about 2 %, and the rate of three recordings (same curves) lay +0.1 to +1.4 %
+off the truth: the old interval (independent residuals only, +-0.9 %) missed it on one.
 """
 from __future__ import annotations
 
@@ -18,11 +41,17 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from gear_te_monitor.curves_build import DEFAULT_DEPTHS, DEFAULT_SEEDS
+
 if TYPE_CHECKING:
     from gear_te_monitor.timeline import TimelineRow
 
 DEFAULT_FRACTION = 0.5
 MIN_POINTS = 5
+CURVE_SEEDS = len(DEFAULT_SEEDS)
+"""Noise seeds behind the default curves' means."""
+Z95 = 1.6448536269514722
+"""z_0.95: a row's 90 % depth interval is +- Z95 sigma (normal quantile)."""
 
 
 @dataclass(frozen=True)
@@ -36,6 +65,9 @@ class GrowthRate:
         points: Estimates fitted.
         start_s: First fitted time [s].
         end_s: Last fitted time [s].
+        noise_sigma: The slope's standard error from the window noise [1/h].
+        curves_sigma: Its standard error from the curves' shared error [1/h] (0 without
+            the rows' spreads).
     """
 
     per_hour: float
@@ -44,28 +76,74 @@ class GrowthRate:
     points: int
     start_s: float
     end_s: float
+    noise_sigma: float = math.nan
+    curves_sigma: float = 0.0
 
     def to_json_dict(self) -> dict:
         """The contract's ``growth_rate`` object (per_hour, low, high) plus the fit's span."""
         return {'per_hour': self.per_hour, 'low': self.low, 'high': self.high,
-                'points': self.points, 'span_s': [self.start_s, self.end_s]}
+                'points': self.points, 'span_s': [self.start_s, self.end_s],
+                'noise_sigma': self.noise_sigma, 'curves_sigma': self.curves_sigma}
+
+
+def row_sigma(depth_low: float, depth_high: float) -> float:
+    """A window's depth spread from its 90 % interval, (high - low) / (2 z_0.95) [-]."""
+    return (depth_high - depth_low) / (2.0 * Z95)
+
+
+def newey_west_lags(m: int) -> int:
+    """The Newey-West bandwidth floor(4 (m/100)^(2/9)) for ``m`` points (at least 1)."""
+    return max(1, int(4.0 * (m / 100.0) ** (2.0 / 9.0)))
+
+
+def curves_slope_variance(weights: np.ndarray, depth: np.ndarray, sigmas: np.ndarray,
+                          fine: np.ndarray, curve_seeds: int) -> float:
+    """Variance of a slope sum_i w_i d_i from the curves' shared error (module docstring).
+
+    Args:
+        weights: The slope's weight w_i on each point's depth [1/s].
+        depth: Each point's depth on the fitted line [-] (where it reads the curves).
+        sigmas: Each point's depth spread [-] (NaN where unknown).
+        fine: Where ``sigmas`` is finite.
+        curve_seeds: Noise seeds behind each grid depth's curve mean.
+
+    Returns:
+        The slope's variance [1/s^2].
+    """
+    from gear_te_monitor.monotone import SMOOTH_WINDOW, local_quadratic
+
+    grid = DEFAULT_DEPTHS
+    q = np.clip(depth, grid[0], grid[-1])
+    k = np.clip(np.searchsorted(grid, q, side='right') - 1, 0, grid.size - 2)
+    frac = (q - grid[k]) / (grid[k + 1] - grid[k])
+    on_grid = np.zeros(grid.size)  # the slope's weights on the smoothed grid values
+    np.add.at(on_grid, k, weights * (1.0 - frac))
+    np.add.at(on_grid, k + 1, weights * frac)
+    v = on_grid @ local_quadratic(grid, SMOOTH_WINDOW)  # ... and on the raw grid means
+    order = np.argsort(q[fine])
+    s_grid = np.interp(grid, q[fine][order], sigmas[fine][order])
+    return float(np.sum(v ** 2 * s_grid ** 2)) / curve_seeds
 
 
 def fit_growth_rate(times_s: np.ndarray, depths: np.ndarray,
-                    min_points: int = MIN_POINTS) -> GrowthRate | None:
+                    min_points: int = MIN_POINTS, sigmas: np.ndarray | None = None,
+                    curve_seeds: int = CURVE_SEEDS) -> GrowthRate | None:
     """Least-squares slope of depth over time with its 90 % interval; None if too few points.
 
     Args:
         times_s: Times [s].
         depths: Depth ratios at those times (non-finite values are left out).
         min_points: Fewest finite points to fit (>= 3).
+        sigmas: Each depth's spread (:func:`row_sigma`); None leaves the curves' part out.
+        curve_seeds: Noise seeds behind the curve means (``IndicatorCurves.n_seeds``).
     """
     from scipy.stats import t as student_t
 
     t = np.asarray(times_s, dtype=float)
     d = np.asarray(depths, dtype=float)
+    sg = np.full(t.shape, np.nan) if sigmas is None else np.asarray(sigmas, dtype=float)
     ok = np.isfinite(t) & np.isfinite(d)
-    t, d = t[ok], d[ok]
+    t, d, sg = t[ok], d[ok], sg[ok]
     m = t.size
     if m < max(min_points, 3) or float(np.ptp(t)) <= 0.0:
         return None
@@ -73,15 +151,27 @@ def fit_growth_rate(times_s: np.ndarray, depths: np.ndarray,
     sxx = float(tc @ tc)
     b = float(tc @ (d - d.mean())) / sxx
     resid = d - d.mean() - b * tc
-    s_b = math.sqrt(float(resid @ resid) / (m - 2) / sxx)
+    u = tc * resid  # Newey-West: var b = sum_l w_l sum_i u_i u_(i+l) / sxx^2
+    s_u = float(u @ u)
+    lags = newey_west_lags(m)
+    for lag in range(1, min(lags, m - 1) + 1):
+        s_u += 2.0 * (1.0 - lag / (lags + 1.0)) * float(u[:-lag] @ u[lag:])
+    var_noise = max(s_u, 0.0) * m / (m - 2) / sxx ** 2
+    fine = np.isfinite(sg)
+    var_curves = 0.0
+    if curve_seeds > 0 and fine.sum() >= 2:
+        var_curves = curves_slope_variance(tc / sxx, d.mean() + b * tc, sg, fine, curve_seeds)
+    s_b = math.sqrt(var_noise + var_curves)
     half = float(student_t.ppf(0.95, m - 2)) * s_b
     return GrowthRate(3600.0 * b, 3600.0 * (b - half), 3600.0 * (b + half), m,
-                      float(t[0]), float(t[-1]))
+                      float(t[0]), float(t[-1]), 3600.0 * math.sqrt(var_noise),
+                      3600.0 * math.sqrt(var_curves))
 
 
 def timeline_growth_rate(rows: Sequence[TimelineRow], tooth_id: int,
                          fraction: float = DEFAULT_FRACTION,
-                         min_points: int = MIN_POINTS) -> GrowthRate | None:
+                         min_points: int = MIN_POINTS,
+                         curve_seeds: int = CURVE_SEEDS) -> GrowthRate | None:
     """The growth rate over the last ``fraction`` of the record's depth estimates.
 
     Args:
@@ -89,17 +179,21 @@ def timeline_growth_rate(rows: Sequence[TimelineRow], tooth_id: int,
         tooth_id: The cracked tooth (the onset's): other teeth's diagnoses are left out.
         fraction: Part of the span with depth estimates that is fitted, (0, 1].
         min_points: Fewest estimates to fit.
+        curve_seeds: Noise seeds behind the curve means.
     """
     if not 0.0 < fraction <= 1.0:
         raise ValueError(f'fraction {fraction!r} must be in (0, 1]')
-    pts = [(r.time_s, r.depth_ratio) for r in rows
+    pts = [(r.time_s, r.depth_ratio, row_sigma(r.depth_low, r.depth_high)) for r in rows
            if r.state == 'crack' and r.tooth_id == tooth_id and math.isfinite(r.depth_ratio)]
-    return points_growth_rate([p[0] for p in pts], [p[1] for p in pts], fraction, min_points)
+    return points_growth_rate([p[0] for p in pts], [p[1] for p in pts], fraction, min_points,
+                              [p[2] for p in pts], curve_seeds)
 
 
 def points_growth_rate(times_s: Sequence[float], depths: Sequence[float],
                        fraction: float = DEFAULT_FRACTION,
-                       min_points: int = MIN_POINTS) -> GrowthRate | None:
+                       min_points: int = MIN_POINTS,
+                       sigmas: Sequence[float] | None = None,
+                       curve_seeds: int = CURVE_SEEDS) -> GrowthRate | None:
     """:func:`timeline_growth_rate` of the onset tooth's finite crack depths, oldest first.
 
     The live monitor (:class:`gear_te_monitor.history.LiveTrend`) keeps these points
@@ -110,6 +204,8 @@ def points_growth_rate(times_s: Sequence[float], depths: Sequence[float],
         depths: Their depth ratios (finite).
         fraction: Part of the span with depth estimates that is fitted, (0, 1].
         min_points: Fewest estimates to fit.
+        sigmas: Their spreads (:func:`row_sigma`); None leaves the curves' part out.
+        curve_seeds: Noise seeds behind the curve means.
     """
     if not 0.0 < fraction <= 1.0:
         raise ValueError(f'fraction {fraction!r} must be in (0, 1]')
@@ -119,4 +215,5 @@ def points_growth_rate(times_s: Sequence[float], depths: Sequence[float],
     d = np.asarray(depths, dtype=float)
     start = t[-1] - fraction * (t[-1] - t[0])
     sel = t >= start
-    return fit_growth_rate(t[sel], d[sel], min_points)
+    sg = None if sigmas is None else np.asarray(sigmas, dtype=float)[sel]
+    return fit_growth_rate(t[sel], d[sel], min_points, sg, curve_seeds)

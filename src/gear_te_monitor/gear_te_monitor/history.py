@@ -37,6 +37,7 @@ from gear_te_monitor.growth_rate import (
     MIN_POINTS,
     GrowthRate,
     points_growth_rate,
+    row_sigma,
 )
 from gear_te_monitor.onset import DEFAULT_K, DEFAULT_N, Onset, OnsetTracker, onset_time
 from gear_te_monitor.timeline import TimelineRow
@@ -266,7 +267,7 @@ class LiveTrend:
         self.tracker = OnsetTracker(k, n)
         self.fraction, self.min_points = fraction, min_points
         self._recent: list[TimelineRow] = []
-        self._points: dict[int, tuple[list[float], list[float]]] = {}
+        self._points: dict[int, tuple[list[float], list[float], list[float]]] = {}
         self.rows = 0
         self.last_time_s = -math.inf
         self.growth: GrowthRate | None = None
@@ -287,13 +288,14 @@ class LiveTrend:
             del self._recent[:-(self.tracker.n + 1)]
             self.tracker.update(self._recent)
         if row.state == 'crack' and math.isfinite(row.depth_ratio):
-            t, d = self._points.setdefault(row.tooth_id, ([], []))
+            t, d, sg = self._points.setdefault(row.tooth_id, ([], [], []))
             t.append(row.time_s)
             d.append(row.depth_ratio)
+            sg.append(row_sigma(row.depth_low, row.depth_high))
         onset = self.tracker.onset
         if onset is not None:
-            t, d = self._points.get(onset.tooth_id, ([], []))
-            self.growth = points_growth_rate(t, d, self.fraction, self.min_points)
+            t, d, sg = self._points.get(onset.tooth_id, ([], [], []))
+            self.growth = points_growth_rate(t, d, self.fraction, self.min_points, sg)
         return True
 
     @property

@@ -1,0 +1,73 @@
+"""The growth-rate interval: correlated window noise and the curves' shared error."""
+import math
+
+import numpy as np
+import pytest
+
+from gear_te_monitor.curves_build import DEFAULT_DEPTHS
+from gear_te_monitor.growth_rate import (
+    CURVE_SEEDS,
+    Z95,
+    fit_growth_rate,
+    newey_west_lags,
+    row_sigma,
+)
+from gear_te_monitor.monotone import SMOOTH_WINDOW, local_quadratic
+
+RATE_H = 2.7  # the acceptance case's rate [1/h]
+T = np.arange(0.0, 480.0, 0.6)  # the last half of its windows: 10 revolutions at 1000 rpm
+Q = 0.45 + RATE_H / 3600.0 * T  # true depth over the fitted span
+SIGMA = 0.03 - 0.02 * (Q - 0.45) / 0.45  # one window's depth spread, 0.03 -> 0.01
+
+
+def covered(rates: list) -> int:
+    return sum(g.low <= RATE_H <= g.high for g in rates)
+
+
+def test_interval_holds_the_truth_under_correlated_window_noise():
+    """AR(1) residuals (phi 0.5): independent-residual intervals would cover about 60 %."""
+    rng = np.random.default_rng(7)
+    fits = []
+    for _ in range(200):
+        w = rng.normal(0.0, 0.02, T.size)
+        e = np.zeros(T.size)
+        for i in range(T.size):
+            e[i] = (0.5 * e[i - 1] if i else 0.0) + w[i]
+        fits.append(fit_growth_rate(T, Q + e))
+    assert newey_west_lags(T.size) == 6
+    assert covered(fits) >= 160  # about 86 % expected with 6 lags; binomial sd 2.5 %
+
+
+def test_interval_holds_the_curves_shared_error():
+    """Every trial draws its own curves: grid means of 10 seeds, smoothed as the fit does.
+
+    The error is the same for every window at one depth, so only the curves' part of the
+    interval covers it (without it: about 40 %).
+    """
+    rng = np.random.default_rng(8)
+    smoother = local_quadratic(DEFAULT_DEPTHS, SMOOTH_WINDOW)
+    s_grid = np.interp(DEFAULT_DEPTHS, Q, SIGMA)
+    with_curves, noise_only = [], []
+    for _ in range(200):
+        grid_err = smoother @ (rng.normal(size=DEFAULT_DEPTHS.size) * s_grid
+                               / math.sqrt(CURVE_SEEDS))
+        d = Q + np.interp(Q, DEFAULT_DEPTHS, grid_err) + rng.normal(0.0, 1.0, T.size) * SIGMA
+        with_curves.append(fit_growth_rate(T, d, sigmas=SIGMA))
+        noise_only.append(fit_growth_rate(T, d))
+    assert 170 <= covered(with_curves) <= 195  # 90 % expected
+    assert covered(noise_only) < 120
+    g = with_curves[0]
+    assert g.curves_sigma > 2 * g.noise_sigma  # the curves' part dominates here
+    half = g.high - g.per_hour
+    assert half == pytest.approx(g.per_hour - g.low, rel=1e-12)
+    assert half > 1.6 * math.hypot(g.noise_sigma, g.curves_sigma)
+
+
+def test_row_sigma_is_the_interval_over_two_z95():
+    assert row_sigma(0.5, 0.5 + 2 * Z95 * 0.03) == pytest.approx(0.03, rel=1e-12)
+
+
+def test_json_carries_both_parts():
+    d = fit_growth_rate(T, Q, sigmas=SIGMA).to_json_dict()
+    assert {'per_hour', 'low', 'high', 'noise_sigma', 'curves_sigma'} <= set(d)
+    assert d['curves_sigma'] > 0 and d['low'] < RATE_H < d['high']
