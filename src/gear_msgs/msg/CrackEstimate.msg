@@ -44,3 +44,5 @@ uint8 calibration          # CALIBRATION_*: the rig model behind the curves
 float64 power_w            # operating point of the curves: load [W] (speed: pinion_speed_rpm)
 float64 onset_time         # rig time of the confirmed crack onset [s], NaN when none
 float64 growth_rate_per_hour  # depth ratio per hour, NaN when unknown
+float64 growth_rate_low    # its 90 % interval [1/h] (window noise and the curves' error),
+float64 growth_rate_high   # NaN when unknown

@@ -67,6 +67,8 @@ class CrackEstimate:
     power_w: float = NAN
     onset_time: float = NAN
     growth_rate_per_hour: float = NAN
+    growth_rate_low: float = NAN
+    growth_rate_high: float = NAN
     stamp_s: float = 0.0
 
     @property

@@ -31,6 +31,7 @@ CRACKED = CrackEstimate(state=CRACK, tooth_id=15, zone_start_deg=122.6, zone_end
                         depth_flag_clearance_factor=0, depth_flag_s_r=2, depth_flag_s_alpha=3,
                         runner_up_tooth=14, tooth_confidence=0.9, calibration=1,
                         power_w=31000.0, onset_time=3600.5, growth_rate_per_hour=0.012,
+                        growth_rate_low=0.010, growth_rate_high=0.014,
                         stamp_s=3.0)
 
 

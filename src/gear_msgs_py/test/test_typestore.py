@@ -98,7 +98,8 @@ def test_types_come_from_the_msg_files():
     fields = [f for f, _ in store.fielddefs[CRACK_ESTIMATE][1]]
     # Append-only (contract): the first release's fields first, in order, then the added ones.
     assert fields[:3] == ['header', 'state', 'tooth_id']
-    assert fields.index('pinion_speed_rpm') == 17 and fields[-1] == 'growth_rate_per_hour'
+    assert fields.index('pinion_speed_rpm') == 17 and fields[-3:] == [
+        'growth_rate_per_hour', 'growth_rate_low', 'growth_rate_high']
     consts = dict((c[0], c[2]) for c in store.fielddefs[CRACK_ESTIMATE][0])
     assert {k: consts[k] for k in ('COLLECTING', 'HEALTHY', 'CRACK', 'FAULT')} == {
         'COLLECTING': 0, 'HEALTHY': 1, 'CRACK': 2, 'FAULT': 3}

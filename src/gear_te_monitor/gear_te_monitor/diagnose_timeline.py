@@ -177,6 +177,8 @@ def run_endurance(args: argparse.Namespace, bag: Path, rec: Recording, rig: Rig,
                     rate = (timeline_growth_rate(runner.rows, so_far.tooth_id)
                             if so_far is not None else None)
                     est.growth_rate_per_hour = rate.per_hour if rate is not None else math.nan
+                    est.growth_rate_low = rate.low if rate is not None else math.nan
+                    est.growth_rate_high = rate.high if rate is not None else math.nan
                     mcap.add(runner.last, rows[-1].time_s, runner.pipeline.counters())
                 bar.update(1)
         tl = runner.result()

@@ -363,6 +363,9 @@ class HistoryRecorder:
             self.record(row)
         a.estimate.onset_time = onset_time(self.trend.onset)
         a.estimate.growth_rate_per_hour = self.trend.growth_per_hour
+        g = self.trend.growth
+        a.estimate.growth_rate_low = math.nan if g is None else g.low
+        a.estimate.growth_rate_high = math.nan if g is None else g.high
 
     def record(self, row: TimelineRow) -> bool:
         """Add one diagnosis to the trend and the file; False if not later than the last.

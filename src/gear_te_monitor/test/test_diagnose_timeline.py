@@ -80,8 +80,12 @@ def test_mcap_out_decodes_with_anyreader_and_the_mcap_ros2_decoder(run):
     d = json.loads((out / 'd.json').read_text())
     assert last.onset_time == pytest.approx(d['onset']['time_s'], abs=1e-6)
     assert last.growth_rate_per_hour == pytest.approx(d['growth_rate']['per_hour'], rel=1e-9)
+    assert last.growth_rate_low == pytest.approx(d['growth_rate']['low'], rel=1e-9)
+    assert last.growth_rate_high == pytest.approx(d['growth_rate']['high'], rel=1e-9)
+    assert last.growth_rate_low < last.growth_rate_per_hour < last.growth_rate_high
     first = seen['/gear/crack'][0][1]
     assert math.isnan(first.onset_time) and math.isnan(first.growth_rate_per_hour)
+    assert math.isnan(first.growth_rate_low) and math.isnan(first.growth_rate_high)
     status = seen['/gear/diagnosis'][-1][1].status[0]
     assert status.hardware_id and any(kv.key == 'depth_ratio' for kv in status.values)
     assert len(seen['/gear/tsa'][-1][1].values) == 3600

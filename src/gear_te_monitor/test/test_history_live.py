@@ -45,6 +45,7 @@ def both(curves_cache, tmp_path_factory):
         if live.update_due:
             a = live.evaluate(0.0, final=False)
             rec.record_analysis(a, live)
+            rec.last_estimate = a.estimate
     return g, offline.result(), rec
 
 
@@ -68,5 +69,9 @@ def test_live_onset_and_growth_rate_agree_with_the_offline_timeline(both):
     assert abs(g_live.per_hour - truth) < 0.15 * truth, (g_live, truth)
     # The estimate the monitor publishes carries them.
     assert not math.isnan(rec.trend.growth_per_hour)
+    est = rec.last_estimate
+    assert (est.growth_rate_low, est.growth_rate_per_hour, est.growth_rate_high) == (
+        g_live.low, g_live.per_hour, g_live.high)
+    assert g_live.low < truth < g_live.high
     print(f'onset live {live.time_s:.2f} s offline {off.time_s:.2f} s; growth live '
           f'{g_live.per_hour:.3f}/h offline {g_off.per_hour:.3f}/h truth {truth:.3f}/h')
