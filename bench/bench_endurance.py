@@ -19,7 +19,9 @@ into a temporary cache first, not timed). Printed per seed:
   and 0.39, the resolution: README "What the depth number means"): bias, spread, largest
   error, the share within 0.07 (target: all), the share of 90 % intervals holding the truth
   (stated: 90 %), rows without a number;
-* the growth rate (gear_te_monitor.growth_rate) against the truth 2.7 / h (target 15 %).
+* the growth rate (gear_te_monitor.growth_rate) against the truth 2.7 / h (target 15 %),
+  whether its 90 % interval holds the truth, and the interval's two parts (window noise,
+  the curves' error; their coverage with the curves drawn anew: bench_growth_coverage.py).
 
 Usage: ``source scripts/env.sh && python bench/bench_endurance.py [--seeds 0 1 2]
 [--minutes 20]`` (about 3 minutes per seed on the 2-core machine).
@@ -128,6 +130,11 @@ def one_seed(seed: int, minutes: float, cache: Path, tmp: Path, reuse: bool) -> 
         'rate_interval': [g['low'], g['high']] if g else None,
         'rate_truth': truth.rate_per_hour,
         'rate_rel_err': (g['per_hour'] / truth.rate_per_hour - 1.0) if g else None,
+        'rate_inside': (g['low'] <= truth.rate_per_hour <= g['high']) if g else None,
+        'rate_sigma_noise_rel': (g.get('noise_sigma', float('nan')) / truth.rate_per_hour
+                                 if g else None),
+        'rate_sigma_curves_rel': (g.get('curves_sigma', float('nan')) / truth.rate_per_hour
+                                  if g else None),
         'mcap_bytes': (out / 'o.mcap').stat().st_size,
     }
     return res
