@@ -34,11 +34,12 @@ ONSET_S, TOOTH, Q0, Q1, RPM, MINUTES = 60.0, 15, 0.0, 0.9, 1000.0, 20.0
 
 def main() -> None:
     """Make or reuse the recording, run both paths, print the comparison."""
+    from diagnostic_msgs.msg import DiagnosticArray
     from gear_msgs.msg import CrackEstimate
     import rclpy
 
     from gear_msgs_py.estimate import crack_estimate_from_msg
-    from gear_msgs_py.topics import CRACK_QOS, CRACK_TOPIC
+    from gear_msgs_py.topics import CRACK_QOS, CRACK_TOPIC, DIAGNOSIS_QOS, DIAGNOSIS_TOPIC
     from gear_sim.crack_growth import CrackGrowth
     from gear_te_monitor.growth_rate import timeline_growth_rate
     from gear_te_monitor.history import iter_rows, open_read_only
@@ -84,9 +85,14 @@ def main() -> None:
     got = []
     node.create_subscription(CrackEstimate, CRACK_TOPIC,
                              lambda m: got.append(crack_estimate_from_msg(m)), CRACK_QOS)
+    diag = []
+    node.create_subscription(DiagnosticArray, DIAGNOSIS_TOPIC, diag.append, DIAGNOSIS_QOS)
     try:
-        while not got:  # the monitor is up (it publishes COLLECTING before any data)
+        deadline = time.monotonic() + 120.0
+        while not diag:  # the monitor is up (/gear/diagnosis says so before any data)
             rclpy.spin_once(node, timeout_sec=0.1)
+            if time.monotonic() > deadline:
+                raise SystemExit('bench_endurance_live: no /gear/diagnosis from the monitor')
         t0 = time.monotonic()
         rep = subprocess.run([run, 'gear_encoder_bridge', 'replay', '--ros-args', '-p',
                               f'bag:={bag}', '-p', 'rate:=0.0'], env=env,
