@@ -11,9 +11,10 @@ Its 90 % interval is b +- t_{0.95, m-2} s_b with two parts in s_b (model.md 7.1)
 
 * **Window noise**, by the Newey-West (Bartlett kernel) estimator of the slope's variance
   with the usual bandwidth L = floor(4 (m/100)^(2/9)) (6 lags for 800 windows). Successive
-  windows share no revolution, but their noise is not independent: the gear encoder's and
-  the counter's patterns repeat with the 44/59 hunting period (59 pinion revolutions,
-  about 6 windows of 10), and the residuals correlate by 0.05-0.15 over those lags.
+  windows share no revolution, but their noise need not be independent (patterns longer
+  than a window, such as the 44/59 pair's hunting period of 59 pinion revolutions, about 6
+  windows, survive a 10-revolution TSA): on the acceptance case the residuals correlate by
+  up to about 0.1 over the first lags.
 * **The curves' error**, which every window at one depth shares and no number of windows
   averages away. Each depth of the curves is the mean of ``n_seeds`` noise seeds, so its
   error in depth units has the spread sigma(q) / sqrt(n_seeds), sigma(q) one window's depth
