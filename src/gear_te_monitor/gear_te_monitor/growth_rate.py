@@ -37,6 +37,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 import math
 from typing import TYPE_CHECKING
 
@@ -97,6 +98,14 @@ def newey_west_lags(m: int) -> int:
     return max(1, int(4.0 * (m / 100.0) ** (2.0 / 9.0)))
 
 
+@lru_cache(maxsize=1)
+def _smoother() -> np.ndarray:
+    """The curve fit's smoother on the default depth grid (computed once)."""
+    from gear_te_monitor.monotone import SMOOTH_WINDOW, local_quadratic
+
+    return local_quadratic(DEFAULT_DEPTHS, SMOOTH_WINDOW)
+
+
 def curves_slope_variance(weights: np.ndarray, depth: np.ndarray, sigmas: np.ndarray,
                           fine: np.ndarray, curve_seeds: int) -> float:
     """Variance of a slope sum_i w_i d_i from the curves' shared error (module docstring).
@@ -111,8 +120,6 @@ def curves_slope_variance(weights: np.ndarray, depth: np.ndarray, sigmas: np.nda
     Returns:
         The slope's variance [1/s^2].
     """
-    from gear_te_monitor.monotone import SMOOTH_WINDOW, local_quadratic
-
     grid = DEFAULT_DEPTHS
     q = np.clip(depth, grid[0], grid[-1])
     k = np.clip(np.searchsorted(grid, q, side='right') - 1, 0, grid.size - 2)
@@ -120,7 +127,7 @@ def curves_slope_variance(weights: np.ndarray, depth: np.ndarray, sigmas: np.nda
     on_grid = np.zeros(grid.size)  # the slope's weights on the smoothed grid values
     np.add.at(on_grid, k, weights * (1.0 - frac))
     np.add.at(on_grid, k + 1, weights * frac)
-    v = on_grid @ local_quadratic(grid, SMOOTH_WINDOW)  # ... and on the raw grid means
+    v = on_grid @ _smoother()  # ... and on the raw grid means
     order = np.argsort(q[fine])
     s_grid = np.interp(grid, q[fine][order], sigmas[fine][order])
     return float(np.sum(v ** 2 * s_grid ** 2)) / curve_seeds
