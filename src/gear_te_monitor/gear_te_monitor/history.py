@@ -39,6 +39,7 @@ from gear_te_monitor.growth_rate import (
     MIN_POINTS,
     GrowthRate,
     points_growth_rate,
+    row_sigma,
 )
 from gear_te_monitor.onset import DEFAULT_K, DEFAULT_N, Onset, OnsetTracker, onset_time
 from gear_te_monitor.timeline import TimelineRow
@@ -255,23 +256,22 @@ def iter_rows(con: sqlite3.Connection) -> Iterator[TimelineRow]:
 
 
 class _Points:
-    """(time, depth) points in two growing float arrays: each fit reads views, copies none."""
+    """(time, depth, sigma) points in growing float arrays: each fit reads views, copies none."""
 
     def __init__(self) -> None:
-        self._t = np.empty(64)
-        self._d = np.empty(64)
+        self._a = np.empty((3, 64))
         self.size = 0
 
-    def append(self, time_s: float, depth: float) -> None:
-        if self.size == self._t.size:  # doubling: amortised O(1) per point
-            self._t = np.concatenate([self._t, np.empty(self.size)])
-            self._d = np.concatenate([self._d, np.empty(self.size)])
-        self._t[self.size], self._d[self.size] = time_s, depth
+    def append(self, time_s: float, depth: float, sigma: float) -> None:
+        if self.size == self._a.shape[1]:  # doubling: amortised O(1) per point
+            self._a = np.concatenate([self._a, np.empty_like(self._a)], axis=1)
+        self._a[:, self.size] = time_s, depth, sigma
         self.size += 1
 
-    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        """Times [s] and depths so far, oldest first (views)."""
-        return self._t[:self.size], self._d[:self.size]
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Times [s], depths and their spreads so far, oldest first (views)."""
+        t, d, sg = self._a[:, :self.size]
+        return t, d, sg
 
 
 class LiveTrend:
@@ -309,12 +309,12 @@ class LiveTrend:
             del self._recent[:-(self.tracker.n + 1)]
             self.tracker.update(self._recent)
         if row.state == 'crack' and math.isfinite(row.depth_ratio):
-            self._points.setdefault(row.tooth_id, _Points()).append(row.time_s,
-                                                                    row.depth_ratio)
+            self._points.setdefault(row.tooth_id, _Points()).append(
+                row.time_s, row.depth_ratio, row_sigma(row.depth_low, row.depth_high))
         onset = self.tracker.onset
         if onset is not None:
-            t, d = self._points.get(onset.tooth_id, _Points()).arrays()
-            self.growth = points_growth_rate(t, d, self.fraction, self.min_points)
+            t, d, sg = self._points.get(onset.tooth_id, _Points()).arrays()
+            self.growth = points_growth_rate(t, d, self.fraction, self.min_points, sg)
         return True
 
     @property
@@ -382,6 +382,9 @@ class HistoryRecorder:
             self.record(row)
         a.estimate.onset_time = onset_time(self.trend.onset)
         a.estimate.growth_rate_per_hour = self.trend.growth_per_hour
+        g = self.trend.growth
+        a.estimate.growth_rate_low = math.nan if g is None else g.low
+        a.estimate.growth_rate_high = math.nan if g is None else g.high
 
     def record(self, row: TimelineRow) -> bool:
         """Add one diagnosis to the trend and the file; False if not later than the last.
