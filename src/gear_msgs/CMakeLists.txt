@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/AngleSignal.msg"
   "msg/CrackEstimate.msg"
   "msg/ConsumerProgress.msg"
+  "msg/TsaContext.msg"
   DEPENDENCIES builtin_interfaces std_msgs
 )
 

@@ -6,3 +6,4 @@ float64 angle_start_deg
 float64 angle_step_deg
 uint32 revolutions         # revolutions averaged into it (1 = a single revolution)
 float64[] values
+gear_msgs/TsaContext context  # gear/tsa only: what the diagnosis needs (status 0 elsewhere)

@@ -18,7 +18,7 @@ from gear_msgs_py.batch import EncoderBatch
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
-GEAR_MSG_TYPES = ('EncoderIntervals', 'AngleSignal', 'CrackEstimate')
+GEAR_MSG_TYPES = ('EncoderIntervals', 'TsaContext', 'AngleSignal', 'CrackEstimate')
 ENCODER_INTERVALS = 'gear_msgs/msg/EncoderIntervals'
 ENCODER_INTERVALS_V1 = 'gear_msgs/msg/EncoderIntervalsV1'
 """The first release's EncoderIntervals (no ``rig_stamp``: rig time in ``header.stamp``),
@@ -26,6 +26,7 @@ registered under this name to decode recordings made with it (:func:`first_relea
 RIG_STAMP_FIELD = 'builtin_interfaces/Time rig_stamp'
 ANGLE_SIGNAL = 'gear_msgs/msg/AngleSignal'
 CRACK_ESTIMATE = 'gear_msgs/msg/CrackEstimate'
+TSA_CONTEXT = 'gear_msgs/msg/TsaContext'
 
 
 def msg_dir() -> Path:
@@ -147,3 +148,30 @@ def deserialize_encoder_intervals(data: bytes, store: Typestore | None = None,
     return EncoderBatch(batch.encoder_id, batch.pulses_per_rev, batch.first_pulse_index,
                         batch.stamp_s, np.asarray(batch.intervals, dtype=np.float64),
                         batch.frame_id)
+
+
+def tsa_context_record(store: Typestore | None = None, snap: Any = None) -> Any:
+    """A rosbags ``TsaContext`` of a :class:`~gear_msgs_py.tsa_snapshot.TsaSnapshot`.
+
+    None gives the empty context (status 0) of an AngleSignal that is not a TSA.
+    """
+    from gear_msgs_py.tsa_snapshot import context_fields
+
+    store = store or gear_typestore()
+    return store.types[TSA_CONTEXT](**context_fields(snap))
+
+
+def deserialize_angle_signal(data: bytes, store: Typestore | None = None) -> Any:
+    """Decode CDR bytes of an ``AngleSignal`` (a ``gear/tsa`` with its context), any writer.
+
+    Fast CDR (rclpy, ``ros2 bag record``) aligns the elements of an empty float64 sequence
+    to 8 bytes, rosbags does not, so rosbags misreads a Fast CDR TSA whose TSA or
+    statistics are empty (COLLECTING, FAULT). rclpy's decoder reads both writers' bytes and
+    is used when it is importable; otherwise rosbags' (:func:`deserialize_cdr`).
+    """
+    try:
+        from gear_msgs.msg import AngleSignal
+        from rclpy.serialization import deserialize_message
+    except ImportError:
+        return deserialize_cdr(data, ANGLE_SIGNAL, store)
+    return deserialize_message(bytes(data), AngleSignal)

@@ -8,10 +8,12 @@ from gear_msgs_py.typestore import (
     ANGLE_SIGNAL,
     CRACK_ESTIMATE,
     ENCODER_INTERVALS,
+    TSA_CONTEXT,
     deserialize_encoder_intervals,
     gear_typestore,
     msg_definitions,
     serialize_encoder_intervals,
+    tsa_context_record,
 )
 
 SIZES = {'bool': 1, 'int8': 1, 'uint8': 1, 'byte': 1, 'char': 1, 'int16': 2, 'uint16': 2,
@@ -93,7 +95,7 @@ def rclpy_serialization():
 
 def test_types_come_from_the_msg_files():
     defs = msg_definitions()
-    assert set(defs) == {ENCODER_INTERVALS, ANGLE_SIGNAL, CRACK_ESTIMATE}
+    assert set(defs) == {ENCODER_INTERVALS, ANGLE_SIGNAL, CRACK_ESTIMATE, TSA_CONTEXT}
     store = gear_typestore()
     fields = [f for f, _ in store.fielddefs[CRACK_ESTIMATE][1]]
     # Append-only (contract): the first release's fields first, in order, then the added ones.
@@ -129,20 +131,38 @@ def test_encoder_intervals_cdr_identical(rclpy_serialization):
 
 
 def test_angle_signal_cdr_identical(rclpy_serialization):
-    serialize, _ = rclpy_serialization
+    """Same bytes with a filled context; an empty one (Fast CDR pads empty float64
+    sequences, rosbags does not) still decodes in rclpy to the same message."""
+    serialize, deserialize = rclpy_serialization
+    from gear_msgs.msg import AngleSignal
+
     from gear_msgs_py.codecs import angle_signal_msg
+    from gear_msgs_py.tsa_snapshot import context_fields
 
     store = gear_typestore()
     x = np.cos(np.arange(3600) * 2 * np.pi / 3600 * 44) * 3.2e-3
     msg = angle_signal_msg('moving_average', 'mm/s', x, 0.05, 0.1, 10, 42.5)
     t = store.types
-    record = t[ANGLE_SIGNAL](
-        header=t['std_msgs/msg/Header'](
-            stamp=t['builtin_interfaces/msg/Time'](sec=42, nanosec=500_000_000),
-            frame_id='pinion'),
-        name='moving_average', unit='mm/s', angle_start_deg=0.05, angle_step_deg=0.1,
-        revolutions=10, values=x)
-    assert_same_cdr(store, ANGLE_SIGNAL, record, serialize(msg))
+
+    def record(context):
+        return t[ANGLE_SIGNAL](
+            header=t['std_msgs/msg/Header'](
+                stamp=t['builtin_interfaces/msg/Time'](sec=42, nanosec=500_000_000),
+                frame_id='pinion'),
+            name='moving_average', unit='mm/s', angle_start_deg=0.05, angle_step_deg=0.1,
+            revolutions=10, values=x, context=context)
+
+    theirs = deserialize(bytes(store.serialize_cdr(record(tsa_context_record(store)),
+                                                   ANGLE_SIGNAL)), AngleSignal)
+    np.testing.assert_array_equal(np.frombuffer(theirs.values), x)
+    assert theirs.context.status == 0 and len(theirs.context.tsa) == 0
+    full = {k: (np.arange(1.0, 4.0) if isinstance(v, np.ndarray) else v)
+            for k, v in context_fields(None).items()}
+    full['counter_names'] = ['a', 'b', 'c']
+    for name, value in full.items():
+        setattr(msg.context, name, value if not isinstance(value, np.ndarray)
+                else value.tolist())
+    assert_same_cdr(store, ANGLE_SIGNAL, record(t[TSA_CONTEXT](**full)), serialize(msg))
 
 
 def test_crack_estimate_cdr_identical(rclpy_serialization):

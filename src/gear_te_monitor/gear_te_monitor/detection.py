@@ -56,6 +56,7 @@ from numpy.typing import ArrayLike, NDArray
 from gear_te_monitor.tsa import fill_missing
 
 if TYPE_CHECKING:
+    from gear_msgs_py.tsa_snapshot import DetectionStatistics
     from gear_rig.calibration import Calibration
     from gear_rig.rig import Rig
     from gear_te_monitor.tooth_scores import SignatureTemplate
@@ -281,13 +282,44 @@ def detect(coefficients: NDArray, n_teeth: int, orders: NDArray[np.int64],
     n = c.shape[0]
     if n < MIN_DETECT_REVOLUTIONS:
         return Detection(False, 'none', math.nan, math.nan, n, false_alarm)
+    mean, var, dof = detection_moments(c, rms, n_samples, period)
+    return decide(mean, var * (1.0 + float(baseline_noise)), dof, n, n_teeth, orders,
+                  signature, false_alarm)
+
+
+def detection_moments(coefficients: NDArray, rms: float, n_samples: int, period: int = 0
+                      ) -> tuple[NDArray, NDArray[np.float64], float]:
+    """The statistics step of :func:`detect`: the TSA's order coefficients and their noise.
+
+    Args:
+        coefficients: (N, K) order coefficients of N >= 2 revolutions, oldest first.
+        rms: The TSA's rms [m/s] for the noise floor (:data:`VARIANCE_FLOOR_REL`).
+        n_samples: Samples per revolution M.
+        period: Hunting period H; with N >= 2 H the mean and noise of whole periods
+            (:func:`block_noise`), else of the revolutions (:func:`pooled_noise`).
+
+    Returns:
+        ``(mean, v, dof)``: the mean coefficients [m/s], their variance with its floor
+        ``M (1e-6 rms)^2 / N`` and its degrees of freedom.
+    """
+    c = np.asarray(coefficients)
+    n = c.shape[0]
     floor = int(n_samples) * (VARIANCE_FLOOR_REL * rms) ** 2 / n
     if period > 0 and n >= 2 * period:
-        mean, var, dof = block_noise(c, period, floor=floor)
-    else:
-        var, dof = pooled_noise(c, floor=floor)
-        mean = c.mean(axis=0)
-    var = var * (1.0 + float(baseline_noise))
+        return block_noise(c, period, floor=floor)
+    var, dof = pooled_noise(c, floor=floor)
+    return c.mean(axis=0), var, dof
+
+
+def decide(mean: NDArray, var: NDArray[np.float64], dof: float, n: int, n_teeth: int,
+           orders: NDArray[np.int64], signature: NDArray | None = None,
+           false_alarm: float = DETECT_FALSE_ALARM) -> Detection:
+    """The decision step of :func:`detect` on given moments (:func:`detection_moments`).
+
+    ``mean`` (K,) coefficients, ``var`` (K,) their variance (a subtracted baseline's noise
+    already added), ``dof`` its degrees of freedom, ``n`` the revolutions behind them; the
+    other arguments as :func:`detect`'s.
+    """
     t_energy = energy_statistic(mean, var)
     th_energy = energy_threshold(false_alarm, orders.size, dof)
     if signature is None or not np.any(signature):
@@ -481,3 +513,68 @@ def detection_noise_power(detection: Detection, template: SignatureTemplate
     power = np.zeros(template.max_order + 1)
     power[orders] = detection.noise
     return power
+
+
+def long_statistics(accumulator: OrderAccumulator, rig: Rig, max_order: int, n_samples: int
+                    ) -> DetectionStatistics | None:
+    """The statistics step of :func:`long_detection`, computed where the revolutions are.
+
+    The held revolutions cut to whole hunting periods, their mean spectrum over
+    ``accumulator.orders`` (the long TSA) and, at :func:`detection_orders`, the mean and
+    noise of :func:`detection_moments` (floor from the uncorrected TSA's rms, as
+    :func:`long_detection`). None below :data:`MIN_DETECT_REVOLUTIONS`. With
+    :func:`long_decision` it gives :func:`long_detection`'s answer: bit for bit without a
+    baseline; with one, the baseline is subtracted from the means rather than from each
+    revolution (equal up to rounding).
+    """
+    from gear_msgs_py.tsa_snapshot import DetectionStatistics
+
+    if accumulator.count < MIN_DETECT_REVOLUTIONS:
+        return None
+    speed = float(np.mean(accumulator.speeds)) * 60.0 / (2.0 * math.pi)
+    n1 = rig.geometry.N1
+    period = hunting_period(n1, rig.geometry.N2)
+    coef = accumulator.coefficients
+    if coef.shape[0] >= period:
+        coef = coef[coef.shape[0] - (coef.shape[0] // period) * period:]
+    orders = detection_orders(n1, max_order, n_samples)
+    window = coef.mean(axis=0)
+    mean = np.zeros(n_samples // 2 + 1, dtype=np.complex128)
+    mean[accumulator.orders] = window
+    rms = float(np.sqrt(np.mean(np.fft.irfft(mean, n_samples) ** 2)))
+    m, var, dof = detection_moments(coef[:, orders], rms, n_samples, period)
+    return DetectionStatistics(int(coef.shape[0]), speed, window, m, var, float(dof))
+
+
+def long_decision(stats: DetectionStatistics | None, rig: Rig,
+                  template: SignatureTemplate | None, max_order: int, n_samples: int,
+                  false_alarm: float = DETECT_FALSE_ALARM
+                  ) -> tuple[Detection | None, NDArray[np.float64] | None]:
+    """The decision step of :func:`long_detection` on :func:`long_statistics`.
+
+    The calibrated rig's healthy baseline (:func:`baseline_correction`) is subtracted from
+    the means and its noise added; the matched filter and the thresholds of
+    :func:`decide`. Returns ``(detection, long TSA [m/s])`` as :func:`long_detection`;
+    None, None without statistics or template.
+
+    Raises:
+        ValueError: The statistics do not fit the rig and band (other orders).
+    """
+    if stats is None or template is None:
+        return None, None
+    n1 = rig.geometry.N1
+    orders = detection_orders(n1, max_order, n_samples)
+    window = np.asarray(stats.window_mean)
+    if stats.mean.size != orders.size or stats.variance.size != orders.size \
+            or window.size <= int(orders[-1] if orders.size else 0):
+        raise ValueError(f'detection statistics of {stats.mean.size} orders, the rig and band '
+                         f'need {orders.size}')
+    base, n_base = baseline_correction(rig.calibration, stats.speed_rpm, orders)
+    full = np.zeros(n_samples // 2 + 1, dtype=np.complex128)
+    full[: window.size] = window
+    m = stats.mean if base is None else stats.mean - base
+    full[orders] = window[orders] if base is None else window[orders] - base
+    extra = 0.0 if base is None else stats.revolutions / n_base
+    signature = template_shifts(template, orders)
+    return (decide(m, stats.variance * (1.0 + extra), stats.dof, stats.revolutions, n1, orders,
+                   signature, false_alarm), np.fft.irfft(full, n_samples))

@@ -92,11 +92,14 @@ class McapOutput:
     def _angle(self, name: str, values: Any, revolutions: int, stamp_s: float) -> Any:
         import numpy as np
 
+        from gear_msgs_py.typestore import tsa_context_record
+
         return self.store.types[ANGLE](
             header=self._header(stamp_s), name=name, unit='mm/s',
             angle_start_deg=0.5 * self.step_deg, angle_step_deg=self.step_deg,
             revolutions=int(revolutions),
-            values=np.ascontiguousarray(np.asarray(values, dtype=np.float64) * MM_PER_M))
+            values=np.ascontiguousarray(np.asarray(values, dtype=np.float64) * MM_PER_M),
+            context=tsa_context_record(self.store))
 
     def add(self, a: Analysis, stamp_s: float, extra: dict | None = None) -> None:
         """Write one diagnosis (crack, diagnosis, and TSA + moving average when present)."""

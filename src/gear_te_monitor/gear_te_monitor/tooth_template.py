@@ -96,3 +96,12 @@ def template_at(rig: Rig, op: OperatingPoint | None, max_order: int
         while len(_cache) > CACHE_SIZE:
             _cache.popitem(last=False)
     return made
+
+
+def template_order(max_order: int, lines: int) -> int:
+    """Highest order of the tooth template and of the TSA's noise power for a band limit.
+
+    The chain's ``max_order`` when it lies within the revolution's spectrum
+    (0 < max_order < M/2), else M/2 - 1 (M = ``lines`` samples per revolution).
+    """
+    return int(max_order) if 0 < int(max_order) < int(lines) // 2 else int(lines) // 2 - 1

@@ -1,0 +1,234 @@
+"""The diagnoser stage: one TSA snapshot to one diagnosis, ROS-free.
+
+``TsaSnapshot (te_tsa_stage) -> curves at the operating point, tooth template, detection
+decision (detection.long_decision) -> analysis.analyse (zone eqs. 21-23, tooth, indicators
+eqs. 24-28, depth by inversion of the curves)``, with the rig's calibration state
+(:func:`~gear_te_monitor.analysis.with_calibration`). It owns the depth curves and the
+calibration; the ``diagnoser`` node, the composed ``monitor`` and ``diagnose`` on a
+recording of ``gear/tsa`` all diagnose through it. A snapshot from another rig (rig id,
+lines, teeth), taken with another band or TSA length than this stage's curves, or
+malformed, is a FAULT with that reason and no depth (:meth:`DiagnoserStage.mismatch`).
+"""
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from gear_msgs_py.estimate import COLLECTING, FAULT, CrackEstimate
+from gear_msgs_py.tsa_snapshot import (
+    STATUS_COLLECTING,
+    STATUS_FAULT,
+    STATUS_OK,
+    TsaSnapshot,
+)
+from gear_te_monitor.analysis import Analysis, MonitorSettings, analyse, with_calibration
+from gear_te_monitor.detection import long_decision
+from gear_te_monitor.operating_point import (
+    OperatingPoint,
+    choose_operating_point,
+    keeps_curves,
+    nominal_operating_point,
+    resolve_power,
+    speed_problem,
+)
+from gear_te_monitor.tooth_template import template_order
+
+if TYPE_CHECKING:
+    from gear_rig.rig import Rig
+    from gear_te_monitor.estimator import IndicatorCurves
+    from gear_te_monitor.tooth_scores import SignatureTemplate
+
+
+class DiagnoserStage:
+    """Snapshot to diagnosis; holds the depth curves of one operating point at a time.
+
+    Depth curves are valid at one operating point only (:mod:`gear_te_monitor.operating_point`):
+    they are inverted only while the snapshot's speed and the load (``settings.power_w``)
+    are those the curves were simulated for
+    (:func:`~gear_te_monitor.operating_point.keeps_curves`); otherwise the diagnosis has no
+    depth and its message says which curves are missing ("depth: curves for 1500 rpm not
+    ready yet"). :meth:`operating_point` is the operating point whose curves it needs;
+    :meth:`set_curves` hands them over (thread-safe).
+
+    Args:
+        rig: Rig description (teeth, lines, contact zones, calibration).
+        settings: Chain settings (the diagnoser's: thresholds, load, false alarm; the band
+            and TSA length must match the snapshots').
+        curves: Indicator curves for the depth estimate (may be set later).
+        curves_op: The operating point ``curves`` were simulated at; None = the rig file's
+            speed at the settings' load.
+    """
+
+    def __init__(self, rig: Rig, settings: MonitorSettings = MonitorSettings(),  # noqa: B008 (frozen)
+                 curves: IndicatorCurves | None = None,
+                 curves_op: OperatingPoint | None = None) -> None:
+        from gear_rig.geometry import contact_zones
+
+        self.rig = rig
+        self.settings = settings
+        self.n_teeth = rig.geometry.N1
+        self.lines = rig.encoder.lines
+        self.zones = contact_zones(rig.geometry)
+        if curves is not None and curves_op is None:
+            curves_op = OperatingPoint(nominal_operating_point(rig).pinion_speed_rpm,
+                                       self.power_w)
+        # One attribute, replaced whole: a loader thread's set_curves never pairs the
+        # curves of one operating point with another's.
+        self._curves: tuple[IndicatorCurves | None, OperatingPoint | None] = (curves, curves_op)
+        self.speed_rpm = math.nan
+        """Speed of the last snapshot diagnosed [rpm] (NaN before any)."""
+        self.last: TsaSnapshot | None = None
+        """The last snapshot diagnosed."""
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the metrics kept between diagnoses (a new TSA stream)."""
+        self._metrics: dict | None = None
+        self._metrics_age = 0
+
+    # -- operating point and curves -------------------------------------------------------
+
+    @property
+    def power_w(self) -> float:
+        """The load the depth curves are simulated at [W]: ``settings.power_w`` or the rig's."""
+        return resolve_power(self.rig, self.settings.power_w)
+
+    def operating_point(self, reference: OperatingPoint | None = None,
+                        speed_rpm: float | None = None) -> OperatingPoint | None:
+        """The operating point whose curves a TSA at ``speed_rpm`` needs; None without speed.
+
+        ``speed_rpm`` None = the last snapshot's. The speed's bin at :attr:`power_w`, or
+        ``reference`` (default: the curves in use) while that still serves the speed
+        (:func:`~gear_te_monitor.operating_point.choose_operating_point`).
+        """
+        speed = self.speed_rpm if speed_rpm is None else speed_rpm
+        if not math.isfinite(speed):
+            return None
+        curves, curves_op = self._curves
+        ref = curves_op if reference is None and curves is not None else reference
+        return choose_operating_point(ref, speed, self.power_w)
+
+    @property
+    def curves(self) -> IndicatorCurves | None:
+        """The depth curves in use (None: none yet)."""
+        return self._curves[0]
+
+    @property
+    def curves_op(self) -> OperatingPoint | None:
+        """The operating point :attr:`curves` were simulated at."""
+        return self._curves[1]
+
+    def set_curves(self, curves: IndicatorCurves | None, op: OperatingPoint | None) -> None:
+        """Use ``curves``, simulated at ``op``, from the next diagnosis on (thread-safe)."""
+        self._curves = (curves, op)
+
+    def depth_curves(self, speed_rpm: float | None = None
+                     ) -> tuple[IndicatorCurves | None, OperatingPoint | None, str]:
+        """The curves to invert at ``speed_rpm`` (None: the last snapshot's), or why none.
+
+        Never curves of another operating point than the measured one. The note is the
+        message's ``depth:`` text ("curves for 1500 rpm not ready yet").
+        """
+        speed = self.speed_rpm if speed_rpm is None else speed_rpm
+        curves, curves_op = self._curves
+        if curves is not None and keeps_curves(curves_op, speed, self.power_w):
+            return curves, curves_op, ''
+        if not math.isfinite(speed):
+            return None, None, 'curves not ready yet'
+        op = self.operating_point(speed_rpm=speed)
+        problem = speed_problem(op.pinion_speed_rpm)
+        if problem:
+            return None, None, f'no curves: {problem}'
+        load = '' if op.power_w == self.rig.operation.power else f', {op.power_w:g} W'
+        return None, None, f'curves for {op.pinion_speed_rpm:g} rpm{load} not ready yet'
+
+    def tooth_template(self, speed_rpm: float | None = None) -> SignatureTemplate | None:
+        """The model's crack signature at the measured operating point (model.md 6.1)."""
+        from gear_te_monitor.tooth_template import template_at
+
+        return template_at(self.rig, self.operating_point(speed_rpm=speed_rpm),
+                           template_order(self.settings.max_order(self.n_teeth), self.lines))
+
+    # -- diagnosis ------------------------------------------------------------------------
+
+    def mismatch(self, snap: TsaSnapshot) -> str:
+        """Why ``snap`` cannot be diagnosed with this stage's rig and curves ('' if it can).
+
+        Rig id, lines, teeth, the band and the TSA length the curves are built for, and
+        arrays that do not fit them (a malformed message).
+        """
+        rig = self.rig
+        if snap.rig_id != rig.rig_id:
+            return f"TSA from rig {snap.rig_id or '(none)'}, this diagnoser's rig is {rig.rig_id}"
+        if snap.lines != self.lines:
+            return (f'TSA of {snap.lines} lines per revolution, this diagnoser\'s rig has '
+                    f'{self.lines}')
+        if (snap.pinion_teeth, snap.gear_teeth) != (rig.pinion.teeth, rig.gear.teeth):
+            return (f'TSA of a {snap.pinion_teeth}/{snap.gear_teeth} teeth pair, this '
+                    f"diagnoser's rig is {rig.pinion.teeth}/{rig.gear.teeth}")
+        order = self.settings.max_order(self.n_teeth)
+        if snap.max_order != order:
+            return f"TSA statistics up to order {snap.max_order}, this diagnoser's band is {order}"
+        if snap.revolutions_target != self.settings.revolutions:
+            return (f'TSA of {snap.revolutions_target} revolutions, this diagnoser\'s curves '
+                    f'are for {self.settings.revolutions}')
+        if snap.status == STATUS_OK:
+            if snap.tsa.size != self.lines:
+                return f'TSA of {snap.tsa.size} samples, the rig needs {self.lines}'
+            want = template_order(order, self.lines) + 1
+            if snap.noise_power.size not in (0, want):
+                return f'TSA noise power of {snap.noise_power.size} orders, expected {want}'
+        return ''
+
+    def fault_analysis(self, message: str, stamp_s: float = 0.0, revolutions: int = 0,
+                       speed_rpm: float = math.nan) -> Analysis:
+        """A FAULT diagnosis with its one-line ``message``, with the calibration state."""
+        est = CrackEstimate(state=FAULT, revolutions=int(revolutions),
+                            pinion_speed_rpm=float(speed_rpm), stamp_s=stamp_s)
+        return with_calibration(Analysis(est, message), self.rig)
+
+    def diagnose(self, snap: TsaSnapshot, stamp_s: float | None = None) -> Analysis:
+        """The diagnosis of one snapshot (stamped ``stamp_s``, default the snapshot's).
+
+        FAULT for a snapshot flagged so (its reason) or one this stage cannot use
+        (:meth:`mismatch`); COLLECTING with the snapshot's note; else the analysis of its
+        TSA. A STALE snapshot is not a diagnosis: the caller republishes the last one.
+        """
+        stamp = snap.stamp_s if stamp_s is None else stamp_s
+        problem = self.mismatch(snap)
+        if problem:
+            return self.fault_analysis(problem, stamp, snap.revolutions, snap.speed_rpm)
+        self.last, self.speed_rpm = snap, snap.speed_rpm
+        if snap.status == STATUS_FAULT:
+            return self.fault_analysis(snap.reason, stamp, snap.revolutions, snap.speed_rpm)
+        if snap.status == STATUS_COLLECTING:
+            est = CrackEstimate(state=COLLECTING, revolutions=snap.revolutions,
+                                pinion_speed_rpm=snap.speed_rpm, stamp_s=stamp)
+            return with_calibration(Analysis(est, snap.reason), self.rig)
+        if snap.status != STATUS_OK:
+            return self.fault_analysis(f'TSA of state {snap.status_name} cannot be diagnosed',
+                                       stamp, snap.revolutions, snap.speed_rpm)
+        return with_calibration(self._analyse(snap, stamp), self.rig)
+
+    def _analyse(self, snap: TsaSnapshot, stamp_s: float) -> Analysis:
+        """The analysis of a usable snapshot (before the calibration state is added)."""
+        s = self.settings
+        reuse = None
+        if self._metrics is not None and self._metrics_age < s.metrics_every - 1:
+            reuse, self._metrics_age = self._metrics, self._metrics_age + 1
+        curves, curves_op, note = self.depth_curves(snap.speed_rpm)
+        power = curves_op.power_w if curves_op is not None else self.power_w
+        template = self.tooth_template(snap.speed_rpm)
+        noise = None
+        if template is not None and snap.noise_power.size == template.max_order + 1:
+            noise = snap.noise_power
+        detection, long_tsa = long_decision(snap.detection, self.rig, template,
+                                            s.max_order(self.n_teeth), self.lines,
+                                            s.detect_false_alarm)
+        a = analyse(snap.tsa, self.n_teeth, self.zones, s, curves, snap.revolutions,
+                    snap.speed_rpm, stamp_s, metrics=reuse, missing_depth=note,
+                    power_w=power, template=template, noise_power=noise,
+                    detection=detection, locate_x=long_tsa)
+        if reuse is None:
+            self._metrics, self._metrics_age = a.metrics, 0
+        return a
