@@ -131,8 +131,10 @@ def test_encoder_intervals_cdr_identical(rclpy_serialization):
 
 
 def test_angle_signal_cdr_identical(rclpy_serialization):
-    """Same bytes with a filled context; an empty one (Fast CDR pads empty float64
-    sequences, rosbags does not) still decodes in rclpy to the same message."""
+    """Same bytes with a filled context; an empty one still decodes in rclpy.
+
+    Fast CDR pads empty float64 sequences, rosbags does not, so those bytes differ.
+    """
     serialize, deserialize = rclpy_serialization
     from gear_msgs.msg import AngleSignal
 
