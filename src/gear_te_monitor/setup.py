@@ -27,6 +27,8 @@ setup(
     license='Apache-2.0',
     entry_points={'console_scripts': [
         "monitor = gear_te_monitor.monitor_node:main",
+        "te_tsa = gear_te_monitor.te_tsa_node:main",
+        "diagnoser = gear_te_monitor.diagnoser_node:main",
         "diagnose = gear_te_monitor.diagnose:main",
         "curves = gear_te_monitor.curves_cli:main",
         "estimate_depth = gear_te_monitor.estimate_depth_cli:main",

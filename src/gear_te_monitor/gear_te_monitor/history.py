@@ -309,11 +309,22 @@ def live_row(a: Analysis, pipeline: MonitorPipeline) -> TimelineRow | None:
     revolution [s], its revolution number, the recent pulse loss.
     """
     rev = pipeline.last_revolution
-    if a.estimate.state_name == 'collecting' or rev is None:
+    if rev is None:
         return None
     end_s = rev.start_time_s + 2.0 * math.pi / rev.mean_speed_rad_s
-    return TimelineRow.from_analysis(a, end_s, rev.revolution,
-                                     pipeline.health.recent_pulse_loss)
+    return live_row_at(a, end_s, rev.revolution, pipeline.health.recent_pulse_loss)
+
+
+def live_row_at(a: Analysis, end_s: float, revolution: int,
+                pulse_loss: float) -> TimelineRow | None:
+    """The history row of a diagnosis whose newest revolution ended at rig time ``end_s``.
+
+    None while COLLECTING or without a revolution (``end_s`` NaN): the diagnoser's form of
+    :func:`live_row`, from the TSA snapshot's ``last_revolution*`` fields.
+    """
+    if a.estimate.state_name == 'collecting' or not math.isfinite(end_s):
+        return None
+    return TimelineRow.from_analysis(a, end_s, revolution, pulse_loss)
 
 
 class HistoryRecorder:
@@ -356,7 +367,14 @@ class HistoryRecorder:
 
     def record_analysis(self, a: Analysis, pipeline: MonitorPipeline) -> None:
         """Record a live diagnosis (:func:`live_row`) and put the trend on its estimate."""
-        row = live_row(a, pipeline)
+        self._record_row(a, live_row(a, pipeline))
+
+    def record_snapshot_analysis(self, a: Analysis, end_s: float, revolution: int,
+                                 pulse_loss: float) -> None:
+        """:meth:`record_analysis` for a diagnosis of a TSA snapshot (:func:`live_row_at`)."""
+        self._record_row(a, live_row_at(a, end_s, revolution, pulse_loss))
+
+    def _record_row(self, a: Analysis, row: TimelineRow | None) -> None:
         if row is not None:
             self.record(row)
         a.estimate.onset_time = onset_time(self.trend.onset)

@@ -65,6 +65,7 @@ from gear_msgs_py.topics import (
     TSA_QOS,
     TSA_TOPIC,
 )
+from gear_msgs_py.tsa_snapshot import tsa_signal_msg
 from gear_rig.rig import RigError, load_rig
 from gear_runtime.feedback import ConsumerFeedback
 from gear_runtime.node_main import Parameters, declare_all, descriptor, run_node
@@ -352,8 +353,9 @@ class MonitorNode(Node):
         self._analysis, self._message = a, a.message
         if a.tsa is not None:
             n = a.estimate.revolutions
-            self.pub_tsa.publish(angle_signal_msg('tsa', 'mm/s', a.tsa * MM_PER_M,
-                                                  0.5 * self._step_deg, self._step_deg, n, now))
+            snap = self.pipeline.last_snapshot  # with the context: a diagnoser can use it
+            self.pub_tsa.publish(tsa_signal_msg(snap) if snap is not None else angle_signal_msg(
+                'tsa', 'mm/s', a.tsa * MM_PER_M, 0.5 * self._step_deg, self._step_deg, n, now))
             self.pub_ma.publish(angle_signal_msg(
                 'moving_average', 'mm/s', a.localiser.moving_average * MM_PER_M,
                 0.5 * self._step_deg, self._step_deg, n, now))

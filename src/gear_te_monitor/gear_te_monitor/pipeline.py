@@ -40,6 +40,7 @@ from gear_te_monitor.te_tsa_stage import (  # re-exported: the input half's name
 )
 
 if TYPE_CHECKING:
+    from gear_msgs_py.tsa_snapshot import TsaSnapshot
     from gear_rig.rig import Rig
     from gear_te_monitor.estimator import IndicatorCurves
     from gear_te_monitor.operating_point import OperatingPoint
@@ -74,6 +75,8 @@ class MonitorPipeline(TeTsaStage):
         self.diagnoser = DiagnoserStage(rig, settings, curves, curves_op)
         super().__init__(rig, settings)
         self.zones = self.diagnoser.zones
+        self.last_snapshot: TsaSnapshot | None = None
+        """The TSA stage's update behind the last :meth:`evaluate` (what gear/tsa carries)."""
 
     @property
     def settings(self) -> MonitorSettings:
@@ -135,7 +138,8 @@ class MonitorPipeline(TeTsaStage):
         calibration state (:func:`with_calibration`). ``final``: as :meth:`snapshot`'s
         (the data end here, as in ``diagnose``; the live monitor passes False).
         """
-        return self.diagnoser.diagnose(self.snapshot(stamp_s, final), stamp_s)
+        self.last_snapshot = self.snapshot(stamp_s, final)
+        return self.diagnoser.diagnose(self.last_snapshot, stamp_s)
 
     def fault_analysis(self, reason: str, stamp_s: float = 0.0,
                        prefix: str = 'input fault') -> Analysis:

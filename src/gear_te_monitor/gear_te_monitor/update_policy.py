@@ -52,11 +52,16 @@ class ErrorBoundary:
     def failed(self, exc: BaseException, pipeline: MonitorPipeline,
                stamp_s: float = 0.0) -> tuple[Analysis, bool]:
         """The FAULT diagnosis for ``exc`` and True when its reason is new (log it)."""
+        reason, new = self.record(exc)
+        return pipeline.fault_analysis(reason, stamp_s, prefix='internal error'), new
+
+    def record(self, exc: BaseException) -> tuple[str, bool]:
+        """Count ``exc``: its one-line reason and True when that is new (log it)."""
         reason = internal_error_reason(exc)
         new = reason != self.reason
         self.errors += 1
         self.reason = reason
-        return pipeline.fault_analysis(reason, stamp_s, prefix='internal error'), new
+        return reason, new
 
     def succeeded(self) -> None:
         """An update worked: the next failure is logged again."""
