@@ -178,9 +178,14 @@ class RigView:
         self._heard(now_s)
 
     def on_signal(self, name: str, signal: Signal, now_s: float) -> None:
-        """A ``gear/tsa`` (``name`` 'tsa') or ``gear/moving_average`` signal."""
+        """A ``gear/tsa`` (``name`` 'tsa') or ``gear/moving_average`` signal.
+
+        A TSA without values (the te_tsa's COLLECTING or FAULT update) keeps the last one
+        drawn, as before the TSA carried its state.
+        """
         if name == 'tsa':
-            self.tsa = signal
+            if signal.values.size:  # empty: a COLLECTING / FAULT update, no TSA to draw
+                self.tsa = signal
         elif name == 'moving_average':
             self.moving_average = signal
         else:

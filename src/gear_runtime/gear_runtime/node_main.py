@@ -208,7 +208,9 @@ def run_node(factory: Callable[[], object], name: str,
 
     Args:
         factory: Builds the node; it may have ``start()``, ``stop()``, ``done`` and
-            ``exit_code`` (a node without them runs until a signal).
+            ``exit_code`` (a node without them runs until a signal), and ``companions``:
+            more nodes of the same process, spun by the same executor (its
+            ``destroy_node`` destroys them).
         name: Logger name for errors raised while building the node.
         user_errors: Exceptions that mean bad input (one ERROR line, exit code 2).
         args: Command-line arguments for ``rclpy.init``.
@@ -247,6 +249,8 @@ def run_node(factory: Callable[[], object], name: str,
         else:
             executor = SingleThreadedExecutor()
         executor.add_node(node)
+        for other in getattr(node, 'companions', ()):  # nodes composed in this process
+            executor.add_node(other)
         getattr(node, 'start', lambda: None)()
         while not getattr(node, 'done', False) and rclpy.ok():
             if stop.is_set():

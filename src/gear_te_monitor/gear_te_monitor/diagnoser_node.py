@@ -45,29 +45,24 @@ from gear_msgs_py.topics import (
 )
 from gear_msgs_py.tsa_snapshot import STATUS_OK, STATUS_STALE, tsa_snapshot_from_msg
 from gear_rig.rig import RigError, load_rig
-from gear_runtime.node_main import Parameters, declare_all, run_node
+from gear_runtime.node_main import declare_all, run_node
 from gear_te_monitor.analysis import Analysis, MonitorSettings
 from gear_te_monitor.curves import CurvesLoader, CurvesSpec
 from gear_te_monitor.diagnoser_stage import DiagnoserStage
 from gear_te_monitor.estimator import IndicatorCurves
 from gear_te_monitor.history import HistoryRecorder
 from gear_te_monitor.localiser_levels import moving_average_levels
-from gear_te_monitor.monitor_node import DIAGNOSTICS_PERIOD_S, MM_PER_M, monitor_parameters
+from gear_te_monitor.node_parameters import (
+    DIAGNOSER_SETTINGS,
+    DIAGNOSTICS_PERIOD_S,
+    MM_PER_M,
+    diagnoser_parameters,
+    settings_from,
+)
 from gear_te_monitor.operating_point import CurvesFollower, OperatingPoint, resolve_power, rig_at
 from gear_te_monitor.update_policy import HEARTBEAT_S, ErrorBoundary
 
-DIAGNOSER_SETTINGS = ('revolutions', 'indicator_max_order', 'detect_sigma', 'detect_rel',
-                      'thresh_sigma', 'thresh_rel', 'power_w', 'detect_false_alarm')
-"""The chain settings the diagnoser uses (``revolutions`` and the band: the curves')."""
-DIAGNOSER_PARAMETERS = ('rig', *DIAGNOSER_SETTINGS, 'stale_timeout_s', 'curves_cache',
-                        'build_curves', 'history_db')
 WAITING = 'waiting for gear/tsa'
-
-
-def diagnoser_parameters() -> Parameters:
-    """The diagnoser's parameters: its rows of the monitor's table (one source)."""
-    table = monitor_parameters()
-    return {name: table[name] for name in DIAGNOSER_PARAMETERS}
 
 
 class DiagnoserNode(Node):
@@ -75,10 +70,14 @@ class DiagnoserNode(Node):
 
     Args:
         name: Node name (``diagnoser``).
+        subscribe: Subscribe ``gear/tsa`` and watch its silence ("waiting for gear/tsa",
+            STALE "gear/tsa silent"); the composed monitor's diagnoser is called by its
+            te_tsa in the same process instead (:meth:`on_tsa`).
         node_kwargs: To ``rclpy.node.Node`` (a test's context and parameter overrides).
     """
 
-    def __init__(self, name: str = 'diagnoser', **node_kwargs: object) -> None:
+    def __init__(self, name: str = 'diagnoser', subscribe: bool = True,
+                 **node_kwargs: object) -> None:
         super().__init__(name, **node_kwargs)
         declare_all(self, diagnoser_parameters())
         self.rig = load_rig(self.get_parameter('rig').value or None)
@@ -93,9 +92,10 @@ class DiagnoserNode(Node):
         self.pub_crack = self.create_publisher(CrackEstimateMsg, CRACK_TOPIC, CRACK_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSIS_TOPIC, DIAGNOSIS_QOS)
         self.pub_diags = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, DIAGNOSIS_QOS)
-        self.create_subscription(AngleSignal, TSA_TOPIC, self._on_tsa, TSA_QOS)
+        if subscribe:
+            self.create_subscription(AngleSignal, TSA_TOPIC, self.on_tsa, TSA_QOS)
+            self.create_timer(0.1, self._on_timer)
         self.create_service(Trigger, '~/reset', self._on_reset)
-        self.create_timer(0.1, self._on_timer)
         self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self._analysis: Analysis | None = None
         self._message = WAITING
@@ -112,9 +112,8 @@ class DiagnoserNode(Node):
     # -- parameters ----------------------------------------------------------------------
 
     def _settings_from(self, overrides: dict) -> MonitorSettings:
-        v = {n: overrides.get(n, self.get_parameter(n).value) for n in DIAGNOSER_SETTINGS}
-        order = v.pop('indicator_max_order')
-        return MonitorSettings(indicator_max_order=None if order < 0 else order, **v)
+        return settings_from({n: overrides.get(n, self.get_parameter(n).value)
+                              for n in DIAGNOSER_SETTINGS})
 
     def _check_parameters(self, params: list[Parameter]) -> SetParametersResult:
         try:
@@ -175,8 +174,6 @@ class DiagnoserNode(Node):
                                         f'the diagnoser keeps running: {reason}')
             self._publish_analysis(self.stage.fault_analysis(f'internal error: {reason}', now),
                                    now)
-
-    _on_tsa = on_tsa
 
     def _diagnose(self, msg: AngleSignal, now: float) -> None:
         snap = tsa_snapshot_from_msg(msg)

@@ -13,6 +13,8 @@ goes to ``/diagnostics`` once a second. All the processing is
 """
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import replace
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -36,6 +38,7 @@ from gear_msgs_py.topics import (
 )
 from gear_msgs_py.tsa_snapshot import (
     STATUS_FAULT,
+    STATUS_OK,
     STATUS_STALE,
     TsaSnapshot,
     tsa_signal_msg,
@@ -43,23 +46,19 @@ from gear_msgs_py.tsa_snapshot import (
 from gear_rig.rig import RigError, load_rig
 from gear_runtime.feedback import ConsumerFeedback
 from gear_runtime.node_main import Parameters, declare_all, run_node
-from gear_te_monitor.analysis import MonitorSettings
-from gear_te_monitor.monitor_node import DIAGNOSTICS_PERIOD_S, MM_PER_M, monitor_parameters
+from gear_te_monitor.analysis import MonitorSettings  # noqa: TC001 (annotation)
+from gear_te_monitor.node_parameters import (
+    DIAGNOSTICS_PERIOD_S,
+    MM_PER_M,
+    TE_TSA_POLICY,
+    TE_TSA_SETTINGS,
+    settings_from,
+    te_tsa_parameters,
+)
 from gear_te_monitor.te_tsa_stage import TeTsaStage
 from gear_te_monitor.update_policy import HEARTBEAT_S, ErrorBoundary, UpdatePolicy
 
-TE_TSA_SETTINGS = ('revolutions', 'update_every', 'indicator_max_order', 'max_pulse_loss',
-                   'speed_ratio_tolerance', 'detect_revolutions')
-"""The chain settings the TSA stage owns."""
-TE_TSA_POLICY = ('max_update_hz', 'stale_timeout_s')
-TE_TSA_PARAMETERS = ('rig', *TE_TSA_SETTINGS, *TE_TSA_POLICY)
 STATUS_PREFIX = 'gear_te_monitor te_tsa: '
-
-
-def te_tsa_parameters() -> Parameters:
-    """The te_tsa node's parameters: its rows of the monitor's table (one source)."""
-    table = monitor_parameters()
-    return {name: table[name] for name in TE_TSA_PARAMETERS}
 
 
 class TeTsaNode(Node):
@@ -67,12 +66,20 @@ class TeTsaNode(Node):
 
     Args:
         name: Node name (``te_tsa``).
+        parameters: The table to declare (default :func:`te_tsa_parameters`; the composed
+            monitor declares today's whole table and routes the diagnoser's rows).
+        sink: Called with every ``gear/tsa`` message published (the composed monitor's
+            diagnoser, in the same process and executor).
+        diagnostics: Publish the TSA stage's own status on ``/diagnostics``.
         node_kwargs: To ``rclpy.node.Node`` (a test's context and parameter overrides).
     """
 
-    def __init__(self, name: str = 'te_tsa', **node_kwargs: object) -> None:
+    def __init__(self, name: str = 'te_tsa', parameters: Parameters | None = None,
+                 sink: Callable[[AngleSignal], None] | None = None, diagnostics: bool = True,
+                 **node_kwargs: object) -> None:
         super().__init__(name, **node_kwargs)
-        declare_all(self, te_tsa_parameters())
+        declare_all(self, parameters if parameters is not None else te_tsa_parameters())
+        self.sink = sink
         self.rig = load_rig(self.get_parameter('rig').value or None)
         self.settings = self._settings_from({})
         self.stage = TeTsaStage(self.rig, self.settings)
@@ -89,17 +96,18 @@ class TeTsaNode(Node):
         self.feedback = ConsumerFeedback(self)  # a replay at rate 0 never overruns it
         self.create_service(Trigger, '~/reset', self._on_reset)
         self.create_timer(0.05, self._on_timer)
-        self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
+        if diagnostics:
+            self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self._last: TsaSnapshot | None = None
+        self._last_usable: TsaSnapshot | None = None
         self.get_logger().info(f'te_tsa: {self.rig.gearbox_name}, averaging '
                                f'{self.settings.revolutions} revolutions')
 
     # -- parameters ----------------------------------------------------------------------
 
     def _settings_from(self, overrides: dict) -> MonitorSettings:
-        v = {n: overrides.get(n, self.get_parameter(n).value) for n in TE_TSA_SETTINGS}
-        order = v.pop('indicator_max_order')
-        return MonitorSettings(indicator_max_order=None if order < 0 else order, **v)
+        return settings_from({n: overrides.get(n, self.get_parameter(n).value)
+                              for n in TE_TSA_SETTINGS})
 
     def _check_parameters(self, params: list[Parameter]) -> SetParametersResult:
         try:
@@ -164,17 +172,36 @@ class TeTsaNode(Node):
             self._publish(snap)
             self.errors.succeeded()
         except Exception as exc:  # noqa: BLE001 - the node must outlive its own bugs
-            reason, new = self.errors.record(exc)
-            if new:
-                self.get_logger().error(f'update failed ({self.errors.errors} so far), '
-                                        f'te_tsa keeps running: {reason}')
-            if new or time.monotonic() - self.policy.last_published_s >= HEARTBEAT_S:
-                self._publish(self.stage.fault_snapshot(reason, now, prefix='internal error'))
+            self._failed(exc, now)
+
+    def _failed(self, exc: Exception, now: float) -> None:
+        """Log ``exc`` once per reason; publish FAULT "internal error: <reason>".
+
+        At once for a new reason, then at the heartbeat.
+        """
+        reason, new = self.errors.record(exc)
+        if new:
+            self.get_logger().error(f'update failed ({self.errors.errors} so far), '
+                                    f'{self.get_name()} keeps running: {reason}')
+        if new or time.monotonic() - self.policy.last_published_s >= HEARTBEAT_S:
+            self._publish(self.stage.fault_snapshot(reason, now, prefix='internal error'))
+
+    def _stale_snapshot(self, reason: str, now: float) -> TsaSnapshot:
+        """STALE: the last usable TSA (old, still the latest) with the silence's reason."""
+        last = self._last_usable
+        snap = replace(last) if last is not None else self.stage.fault_snapshot(reason, now)
+        snap.stamp_s, snap.status, snap.reason = now, STATUS_STALE, reason
+        return snap
 
     def _publish(self, snap: TsaSnapshot) -> None:
         self._last = snap
-        self.pub_tsa.publish(tsa_signal_msg(snap))
+        if snap.status == STATUS_OK:
+            self._last_usable = snap
+        msg = tsa_signal_msg(snap)
+        self.pub_tsa.publish(msg)
         self.policy.published(time.monotonic())
+        if self.sink is not None:
+            self.sink(msg)
 
     def _on_timer(self) -> None:
         """Every 50 ms: what the policy says (update, FAULT, STALE or heartbeat)."""
@@ -186,12 +213,9 @@ class TeTsaNode(Node):
             elif action.kind == 'fault':
                 self._publish(self.stage.fault_snapshot(action.message, now))
             elif action.kind == 'stale':
-                snap = self.stage.fault_snapshot(action.message, now)
-                snap.status, snap.reason = STATUS_STALE, action.message
-                self._publish(snap)
-        except Exception as exc:  # noqa: BLE001
-            self.get_logger().error(f'timer: {type(exc).__name__}: {exc}',
-                                    throttle_duration_sec=5.0)
+                self._publish(self._stale_snapshot(action.message, now))
+        except Exception as exc:  # noqa: BLE001 - the node must outlive its own bugs
+            self._failed(exc, now)
 
     def _publish_diagnostics(self) -> None:
         """Once a second: the input's state on /diagnostics (level, reason, counters)."""
@@ -218,6 +242,7 @@ class TeTsaNode(Node):
                   response: Trigger.Response) -> Trigger.Response:
         """``~/reset`` service: restart the averaging."""
         self.stage.reset()
+        self._last_usable = None
         self._update(self._now_s())
         response.success, response.message = True, 'averaging restarted'
         self.get_logger().info('reset: averaging restarted')

@@ -255,7 +255,7 @@ def test_an_exception_in_the_update_path_is_a_fault_and_the_node_keeps_running(
         def update_due(self):
             raise ZeroDivisionError('float division by zero')
 
-        def evaluate(self, stamp_s=0.0, final=True):
+        def snapshot(self, stamp_s=0.0, final=True):  # the TSA stage's update (issue 14)
             raise ValueError('operands could not be broadcast\nsecond line')
 
     ctx = Context()
