@@ -132,3 +132,38 @@ def test_fault_sequence_gives_the_right_states_and_recovers_after_each(
             pos = hit
     ended = [d for d in seq if not d['message'].startswith('no encoder data')]
     assert all(correct(d, tooth, depth) for d in ended[-3:]), [d['message'] for d in ended[-3:]]
+
+
+def test_encoder_faults_reach_the_diagnosis_through_te_tsa_and_diagnoser(
+        processes, ros_node, timed_diagnoses, curves_cache_dir, py_env):
+    """The two-process layout (issue 14): te_tsa -> gear/tsa -> diagnoser.
+
+    One encoder silent and a speed-ratio error at the encoders reach /gear/diagnosis as
+    FAULT with their reason (the te_tsa's, carried in the TSA's context), and clean data
+    after each gives the right tooth and depth again.
+    """
+    tooth, depth, seed = 27, 0.8, 31
+    diags = timed_diagnoses
+    processes.node('gear_te_monitor', 'diagnoser', '--ros-args',
+                   '-p', f'curves_cache:={curves_cache_dir}', '-p', 'history_db:=')
+    processes.node('gear_te_monitor', 'te_tsa', '--ros-args',
+                   '-p', f'stale_timeout_s:={STALE_TIMEOUT_S}')
+    assert ros_node.spin_until(lambda: any('no encoder data' in d['message']
+                                           for _, d in diags), timeout=30)
+    phases = ['clean:4', 'silent:gear:3', 'clean:5.5', 'ratio:1.03:2', 'clean:3']
+    timeline = play(processes, ros_node, diags, py_env, tooth, depth, seed, phases)
+    seq = [d for _, d in diags]
+    pos = next(j for j, d in enumerate(seq) if correct(d, tooth, depth))
+    for name, arg, _, _ in timeline[1:]:
+        if name in SIGNATURES:
+            hit = next((j for j in range(pos, len(seq)) if shows(name, arg, seq[j])), None)
+            assert hit is not None, (name, arg, [d['message'] for d in seq[pos:pos + 5]])
+            assert seq[hit]['message'].startswith('input fault: ')
+            pos = hit + 1
+        else:
+            hit = next((j for j in range(pos, len(seq)) if correct(seq[j], tooth, depth)), None)
+            assert hit is not None, (name, [d['message'] for d in seq[pos:pos + 5]])
+            pos = hit
+    # Then both encoders silent: STALE with the te_tsa's reason.
+    assert ros_node.spin_until(lambda: diags[-1][1]['level'] == 3
+                               and 'no encoder data' in diags[-1][1]['message'], timeout=10)

@@ -48,9 +48,39 @@ def last_crack(log):
     return cracks[-1] if cracks else None
 
 
-def test_two_processes_give_the_monitors_diagnosis(processes, ros_node, curves_cache_dir):
+def record_raw(ros_node, topic):
+    """Every message on ``topic`` as the serialized bytes a ``ros2 bag record`` stores."""
+    import time
+
+    from gear_msgs.msg import AngleSignal
+
+    from gear_msgs_py.topics import TSA_QOS
+
+    got = []
+    ros_node.create_subscription(AngleSignal, topic, lambda m: got.append((time.time_ns(), m)),
+                                 TSA_QOS, raw=True)
+    return got
+
+
+def write_tsa_bag(path, topic, messages):
+    """A rosbag2 (mcap) of ``gear/tsa`` alone from raw CDR messages."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from gear_msgs_py.typestore import ANGLE_SIGNAL, gear_typestore
+
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conn = w.add_connection(topic, ANGLE_SIGNAL, typestore=gear_typestore())
+        for t, raw in messages:
+            w.write(conn, t, raw)
+
+
+def test_two_processes_give_the_monitors_diagnosis(processes, ros_node, curves_cache_dir,
+                                                   tmp_path):
+    import json
+
     one = log_of(ros_node, '/one/gear/diagnosis')
     two = log_of(ros_node, '/two/gear/diagnosis')
+    tsas = record_raw(ros_node, '/two/gear/tsa')
     common = ['-p', f'curves_cache:={curves_cache_dir}', '-p', 'max_update_hz:=0.0']
     processes.node('gear_te_monitor', 'monitor', '--ros-args', '-r', '__ns:=/one',
                    *ENCODERS, *common)
@@ -81,3 +111,88 @@ def test_two_processes_give_the_monitors_diagnosis(processes, ros_node, curves_c
     sa, sb = states(one), states(two)
     assert sb[0] == (OK, 0)
     assert sb[1:] == sa, (sa, sb)
+    # The recording of gear/tsa alone diagnoses offline to the same answer.
+    bag = tmp_path / 'tsa_bag'
+    write_tsa_bag(bag, '/two/gear/tsa', tsas)
+    out = tmp_path / 'tsa.json'
+    proc = processes.node('gear_te_monitor', 'diagnose', bag, '--json', out,
+                          '--curves-cache', curves_cache_dir, '--no-progress')
+    assert proc.wait(timeout=120) == 0, proc.stderr.read()
+    got = json.loads(out.read_text())
+    assert got['recording']['kind'] == 'tsa' and got['tooth_id'] == 15
+    assert abs(got['depth_ratio'] - b['values']['depth_ratio']) <= 0.01, got['message']
+
+
+def test_diagnoser_restart_resumes_at_once_with_its_history(processes, ros_node, tmp_path,
+                                                           curves_cache_dir):
+    """Kill -9 of the diagnoser while te_tsa runs: it resumes and keeps its history.
+
+    The restarted diagnoser diagnoses the latched TSA (transient local) within a few
+    updates and reloads the onset from its history file.
+    """
+    import math
+    import os
+    import signal
+
+    from gear_msgs.msg import CrackEstimate
+
+    from gear_msgs_py.estimate import CRACK, crack_estimate_from_msg
+    from gear_msgs_py.topics import CRACK_QOS, CRACK_TOPIC
+
+    got = []
+    ros_node.create_subscription(CrackEstimate, CRACK_TOPIC,
+                                 lambda m: got.append(crack_estimate_from_msg(m)), CRACK_QOS)
+    db = tmp_path / 'history.sqlite'
+    diag_args = ['--ros-args', '-p', f'curves_cache:={curves_cache_dir}',
+                 '-p', f'history_db:={db}']
+    processes.node('gear_sim', 'sim', '--ros-args', '-p', 'crack_tooth:=15',
+                   '-p', 'crack_depth:=0.5', '-p', 'crack_growth_per_hour:=1.2',
+                   '-p', 'rate:=2.0')
+    processes.node('gear_te_monitor', 'te_tsa', '--ros-args', '-p', 'update_every:=10')
+    dg = processes.node('gear_te_monitor', 'diagnoser', *diag_args)
+    assert ros_node.spin_until(lambda: any(math.isfinite(e.onset_time) for e in got),
+                               timeout=90), [e.state for e in got[-5:]]
+    onset = next(e for e in got if math.isfinite(e.onset_time)).onset_time
+    ros_node.spin_until(lambda: False, timeout=1.0)
+    os.killpg(dg.pid, signal.SIGKILL)
+    dg.wait(10)
+    one = log_of(ros_node, '/gear/diagnosis')
+    got.clear()
+    dg2 = processes.node('gear_te_monitor', 'diagnoser', *diag_args)
+    # "waiting for gear/tsa" at most until the latched TSA is discovered, then the crack
+    # again within a few of the te_tsa's updates (3 a second here).
+    assert ros_node.spin_until(lambda: one, timeout=60)
+    assert ros_node.spin_until(lambda: any(e.state == CRACK for e in got), timeout=30)
+    diagnosed = [d for d in one if d['message'] != 'waiting for gear/tsa']
+    assert diagnosed[0]['level'] == 1, [d['message'] for d in diagnosed[:3]]  # the crack
+    assert got[0].onset_time == onset
+    assert all(e.onset_time == onset for e in got if e.state == CRACK)
+    rc, _, err = processes.stop(dg2)
+    assert 'rows reloaded, onset' in err, err
+
+
+def test_diagnoser_of_another_rig_is_a_fault_without_depth(processes, ros_node, tmp_path,
+                                                           curves_cache_dir):
+    """A TSA whose rig id does not match: FAULT with that reason, no depth."""
+    import yaml
+
+    from gear_rig.rig import default_rig_path
+
+    other = tmp_path / 'other_rig.yaml'
+    doc = yaml.safe_load(default_rig_path().read_text())
+    doc['rig_id'] = 'another-rig'
+    other.write_text(yaml.safe_dump(doc))
+    two = log_of(ros_node, '/gear/diagnosis')
+    processes.node('gear_te_monitor', 'diagnoser', '--ros-args', '-p', f'rig:={other}',
+                   '-p', f'curves_cache:={curves_cache_dir}', '-p', 'history_db:=')
+    processes.node('gear_te_monitor', 'te_tsa')
+    processes.node('gear_sim', 'sim', '--ros-args', '-p', 'rate:=2.0')
+
+    def refused():
+        return any(d['level'] == 2 and "this diagnoser's rig is another-rig" in d['message']
+                   for d in two)
+
+    assert ros_node.spin_until(refused, timeout=60), [d['message'] for d in two[-3:]]
+    d = next(d for d in two if "this diagnoser's rig is another-rig" in d['message'])
+    assert d['message'].startswith('TSA from rig ')
+    assert d['values']['depth_ratio'] != d['values']['depth_ratio']  # NaN: no depth

@@ -37,6 +37,12 @@ that does not report is protected by the acknowledgement window only; give it a 
 can follow. A reporting consumer that falls silent for ``consumer_timeout_s`` while it holds
 playback is dropped from the window, with a warning.
 
+A recording of ``gear/tsa`` alone (``gear_io.tsa_reader``: no encoder topic, an AngleSignal
+topic ending in ``gear/tsa``, as ``ros2 bag record`` of a te_tsa writes it) is played as it
+is onto ``gear/tsa`` (reliable, transient local) for a ``diagnoser``: at ``rate`` times the
+recorded spacing, or at rate 0 each message once the previous one is acknowledged; the
+encoder parameters are then unused.
+
 Exit codes: 0 at the end of the recording (or on Ctrl-C), 2 for a bad recording or bad
 parameters (one ERROR line, nothing published), 1 on an unexpected failure while playing.
 """
@@ -133,6 +139,10 @@ class ReplayNode(Node):
         p = {name: self._value(name) for name in PARAMETERS}
         if not p['bag']:
             raise ReplayError('parameter bag is required (-p bag:=PATH)')
+        self.tsa = self._tsa_recording(p['bag'])
+        if self.tsa is not None:  # a recording of gear/tsa alone: play it to a diagnoser
+            self._init_tsa(p['rate'])
+            return
         self.recording = open_recording(
             p['bag'], topics=list(p['topics'] or []) or None, batch_size=p['batch_size'],
             clock_hz=p['clock_hz'] or None, pulses_per_rev=p['pulses_per_rev'] or None)
@@ -210,6 +220,61 @@ class ReplayNode(Node):
     def _current(self, name: str, default: Any) -> Any:
         return self.get_parameter(name).value if self.has_parameter(name) else default
 
+    # ------------------------------------------------------------------ gear/tsa
+    @staticmethod
+    def _tsa_recording(bag: str) -> Any:
+        """The bag's gear/tsa messages if it holds them and no encoder topic, else None."""
+        from gear_io.tsa_reader import read_tsa_recording
+
+        try:
+            return read_tsa_recording(bag)
+        except Exception:  # noqa: BLE001 - not a TSA recording: open_recording reports
+            return None
+
+    def _init_tsa(self, rate: float) -> None:
+        """Set up the TSA mode: one ``gear/tsa`` publisher (contract QoS), no player."""
+        from gear_msgs.msg import AngleSignal
+
+        from gear_msgs_py.topics import TSA_QOS, TSA_TOPIC
+
+        self.pub_tsa = self.create_publisher(AngleSignal, TSA_TOPIC, TSA_QOS)
+        self._tsa_stop = threading.Event()
+        self._tsa_rate = rate
+        self._thread = None
+        self.exit_code = None
+        self.get_logger().info(
+            f'{self.tsa.path}: {len(self.tsa.raw)} {self.tsa.topic} messages (a TSA '
+            f'recording) -> {self.pub_tsa.topic_name} at rate {rate:g}')
+
+    def _play_tsa(self) -> int:
+        """Publish the recorded TSAs at ``rate`` times their recorded spacing.
+
+        Rate 0: each message as soon as the subscribers acknowledged the previous one (the
+        topic keeps the last message only, so a diagnoser slower than that sees the latest).
+        """
+        import time
+
+        need = self.get_parameter('wait_for_subscribers').value
+        while self.pub_tsa.get_subscription_count() < need:
+            if self._tsa_stop.wait(0.05):
+                return 0
+        t_wall, t_rec = time.monotonic(), self.tsa.stamps_ns[0] if self.tsa.stamps_ns else 0
+        for t, raw in zip(self.tsa.stamps_ns, self.tsa.raw):
+            rate = self.get_parameter('rate').value
+            if rate > 0:
+                due = t_wall + (t - t_rec) * 1e-9 / rate
+                if self._tsa_stop.wait(max(0.0, due - time.monotonic())):
+                    break
+            elif self._tsa_stop.is_set():
+                break
+            self.pub_tsa.publish(raw)
+            if rate <= 0:
+                self.pub_tsa.wait_for_all_acked(Duration(seconds=5.0))
+        self.pub_tsa.wait_for_all_acked(Duration(seconds=5.0))
+        self.get_logger().info(f'done: {len(self.tsa.raw)} TSA messages in '
+                               f'{time.monotonic() - t_wall:.2f} s')
+        return 0
+
     # ------------------------------------------------------------------ consumers
     def _on_feedback(self, msg: ConsumerProgress) -> None:
         try:
@@ -227,7 +292,10 @@ class ReplayNode(Node):
 
     def stop(self) -> None:
         """Ask the worker to stop and wait for it."""
-        self.player.stop()
+        if self.tsa is not None:
+            self._tsa_stop.set()
+        else:
+            self.player.stop()
         if self._thread is not None:
             self._thread.join(timeout=10.0)
 
@@ -247,6 +315,8 @@ class ReplayNode(Node):
             self.exit_code = 1
 
     def _play(self) -> int:
+        if self.tsa is not None:
+            return self._play_tsa()
         # Not read-only: the values set by the time playback starts apply.
         self.player.max_outstanding = self.get_parameter('max_outstanding').value
         self.player.progress_period_s = self.get_parameter('progress_period_s').value

@@ -382,13 +382,17 @@ def _run(args: argparse.Namespace) -> int:
     rig = load_rig_or_fail(args.rig)
     settings = MonitorSettings(revolutions=args.revolutions,
                                power_w=0.0 if args.power is None else args.power)
-    rec = _open(bag)
     show = False if args.no_progress else None
 
     def curves_at(op: OperatingPoint) -> tuple[IndicatorCurves, Path]:
         curves, path, _ = curves_for(rig, settings.max_order(rig.pinion.teeth),
                                      settings.revolutions, args.cache_dir, show, op=op)
         return curves, path
+
+    tsa = _tsa_recording(bag)
+    if tsa is not None:  # a recording of gear/tsa alone: the diagnoser stage (issue 14)
+        return _run_tsa(args, bag, tsa, rig, settings, curves_at, where, to_stdout, t_start)
+    rec = _open(bag)
 
     from gear_te_monitor.diagnose_timeline import run_endurance, wants_timeline
 
@@ -461,6 +465,58 @@ def _run(args: argparse.Namespace) -> int:
     figs = f', {len(figures)} figures in {fig_dir}' if fig_dir is not None else ''
     print(f'{run.analysis.message} (JSON {where}{figs})',
           file=sys.stderr if to_stdout else sys.stdout)
+    return 0
+
+
+def _tsa_recording(bag: Path) -> object | None:
+    """The bag's gear/tsa messages when it holds them and no encoder data, else None."""
+    from gear_io.tsa_reader import read_tsa_recording
+
+    try:
+        return read_tsa_recording(bag)
+    except Exception:  # noqa: BLE001 - not a TSA recording: the encoder path reports
+        return None
+
+
+def _run_tsa(args: argparse.Namespace, bag: Path, tsa: object, rig: Rig,
+             settings: MonitorSettings, curves_at: CurvesAt, where: str, to_stdout: bool,
+             t_start: float) -> int:
+    """Diagnose the last TSA of a gear/tsa recording (:mod:`gear_te_monitor.diagnose_tsa`)."""
+    from gear_te_monitor.diagnose_timeline import wants_timeline
+    from gear_te_monitor.diagnose_tsa import (
+        NoContext,
+        SnapshotCounters,
+        diagnose_snapshot,
+        last_usable,
+        snapshots,
+    )
+
+    if args.figures or wants_timeline(args):
+        raise CliError(f'{bag}: a recording of gear/tsa alone: --figures and the timeline '
+                       'options need the encoder recording')
+    try:
+        snaps = snapshots(tsa)
+    except NoContext as exc:
+        raise CliError(str(exc)) from None
+    snap = last_usable(snaps)
+    t0 = time.perf_counter()
+    a, used_op, path = diagnose_snapshot(snap, rig, settings, curves_at)
+    run = Replay(SnapshotCounters(snap), a, snap.revolutions, [], len(snaps),  # type: ignore[arg-type]
+                 time.perf_counter() - t0, None, path, used_op)
+    payload = diagnosis_json(run, rig, settings, None, path, [])
+    payload['recording'] = {'path': str(bag), 'kind': 'tsa', 'tsa_topic': tsa.topic,
+                            'tsa_messages': len(snaps)}
+    payload['timing_s']['total'] = time.perf_counter() - t_start
+    if to_stdout:
+        sys.stdout.write(json_text(payload))
+        sys.stdout.flush()
+    else:
+        StagedJson(Path(args.json).expanduser(), payload).commit()
+    state = a.estimate.state_name
+    if state in ('collecting', 'fault'):
+        print(f'{PROG}: {bag}: {a.message}; state {state} written to {where}', file=sys.stderr)
+        return 2
+    print(f'{a.message} (JSON {where})', file=sys.stderr if to_stdout else sys.stdout)
     return 0
 
 
