@@ -145,7 +145,7 @@ def test_encoder_faults_reach_the_diagnosis_through_te_tsa_and_diagnoser(
     tooth, depth, seed = 27, 0.8, 31
     diags = timed_diagnoses
     processes.node('gear_te_monitor', 'diagnoser', '--ros-args',
-                   '-p', f'curves_cache:={curves_cache_dir}', '-p', 'history_db:=')
+                   '-p', f'curves_cache:={curves_cache_dir}', '-p', "history_db:=''")
     processes.node('gear_te_monitor', 'te_tsa', '--ros-args',
                    '-p', f'stale_timeout_s:={STALE_TIMEOUT_S}')
     assert ros_node.spin_until(lambda: any('no encoder data' in d['message']

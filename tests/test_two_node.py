@@ -97,11 +97,12 @@ def test_two_processes_give_the_monitors_diagnosis(processes, ros_node, curves_c
                          '-p', f'bag:={BAGS / "tooth15_d08"}', '-p', 'rate:=0.0',
                          '-p', 'wait_for_subscribers:=2')
     assert rep.wait(timeout=120) == 0
+    rep_log = rep.stderr.read()
     assert ros_node.spin_until(lambda: one[-1]['level'] == STALE and two[-1]['level'] == STALE,
                                timeout=20)
     a, b = last_crack(one), last_crack(two)
     assert a is not None and b is not None, ([d['message'] for d in one[-3:]],
-                                             [d['message'] for d in two[-3:]])
+                                             [d['message'] for d in two[-3:]], rep_log)
     assert a['values']['tooth_id'] == b['values']['tooth_id'] == 15
     assert abs(a['values']['depth_ratio'] - b['values']['depth_ratio']) <= 0.01, \
         (a['message'], b['message'])
@@ -142,6 +143,7 @@ def test_diagnoser_restart_resumes_at_once_with_its_history(processes, ros_node,
     got = []
     ros_node.create_subscription(CrackEstimate, CRACK_TOPIC,
                                  lambda m: got.append(crack_estimate_from_msg(m)), CRACK_QOS)
+    one = log_of(ros_node, '/gear/diagnosis')
     db = tmp_path / 'history.sqlite'
     diag_args = ['--ros-args', '-p', f'curves_cache:={curves_cache_dir}',
                  '-p', f'history_db:={db}']
@@ -156,14 +158,17 @@ def test_diagnoser_restart_resumes_at_once_with_its_history(processes, ros_node,
     ros_node.spin_until(lambda: False, timeout=1.0)
     os.killpg(dg.pid, signal.SIGKILL)
     dg.wait(10)
-    one = log_of(ros_node, '/gear/diagnosis')
+    n0 = len(one)
     got.clear()
     dg2 = processes.node('gear_te_monitor', 'diagnoser', *diag_args)
     # "waiting for gear/tsa" at most until the latched TSA is discovered, then the crack
     # again within a few of the te_tsa's updates (3 a second here).
-    assert ros_node.spin_until(lambda: one, timeout=60)
-    assert ros_node.spin_until(lambda: any(e.state == CRACK for e in got), timeout=30)
-    diagnosed = [d for d in one if d['message'] != 'waiting for gear/tsa']
+    def diagnosed():
+        return [d for d in one[n0:] if d['message'] != 'waiting for gear/tsa']
+
+    assert ros_node.spin_until(lambda: any(e.state == CRACK for e in got) and diagnosed(),
+                               timeout=60)
+    diagnosed = diagnosed()
     assert diagnosed[0]['level'] == 1, [d['message'] for d in diagnosed[:3]]  # the crack
     assert got[0].onset_time == onset
     assert all(e.onset_time == onset for e in got if e.state == CRACK)
@@ -184,7 +189,7 @@ def test_diagnoser_of_another_rig_is_a_fault_without_depth(processes, ros_node, 
     other.write_text(yaml.safe_dump(doc))
     two = log_of(ros_node, '/gear/diagnosis')
     processes.node('gear_te_monitor', 'diagnoser', '--ros-args', '-p', f'rig:={other}',
-                   '-p', f'curves_cache:={curves_cache_dir}', '-p', 'history_db:=')
+                   '-p', f'curves_cache:={curves_cache_dir}', '-p', "history_db:=''")
     processes.node('gear_te_monitor', 'te_tsa')
     processes.node('gear_sim', 'sim', '--ros-args', '-p', 'rate:=2.0')
 

@@ -74,6 +74,8 @@ from gear_runtime.node_main import descriptor as _descriptor
 from gear_runtime.node_main import run_node
 
 MAX_RATE = 1000.0
+MATCH_SETTLE_S = 0.5
+"""Playback starts this long after every wanted subscription matched [s]."""
 
 
 class ReplayError(ValueError):
@@ -160,6 +162,7 @@ class ReplayNode(Node):
                                                      ENCODER_QOS)
                             for e in self.stats.encoders}
         self._thread: threading.Thread | None = None
+        self._matched_at: float | None = None
         self.player = Player(
             {e: pub.topic_name for e, pub in self.publishers_.items()}, self._publish,
             rate=p['rate'], consumer_window=p['consumer_window'],
@@ -336,10 +339,25 @@ class ReplayNode(Node):
         return self.publishers_[encoder_id].wait_for_all_acked(Duration(seconds=timeout_s))
 
     def _subscribers_missing(self) -> str:
+        """What playback still waits for: subscribers, then :data:`MATCH_SETTLE_S` of them.
+
+        This writer sees a subscription matched as soon as it has discovered the reader;
+        the reader may not have discovered this writer yet and would then drop the first
+        messages, so playback starts only once all were matched for a moment.
+        """
+        import time
+
         need = self.get_parameter('wait_for_subscribers').value
         short = [p.topic_name for p in self.publishers_.values()
                  if p.get_subscription_count() < need]
-        return f'{need} subscriber(s) on {", ".join(short)}' if short else ''
+        if short:
+            self._matched_at = None
+            return f'{need} subscriber(s) on {", ".join(short)}'
+        if need and self._matched_at is None:
+            self._matched_at = time.monotonic()
+        if need and time.monotonic() - self._matched_at < MATCH_SETTLE_S:
+            return 'the subscribers to discover this replay'
+        return ''
 
     def _consumers(self) -> int:
         return self.count_publishers(self._feedback.topic_name)
