@@ -19,6 +19,8 @@ NODES = {('gear_sim', 'sim'): 'gear_sim.sim_node',
          ('gear_encoder_bridge', 'replay'): 'gear_encoder_bridge.replay_node',
          ('gear_encoder_bridge', 'live'): 'gear_encoder_bridge.live_node',
          ('gear_te_monitor', 'monitor'): 'gear_te_monitor.monitor_node',
+         ('gear_te_monitor', 'te_tsa'): 'gear_te_monitor.te_tsa_node',
+         ('gear_te_monitor', 'diagnoser'): 'gear_te_monitor.diagnoser_node',
          ('gear_dashboard', 'dashboard'): 'gear_dashboard.dashboard_node',
          ('gear_dashboard', 'foxglove'): 'gear_foxglove.foxglove_node'}
 CLIS = (('gear_sim', 'make_bag'), ('gear_te_monitor', 'diagnose'), ('gear_te_monitor', 'curves'),
@@ -31,8 +33,9 @@ def node_parameters(module: str) -> dict:
     import importlib
 
     mod = importlib.import_module(module)
-    if hasattr(mod, 'monitor_parameters'):
-        return mod.monitor_parameters()
+    for table in ('monitor_parameters', 'te_tsa_parameters', 'diagnoser_parameters'):
+        if hasattr(mod, table):
+            return getattr(mod, table)()
     if hasattr(mod, 'sim_parameters'):
         return mod._help_parameters()
     return mod.PARAMETERS

@@ -80,7 +80,8 @@ def monitor_parameters() -> Parameters:
             'at most this many diagnoses a second (a replay faster than real time would '
             'otherwise ask for one per revolution); 0 = no limit', 0.0, 1000.0)),
         'stale_timeout_s': (1.0, _float(
-            'encoders silent this long -> STALE', 0.05, 3600)),
+            'input silent this long -> STALE (te_tsa, monitor: the encoders; diagnoser: '
+            "gear/tsa, beyond the te_tsa's 1 s heartbeat)", 0.05, 3600)),
         'curves_cache': ('', ParameterDescriptor(
             description="directory of cached depth curves; '' = ~/.cache/gear_te_monitor",
             read_only=True)),
