@@ -1,7 +1,7 @@
 """The monitor's stages as separate processes over DDS (issue 14): te_tsa -> diagnoser.
 
-The same recorded encoder stream (a replay at rate 0, held back by both consumers, so both
-get every pulse) goes to a ``monitor`` in ``/one`` and to a ``te_tsa`` + ``diagnoser`` pair
+The same recorded encoder stream (a replay held back by both consumers, so both get every
+pulse) goes to a ``monitor`` in ``/one`` and to a ``te_tsa`` + ``diagnoser`` pair
 in ``/two`` (encoder topics remapped to the replay's): both must give the same state
 sequence, tooth and depth (within 0.01).
 """
@@ -92,11 +92,13 @@ def test_two_processes_give_the_monitors_diagnosis(processes, ros_node, curves_c
                    '-p', 'max_update_hz:=0.0')
     assert ros_node.spin_until(  # both up: the te_tsa's STALE has reached the diagnoser
         lambda: one and two[-1]['message'] == 'no encoder data yet', timeout=30)
-    # A replay waits for its slowest consumer (both report): both get every pulse.
+    # A replay waits for its slowest consumer (both report): both get every pulse. Real
+    # time, so that this test's subscriber (keep last 10) sees every diagnosis too.
     rep = processes.node('gear_encoder_bridge', 'replay', '--ros-args',
-                         '-p', f'bag:={BAGS / "tooth15_d08"}', '-p', 'rate:=0.0',
+                         '-p', f'bag:={BAGS / "tooth15_d08"}', '-p', 'rate:=1.0',
                          '-p', 'wait_for_subscribers:=2')
-    assert rep.wait(timeout=120) == 0
+    assert ros_node.spin_until(lambda: rep.poll() is not None, timeout=120)  # spinning:
+    assert rep.returncode == 0  # this test's subscriber keeps up with the diagnoses
     rep_log = rep.stderr.read()
     assert ros_node.spin_until(lambda: one[-1]['level'] == STALE and two[-1]['level'] == STALE,
                                timeout=20)
@@ -122,6 +124,19 @@ def test_two_processes_give_the_monitors_diagnosis(processes, ros_node, curves_c
     got = json.loads(out.read_text())
     assert got['recording']['kind'] == 'tsa' and got['tooth_id'] == 15
     assert abs(got['depth_ratio'] - b['values']['depth_ratio']) <= 0.01, got['message']
+    # ... and played by replay into a fresh diagnoser gives the same last diagnosis.
+    three = log_of(ros_node, '/three/gear/diagnosis')
+    processes.node('gear_te_monitor', 'diagnoser', '--ros-args', '-r', '__ns:=/three',
+                   '-p', f'curves_cache:={curves_cache_dir}', '-p', "history_db:=''")
+    assert ros_node.spin_until(lambda: three, timeout=30)
+    rep = processes.node('gear_encoder_bridge', 'replay', '--ros-args', '-r', '__ns:=/three',
+                         '-p', f'bag:={bag}', '-p', 'rate:=5.0')
+    assert ros_node.spin_until(lambda: rep.poll() is not None, timeout=60)
+    assert rep.returncode == 0
+    ros_node.spin_until(lambda: False, timeout=1.0)
+    c = last_crack(three)
+    assert c is not None and c['values']['tooth_id'] == 15, [d['message'] for d in three[-3:]]
+    assert c['message'] == b['message']
 
 
 def test_diagnoser_restart_resumes_at_once_with_its_history(processes, ros_node, tmp_path,

@@ -11,13 +11,15 @@ and the history (``history_db``, onset and trend survive a restart). All the pro
 
 States: "waiting for gear/tsa" (level OK) until the first TSA; then the TSA's own state
 (COLLECTING, FAULT with the te_tsa's reason, STALE with it when the encoders are silent) or
-the diagnosis (HEALTHY, CRACK); STALE "gear/tsa silent" when no TSA came for
+the diagnosis (HEALTHY, CRACK; a diagnoser started while the encoders are silent diagnoses
+the STALE TSA's last usable TSA, published STALE); STALE "gear/tsa silent" when no TSA came for
 ``stale_timeout_s`` beyond the te_tsa's heartbeat; FAULT "TSA from rig X, this diagnoser's
 rig is Y" (or lines, teeth, band, TSA length) with no depth for a TSA it cannot use.
 """
 from __future__ import annotations
 
 from collections import deque
+from dataclasses import replace
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -183,6 +185,10 @@ class DiagnoserNode(Node):
             return
         self._counters = dict(snap.counters)
         if snap.status == STATUS_STALE and not self.stage.mismatch(snap):
+            if self._analysis is None and snap.tsa.size:  # started while the input is
+                a = self.stage.diagnose(replace(snap, status=STATUS_OK), now)  # silent
+                self._analysis, self._message = a, a.message
+                self.pub_crack.publish(crack_estimate_msg(a.estimate))
             self._publish_diagnosis(now, level=STALE, message=snap.reason)
             return
         a = self.stage.diagnose(snap, now)
