@@ -542,7 +542,10 @@ def long_statistics(accumulator: OrderAccumulator, rig: Rig, max_order: int, n_s
     mean = np.zeros(n_samples // 2 + 1, dtype=np.complex128)
     mean[accumulator.orders] = window
     rms = float(np.sqrt(np.mean(np.fft.irfft(mean, n_samples) ** 2)))
-    m, var, dof = detection_moments(coef[:, orders], rms, n_samples, period)
+    c = coef[:, orders]
+    m, var, dof = detection_moments(c, rms, n_samples, period)
+    window = window.copy()
+    window[orders] = c.mean(axis=0)  # summed as long_detection sums its long TSA
     return DetectionStatistics(int(coef.shape[0]), speed, window, m, var, float(dof))
 
 

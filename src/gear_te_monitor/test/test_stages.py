@@ -1,0 +1,132 @@
+"""The chain's two stages (issue 14): te_tsa_stage -> TsaSnapshot -> diagnoser_stage.
+
+The TSA snapshot must be a sufficient statistic: through the gear/tsa message and back,
+the diagnoser stage gives exactly the composed pipeline's diagnosis; the detection's
+statistics step (in the TSA stage) and decision step (in the diagnoser) together give the
+long detection's answer bit for bit; a snapshot the diagnoser cannot use is a FAULT with
+the reason and no depth.
+"""
+from dataclasses import replace
+import math
+
+import numpy as np
+import pytest
+
+from gear_msgs_py.estimate import COLLECTING, CRACK, FAULT
+from gear_msgs_py.tsa_snapshot import (
+    STATUS_COLLECTING,
+    STATUS_FAULT,
+    STATUS_OK,
+    tsa_signal_msg,
+    tsa_snapshot_from_msg,
+)
+from gear_rig.rig import load_rig
+from gear_sim.encoder import EncoderStream
+from gear_sim.stiffness import CrackSpec
+from gear_te_monitor.detection import long_decision, long_detection, long_statistics
+from gear_te_monitor.diagnoser_stage import DiagnoserStage
+from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
+from gear_te_monitor.te_tsa_stage import TeTsaStage
+
+
+@pytest.fixture(scope='module')
+def rig():
+    return load_rig()
+
+
+@pytest.fixture(scope='module')
+def fed(rig):
+    """A pipeline fed 61 revolutions of a 0.5-deep crack on tooth 15."""
+    pipe = MonitorPipeline(rig, MonitorSettings())
+    for b in EncoderStream(rig, CrackSpec(15, 0.5), batch_size=1800, revolutions=61, seed=5):
+        pipe.feed(b)
+    return pipe
+
+
+def test_statistics_and_decision_are_the_long_detection_bit_for_bit(rig, fed):
+    template = fed.tooth_template()
+    order = MonitorSettings().max_order(44)
+    want, want_tsa = long_detection(fed.detector, rig, template, order, 3600)
+    got, got_tsa = long_decision(long_statistics(fed.detector, rig, order, 3600), rig,
+                                 template, order, 3600)
+    assert want is not None and want.detected
+    assert (got.statistic, got.threshold, got.energy, got.energy_threshold, got.best_tooth,
+            got.revolutions, got.pattern) == (want.statistic, want.threshold, want.energy,
+                                              want.energy_threshold, want.best_tooth,
+                                              want.revolutions, want.pattern)
+    np.testing.assert_array_equal(got.tooth_z, want.tooth_z)
+    np.testing.assert_array_equal(got.noise, want.noise)
+    np.testing.assert_array_equal(got_tsa, want_tsa)
+
+
+@pytest.mark.parametrize('detect', [60, 0])  # 0: the TSA's own noise names the tooth
+def test_the_snapshot_through_gear_tsa_gives_the_pipelines_diagnosis(rig, default_curves,
+                                                                     detect):
+    settings = MonitorSettings(detect_revolutions=detect)
+    pipe = MonitorPipeline(rig, settings, default_curves)
+    for b in EncoderStream(rig, CrackSpec(15, 0.8), batch_size=1800, revolutions=40, seed=8):
+        pipe.feed(b)
+    a = pipe.evaluate(12.5)
+    assert a.estimate.state == CRACK and a.estimate.tooth_id == 15, a.message
+    assert math.isfinite(a.estimate.depth_ratio)
+    snap = tsa_snapshot_from_msg(tsa_signal_msg(pipe.last_snapshot))
+    b = DiagnoserStage(rig, settings, default_curves).diagnose(snap, 12.5)
+    assert b.message == a.message
+    x, y = a.estimate.numbers(), b.estimate.numbers()
+    assert x.keys() == y.keys()
+    for k in x:
+        assert x[k] == y[k] or (math.isnan(x[k]) and math.isnan(y[k])), k
+    # The tooth scores' noise too (the TSA's noise power, or the detection's).
+    assert a.tooth_scores is not None
+    np.testing.assert_array_equal(a.tooth_scores.scores, b.tooth_scores.scores)
+    assert a.tooth_scores.noise == b.tooth_scores.noise
+
+
+def test_the_tsa_stage_says_collecting_then_gives_the_tsa_and_its_statistics(rig):
+    stage = TeTsaStage(rig, MonitorSettings())
+    snaps = []
+    for b in EncoderStream(rig, None, batch_size=1800, revolutions=14, seed=2):
+        if stage.feed(b):
+            snaps.append(stage.snapshot(final=False))
+    first = snaps[0]
+    assert first.status == STATUS_COLLECTING and first.tsa.size == 0
+    assert first.reason == f'collecting {first.revolutions}/10 revolutions'
+    ok = [s for s in snaps if s.status == STATUS_OK]
+    assert ok and ok[0].revolutions == 10 and ok[0].tsa.size == 3600
+    assert ok[0].noise_power.size == 177 and ok[0].detection is not None
+    assert ok[0].detection.mean.size == ok[0].detection.variance.size == 172
+    assert (ok[0].rig_id, ok[0].lines, ok[0].pinion_teeth, ok[0].gear_teeth) == (
+        rig.rig_id, 3600, 44, 59)
+    assert 990 < ok[0].speed_rpm < 1010 and ok[0].counters['lost_pulses'] == 0
+
+
+def good_snapshot(fed):
+    return replace(fed.snapshot(final=False))
+
+
+@pytest.mark.parametrize('change,reason', [
+    ({'rig_id': 'rig-b'}, "TSA from rig rig-b, this diagnoser's rig is rezaei2021-table1"),
+    ({'lines': 1000}, "TSA of 1000 lines per revolution, this diagnoser's rig has 3600"),
+    ({'pinion_teeth': 43}, "TSA of a 43/59 teeth pair, this diagnoser's rig is 44/59"),
+    ({'max_order': 50}, "TSA statistics up to order 50, this diagnoser's band is 176"),
+    ({'revolutions_target': 20}, "TSA of 20 revolutions, this diagnoser's curves are for 10"),
+])
+def test_a_tsa_the_diagnoser_cannot_use_is_a_fault_with_its_reason(rig, fed, default_curves,
+                                                                  change, reason):
+    stage = DiagnoserStage(rig, MonitorSettings(), default_curves)
+    assert stage.diagnose(good_snapshot(fed)).estimate.state == CRACK
+    a = stage.diagnose(replace(good_snapshot(fed), **change))
+    assert a.estimate.state == FAULT and a.message == reason
+    assert math.isnan(a.estimate.depth_ratio) and a.estimate.tooth_id == 0
+
+
+def test_the_tsas_own_state_passes_through(rig, fed):
+    stage = DiagnoserStage(rig, MonitorSettings())
+    a = stage.diagnose(replace(good_snapshot(fed), status=STATUS_FAULT, tsa=np.zeros(0),
+                               reason='input fault: gear encoder silent: no data for 1.2 s'))
+    assert a.estimate.state == FAULT
+    assert a.message == 'input fault: gear encoder silent: no data for 1.2 s'
+    assert math.isnan(a.estimate.depth_ratio)
+    c = stage.diagnose(replace(good_snapshot(fed), status=STATUS_COLLECTING, tsa=np.zeros(0),
+                               revolutions=3, reason='collecting 3/10 revolutions'))
+    assert c.estimate.state == COLLECTING and c.message == 'collecting 3/10 revolutions'
