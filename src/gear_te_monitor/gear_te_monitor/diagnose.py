@@ -491,13 +491,15 @@ def _run_tsa(args: argparse.Namespace, bag: Path, tsa: object, rig: Rig,
         snapshots,
     )
 
-    if args.figures or wants_timeline(args):
-        raise CliError(f'{bag}: a recording of gear/tsa alone: --figures and the timeline '
-                       'options need the encoder recording')
+    if args.figures or args.mcap_out:
+        raise CliError(f'{bag}: a recording of gear/tsa alone: --figures and --mcap-out need '
+                       'the encoder recording')
     try:
         snaps = snapshots(tsa)
     except NoContext as exc:
         raise CliError(str(exc)) from None
+    if wants_timeline(args):
+        return _run_tsa_timeline(args, bag, tsa, snaps, rig, settings, curves_at, t_start)
     snap = last_usable(snaps)
     t0 = time.perf_counter()
     a, used_op, path = diagnose_snapshot(snap, rig, settings, curves_at)
@@ -518,6 +520,53 @@ def _run_tsa(args: argparse.Namespace, bag: Path, tsa: object, rig: Rig,
         return 2
     print(f'{a.message} (JSON {where})', file=sys.stderr if to_stdout else sys.stdout)
     return 0
+
+
+def _run_tsa_timeline(args: argparse.Namespace, bag: Path, tsa: object, snaps: list,
+                      rig: Rig, settings: MonitorSettings, curves_at: CurvesAt,
+                      t_start: float) -> int:
+    """``--timeline`` / ``--timeline-out`` of a gear/tsa recording (each TSA's diagnosis)."""
+    from gear_te_monitor.diagnose_timeline import _outputs, _step, endurance_json, timeline_csv
+    from gear_te_monitor.diagnose_tsa import SnapshotCounters, tsa_timeline
+    from gear_te_monitor.growth_rate import timeline_growth_rate
+    from gear_te_monitor.onset import find_onset
+    from gear_te_monitor.timeline import Timeline
+
+    timeline_out, _ = _outputs(args, bag)
+    step = _step(args, rig, settings, None)
+    rows, last, snap, used_op = tsa_timeline(snaps, rig, settings, curves_at, step)
+    if last is None or not rows:
+        raise CliError(f'{bag}: no diagnosable TSA for a timeline ({len(snaps)} TSAs)')
+    tl = Timeline(rows, SnapshotCounters(snap), step, len(snaps),  # type: ignore[arg-type]
+                  snap.last_revolution + 1, last)
+    onset = find_onset(rows)
+    growth = timeline_growth_rate(rows, onset.tooth_id) if onset is not None else None
+    run = Replay(SnapshotCounters(snap), last, snap.revolutions, [], len(snaps),  # type: ignore[arg-type]
+                 time.perf_counter() - t_start, None, None, used_op)
+    payload = diagnosis_json(run, rig, settings, None, None, [])
+    payload['recording'] = {'path': str(bag), 'kind': 'tsa', 'tsa_topic': tsa.topic,
+                            'tsa_messages': len(snaps)}
+    payload.update(endurance_json(tl, onset, growth))
+    payload['timing_s']['total'] = time.perf_counter() - t_start
+    if timeline_out is not None:
+        from gear_te_monitor.cli import json_safe, replace_text
+
+        text = timeline_csv(tl) if timeline_out.suffix.lower() == '.csv' else json_text(
+            {'step': str(step), 'columns': list(json_safe([*rows[0].flat()])),
+             'rows': [json_safe(r.flat()) for r in rows], **endurance_json(tl, onset, growth)})
+        replace_text(timeline_out, text)
+    json_path = Path(args.json).expanduser()
+    to_stdout = json_path == STDOUT
+    if to_stdout:
+        sys.stdout.write(json_text(payload))
+    else:
+        StagedJson(json_path, payload).commit()
+    where = 'stdout' if to_stdout else str(json_path)
+    o = (f'onset {onset.time_s:.1f} s on tooth {onset.tooth_id}' if onset is not None
+         else 'no onset')
+    print(f'{PROG}: timeline of {len(rows)} diagnoses of {tsa.topic} every {step}: {o}; '
+          f'last: {last.message} (JSON {where})', file=sys.stderr if to_stdout else sys.stdout)
+    return 0 if last.estimate.state_name in ('healthy', 'crack') else 2
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -81,3 +81,55 @@ def last_usable(snaps: list[TsaSnapshot]) -> TsaSnapshot:
     """The last snapshot that is not STALE (silence after the data: its TSA is older)."""
     live = [s for s in snaps if s.status != STATUS_STALE]
     return live[-1] if live else snaps[-1]
+
+
+def tsa_timeline(snaps: list[TsaSnapshot], rig: Rig, settings: MonitorSettings,
+                 curves_at: Callable[[OperatingPoint], tuple[IndicatorCurves, object]] | None,
+                 step: object) -> tuple[list, Analysis | None, TsaSnapshot | None,
+                                        OperatingPoint | None]:
+    """``diagnose --timeline`` of a TSA recording: a diagnosis every ``step`` of its TSAs.
+
+    One diagnoser stage for the whole recording (its curves follow the TSAs' operating
+    point, loaded once per operating point). A TSA is diagnosed when its newest revolution
+    lies at least ``step`` (a :class:`~gear_te_monitor.timeline.TimelineStep`) after the
+    last row's; STALE TSAs and repeats of the same revolution (heartbeats) are skipped.
+
+    Returns:
+        ``(rows, last analysis, its snapshot, operating point of the curves it used)``
+        (rows: :class:`~gear_te_monitor.timeline.TimelineRow`).
+    """
+    import math
+
+    from gear_te_monitor.diagnoser_stage import DiagnoserStage
+    from gear_te_monitor.operating_point import speed_problem
+    from gear_te_monitor.timeline import TimelineRow
+
+    stage = DiagnoserStage(rig, settings)
+    loaded: dict = {}
+    rows: list = []
+    last_a = last_s = None
+    seen = None
+    for snap in snaps:
+        if snap.status == STATUS_STALE or snap.last_revolution == seen:
+            continue
+        seen = snap.last_revolution
+        if rows and math.isfinite(snap.speed_rpm):
+            if step.unit == 's':
+                if snap.last_revolution_end_s - rows[-1].time_s < step.value * (1 - 1e-9):
+                    continue
+            elif snap.last_revolution - rows[-1].revolution < step.value:
+                continue
+        op = stage.operating_point(speed_rpm=snap.speed_rpm)
+        if curves_at is not None and op is not None and op != stage.curves_op \
+                and speed_problem(op.pinion_speed_rpm) is None:
+            if op not in loaded:
+                loaded[op] = curves_at(op)[0]
+            stage.set_curves(loaded[op], op)
+        a = stage.diagnose(snap)
+        last_a, last_s = a, snap
+        if a.estimate.state_name != 'collecting' and math.isfinite(snap.last_revolution_end_s):
+            rows.append(TimelineRow.from_analysis(a, snap.last_revolution_end_s,
+                                                  snap.last_revolution,
+                                                  snap.recent_pulse_loss))
+    used_op = stage.depth_curves(last_s.speed_rpm)[1] if last_s is not None else None
+    return rows, last_a, last_s, used_op
