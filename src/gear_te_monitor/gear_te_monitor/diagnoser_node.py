@@ -216,9 +216,9 @@ class DiagnoserNode(Node):
             if self._analysis is not None:
                 extra.update(self._analysis.metrics)
                 extra.update(moving_average_levels(self._analysis.localiser, self.settings))
-            if self._proc_ms:
-                extra['processing_ms_median'] = float(np.median(self._proc_ms))
-                extra['processing_ms_p95'] = float(np.percentile(self._proc_ms, 95))
+            if self._proc_ms:  # its own time per TSA (processing_ms_*: the te_tsa's)
+                extra['diagnosis_ms_median'] = float(np.median(self._proc_ms))
+                extra['diagnosis_ms_p95'] = float(np.percentile(self._proc_ms, 95))
             extra['curves_ready'] = int(self.stage.depth_curves()[0] is not None)
             op = self.stage.curves_op
             extra['curves_speed_rpm'] = op.pinion_speed_rpm if op is not None else float('nan')

@@ -13,12 +13,14 @@ goes to ``/diagnostics`` once a second. All the processing is
 """
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable
 from dataclasses import replace
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gear_msgs.msg import AngleSignal, EncoderIntervals
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -100,6 +102,7 @@ class TeTsaNode(Node):
             self.create_timer(DIAGNOSTICS_PERIOD_S, self._publish_diagnostics)
         self._last: TsaSnapshot | None = None
         self._last_usable: TsaSnapshot | None = None
+        self._proc_ms: deque = deque(maxlen=200)  # TE + TSA time per revolution [ms]
         self.get_logger().info(f'te_tsa: {self.rig.gearbox_name}, averaging '
                                f'{self.settings.revolutions} revolutions')
 
@@ -151,7 +154,10 @@ class TeTsaNode(Node):
             self.stage.count_bad_message()
             return
         self.policy.data_received(time.monotonic(), topic_encoder)
+        t0 = time.perf_counter()
         revs = self.stage.feed(encoder_batch_from_msg(msg))
+        if revs:
+            self._proc_ms.append((time.perf_counter() - t0) * 1e3 / len(revs))
         now = self._now_s()
         step = 360.0 / self.stage.lines
         for rev in revs:
@@ -194,6 +200,9 @@ class TeTsaNode(Node):
         return snap
 
     def _publish(self, snap: TsaSnapshot) -> None:
+        if self._proc_ms:  # the KeyValues the monitor always had (TE + TSA per revolution)
+            snap.counters['processing_ms_median'] = float(np.median(self._proc_ms))
+            snap.counters['processing_ms_p95'] = float(np.percentile(self._proc_ms, 95))
         self._last = snap
         if snap.status == STATUS_OK:
             self._last_usable = snap
