@@ -284,3 +284,37 @@ def test_an_exception_in_the_update_path_is_a_fault_and_the_node_keeps_running(
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def test_the_composed_monitor_routes_parameters_to_the_node_that_owns_them(ros_domain):
+    # Issue 14: monitor = te_tsa "monitor" + diagnoser "monitor_diagnoser" in one process;
+    # today's parameter names on /monitor reach the diagnoser at start and when set.
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from gear_te_monitor.monitor_node import MonitorNode
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    try:
+        node = MonitorNode(context=ctx, parameter_overrides=[
+            Parameter('build_curves', value=False), Parameter('detect_sigma', value=7.5),
+            Parameter('history_db', value=''), Parameter('revolutions', value=12)])
+        dg = node.diagnoser
+        assert dg.get_name() == 'monitor_diagnoser'
+        assert dg.get_parameter('detect_sigma').value == 7.5 == dg.stage.settings.detect_sigma
+        assert node.stage.settings.revolutions == dg.stage.settings.revolutions == 12
+        assert not node.has_parameter('nonexistent')
+        r = node.set_parameters([Parameter('detect_sigma', value=8.0),
+                                 Parameter('max_pulse_loss', value=0.02)])
+        assert all(x.successful for x in r)
+        assert dg.get_parameter('detect_sigma').value == 8.0 == dg.stage.settings.detect_sigma
+        assert node.stage.settings.max_pulse_loss == 0.02
+        # An out-of-range value is refused on /monitor and does not reach the diagnoser.
+        bad = node.set_parameters([Parameter('power_w', value=-5.0)])
+        assert not bad[0].successful
+        assert dg.get_parameter('power_w').value == node.get_parameter('power_w').value
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
