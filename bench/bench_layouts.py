@@ -125,7 +125,8 @@ def run(layout, rate, seconds, env, cache, batches, rig):
             time.sleep(0.05)
         time.sleep(1.0)  # the subscribers discover this publisher
         ends = {'pinion': 0, 'gear': 0}
-        started[:] = [time.monotonic(), {n: cpu_s(p.pid) for n, p in procs.items()}]
+        started[:] = [time.monotonic(), {n: cpu_s(p.pid) for n, p in procs.items()},
+                      time.process_time()]
         t0 = started[0]
         for b in batches:
             if done.is_set() or time.monotonic() - t0 > seconds:
@@ -155,9 +156,10 @@ def run(layout, rate, seconds, env, cache, batches, rig):
         feeder.start()
         while not done.is_set():
             ex.spin_once(timeout_sec=0.05)
-        t_wall, cpu0 = started
+        t_wall, cpu0, own0 = started
         wall = time.monotonic() - t_wall
         cpu = {n: 100.0 * (cpu_s(p.pid) - cpu0[n]) / wall for n, p in procs.items()}
+        cpu['this feed'] = 100.0 * (time.process_time() - own0) / wall
         cpu['achieved rate'] = achieved[0] / wall if achieved else float('nan')
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
