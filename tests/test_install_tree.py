@@ -15,7 +15,7 @@ CONTRACT_EXECUTABLES = {
     'gear_sim': ('sim', 'make_bag'),
     'gear_encoder_bridge': ('replay', 'live'),
     'gear_te_monitor': ('monitor', 'diagnose', 'curves', 'estimate_depth', 'calibrate',
-                        'history'),
+                        'history', 'te_tsa', 'diagnoser'),  # te_tsa, diagnoser: issue 14
     'gear_dashboard': ('dashboard', 'foxglove'),
 }
 
