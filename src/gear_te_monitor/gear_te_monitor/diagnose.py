@@ -382,13 +382,17 @@ def _run(args: argparse.Namespace) -> int:
     rig = load_rig_or_fail(args.rig)
     settings = MonitorSettings(revolutions=args.revolutions,
                                power_w=0.0 if args.power is None else args.power)
-    rec = _open(bag)
     show = False if args.no_progress else None
 
     def curves_at(op: OperatingPoint) -> tuple[IndicatorCurves, Path]:
         curves, path, _ = curves_for(rig, settings.max_order(rig.pinion.teeth),
                                      settings.revolutions, args.cache_dir, show, op=op)
         return curves, path
+
+    tsa = _tsa_recording(bag)
+    if tsa is not None:  # a recording of gear/tsa alone: the diagnoser stage (issue 14)
+        return _run_tsa(args, bag, tsa, rig, settings, curves_at, where, to_stdout, t_start)
+    rec = _open(bag)
 
     from gear_te_monitor.diagnose_timeline import run_endurance, wants_timeline
 
@@ -462,6 +466,107 @@ def _run(args: argparse.Namespace) -> int:
     print(f'{run.analysis.message} (JSON {where}{figs})',
           file=sys.stderr if to_stdout else sys.stdout)
     return 0
+
+
+def _tsa_recording(bag: Path) -> object | None:
+    """The bag's gear/tsa messages when it holds them and no encoder data, else None."""
+    from gear_io.tsa_reader import read_tsa_recording
+
+    try:
+        return read_tsa_recording(bag)
+    except Exception:  # noqa: BLE001 - not a TSA recording: the encoder path reports
+        return None
+
+
+def _run_tsa(args: argparse.Namespace, bag: Path, tsa: object, rig: Rig,
+             settings: MonitorSettings, curves_at: CurvesAt, where: str, to_stdout: bool,
+             t_start: float) -> int:
+    """Diagnose the last TSA of a gear/tsa recording (:mod:`gear_te_monitor.diagnose_tsa`)."""
+    from gear_te_monitor.diagnose_timeline import wants_timeline
+    from gear_te_monitor.diagnose_tsa import (
+        NoContext,
+        SnapshotCounters,
+        diagnose_snapshot,
+        last_usable,
+        snapshots,
+    )
+
+    if args.figures or args.mcap_out:
+        raise CliError(f'{bag}: a recording of gear/tsa alone: --figures and --mcap-out need '
+                       'the encoder recording')
+    try:
+        snaps = snapshots(tsa)
+    except NoContext as exc:
+        raise CliError(str(exc)) from None
+    if wants_timeline(args):
+        return _run_tsa_timeline(args, bag, tsa, snaps, rig, settings, curves_at, t_start)
+    snap = last_usable(snaps)
+    t0 = time.perf_counter()
+    a, used_op, path = diagnose_snapshot(snap, rig, settings, curves_at)
+    run = Replay(SnapshotCounters(snap), a, snap.revolutions, [], len(snaps),  # type: ignore[arg-type]
+                 time.perf_counter() - t0, None, path, used_op)
+    payload = diagnosis_json(run, rig, settings, None, path, [])
+    payload['recording'] = {'path': str(bag), 'kind': 'tsa', 'tsa_topic': tsa.topic,
+                            'tsa_messages': len(snaps)}
+    payload['timing_s']['total'] = time.perf_counter() - t_start
+    if to_stdout:
+        sys.stdout.write(json_text(payload))
+        sys.stdout.flush()
+    else:
+        StagedJson(Path(args.json).expanduser(), payload).commit()
+    state = a.estimate.state_name
+    if state in ('collecting', 'fault'):
+        print(f'{PROG}: {bag}: {a.message}; state {state} written to {where}', file=sys.stderr)
+        return 2
+    print(f'{a.message} (JSON {where})', file=sys.stderr if to_stdout else sys.stdout)
+    return 0
+
+
+def _run_tsa_timeline(args: argparse.Namespace, bag: Path, tsa: object, snaps: list,
+                      rig: Rig, settings: MonitorSettings, curves_at: CurvesAt,
+                      t_start: float) -> int:
+    """``--timeline`` / ``--timeline-out`` of a gear/tsa recording (each TSA's diagnosis)."""
+    from gear_te_monitor.diagnose_timeline import _outputs, _step, endurance_json, timeline_csv
+    from gear_te_monitor.diagnose_tsa import SnapshotCounters, tsa_timeline
+    from gear_te_monitor.growth_rate import timeline_growth_rate
+    from gear_te_monitor.onset import find_onset
+    from gear_te_monitor.timeline import Timeline
+
+    timeline_out, _ = _outputs(args, bag)
+    step = _step(args, rig, settings, None)
+    rows, last, snap, used_op = tsa_timeline(snaps, rig, settings, curves_at, step)
+    if last is None or not rows:
+        raise CliError(f'{bag}: no diagnosable TSA for a timeline ({len(snaps)} TSAs)')
+    tl = Timeline(rows, SnapshotCounters(snap), step, len(snaps),  # type: ignore[arg-type]
+                  snap.last_revolution + 1, last)
+    onset = find_onset(rows)
+    growth = timeline_growth_rate(rows, onset.tooth_id) if onset is not None else None
+    run = Replay(SnapshotCounters(snap), last, snap.revolutions, [], len(snaps),  # type: ignore[arg-type]
+                 time.perf_counter() - t_start, None, None, used_op)
+    payload = diagnosis_json(run, rig, settings, None, None, [])
+    payload['recording'] = {'path': str(bag), 'kind': 'tsa', 'tsa_topic': tsa.topic,
+                            'tsa_messages': len(snaps)}
+    payload.update(endurance_json(tl, onset, growth))
+    payload['timing_s']['total'] = time.perf_counter() - t_start
+    if timeline_out is not None:
+        from gear_te_monitor.cli import json_safe, replace_text
+
+        text = timeline_csv(tl) if timeline_out.suffix.lower() == '.csv' else json_text(
+            {'step': str(step), 'columns': list(json_safe([*rows[0].flat()])),
+             'rows': [json_safe(r.flat()) for r in rows], **endurance_json(tl, onset, growth)})
+        replace_text(timeline_out, text)
+    json_path = Path(args.json).expanduser()
+    to_stdout = json_path == STDOUT
+    if to_stdout:
+        sys.stdout.write(json_text(payload))
+    else:
+        StagedJson(json_path, payload).commit()
+    where = 'stdout' if to_stdout else str(json_path)
+    o = (f'onset {onset.time_s:.1f} s on tooth {onset.tooth_id}' if onset is not None
+         else 'no onset')
+    print(f'{PROG}: timeline of {len(rows)} diagnoses of {tsa.topic} every {step}: {o}; '
+          f'last: {last.message} (JSON {where})', file=sys.stderr if to_stdout else sys.stdout)
+    return 0 if last.estimate.state_name in ('healthy', 'crack') else 2
 
 
 def main(argv: Sequence[str] | None = None) -> int:
