@@ -47,6 +47,7 @@ from gear_te_monitor.tsa import band_limit, condition_metrics
 
 if TYPE_CHECKING:
     from gear_rig.rig import Rig
+    from gear_te_monitor.depth_average import DepthAverage
     from gear_te_monitor.tooth_scores import SignatureTemplate, ToothDecision, ToothScores
 
 FLAG_CODES = {name: code for code, name in FLAG_NAMES.items()}
@@ -114,6 +115,7 @@ class Analysis:
     tooth_scores: ToothScores | None = None
     tooth: ToothDecision | None = None
     detection: Detection | None = None
+    depth_average: DepthAverage | None = None
 
 
 def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
@@ -122,7 +124,7 @@ def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
             missing_depth: str = 'curves not ready yet',
             power_w: float = math.nan, template: SignatureTemplate | None = None,
             noise_power: np.ndarray | None = None, detection: Detection | None = None,
-            locate_x: np.ndarray | None = None) -> Analysis:
+            locate_x: np.ndarray | None = None, depth_x: np.ndarray | None = None) -> Analysis:
     """Diagnose one TSA of TE speed [m/s] (sample i at pinion angle (i + 1/2) 2 pi / M).
 
     Args:
@@ -149,6 +151,10 @@ def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
         detection: The long average's decision (:func:`gear_te_monitor.detection.detect`).
         locate_x: The long average's TSA, for the zone and the tooth (scored against the
             detection's noise); None = ``tsa_x``.
+        depth_x: The TSA the indicators and the depth are taken from when the depth
+            averages otherwise than ``tsa_x`` (:mod:`gear_te_monitor.depth_average`: more
+            revolutions at a higher speed, or the baseline-corrected long TSA); ``curves``
+            must be simulated for it. None = ``tsa_x``.
     """
     x = band_limit(tsa_x, settings.max_order(n_teeth))
     step = 2.0 * math.pi / x.size
@@ -157,7 +163,8 @@ def analyse(tsa_x: np.ndarray, n_teeth: int, contact_zones: np.ndarray,
                    detect_sigma=settings.detect_sigma, detect_rel=settings.detect_rel,
                    thresh_sigma=settings.thresh_sigma, thresh_rel=settings.thresh_rel)
     try:
-        ind = indicators(x)
+        ind = indicators(x if depth_x is None else band_limit(depth_x,
+                                                              settings.max_order(n_teeth)))
         metrics = condition_metrics(tsa_x, n_teeth) if metrics is None else metrics
         degenerate = False
     except ValueError:  # a degenerate TSA (all zero: a perfectly rigid, error-free pair)

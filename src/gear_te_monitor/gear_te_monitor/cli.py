@@ -222,12 +222,14 @@ def curves_for(rig: Rig, max_order: int, n_avg: int, cache_dir: str | None,
         rig: Rig description (its ``operation`` is the curves' operating point unless
             ``op`` is given).
         max_order: Band limit of the chain (``MonitorSettings.max_order``).
-        n_avg: Revolutions averaged, as the monitor uses them.
+        n_avg: Revolutions averaged, as the monitor's TSA averages them (an ``op`` with a
+            ``depth_revolutions`` of its own overrides it).
         cache_dir: Cache directory (``~`` expanded); None =
             :func:`gear_te_monitor.curves.default_cache_dir`.
         progress: Progress bar: None = when stderr is a terminal.
         force: Rebuild even when cached (the new curves replace the cached ones).
-        op: Operating point to simulate at (:func:`rig_at_or_fail`); None = the rig's. Each
+        op: Operating point to simulate at (:func:`rig_at_or_fail`), with the depth's
+            average (:func:`gear_te_monitor.curves.spec_at`); None = the rig's. Each
             operating point has its own cache entry (the rig fingerprint keys it).
 
     Returns:
@@ -237,12 +239,15 @@ def curves_for(rig: Rig, max_order: int, n_avg: int, cache_dir: str | None,
         CliError: The cache directory cannot be created or written, or holds a damaged file,
             or the model cannot simulate curves at ``op``.
     """
-    from gear_te_monitor.curves import CurvesSpec, DamagedCacheFile
+    from gear_te_monitor.curves import CurvesSpec, DamagedCacheFile, spec_at
 
+    directory = Path(cache_dir).expanduser() if cache_dir else None
     if op is not None:
-        rig = rig_at_or_fail(rig, op)
-    spec = CurvesSpec(rig, max_order, Path(cache_dir).expanduser() if cache_dir else None,
-                      n_avg=n_avg)
+        rig_at_or_fail(rig, op)  # one line on an operating point the model cannot run
+        spec = spec_at(rig, op, max_order, directory, n_avg)
+        rig = spec.rig
+    else:
+        spec = CurvesSpec(rig, max_order, directory, n_avg=n_avg)
     cache = spec.directory
     if cache.exists() and not cache.is_dir():
         raise CliError(f'{cache}: curves cache is not a directory')

@@ -69,6 +69,7 @@ from gear_te_monitor.indicators import INDICATOR_KEYS
 
 if TYPE_CHECKING:
     from gear_rig.rig import Rig
+    from gear_te_monitor.operating_point import OperatingPoint
 
 #: Version of the curve-building code. Bump it whenever a change would alter the curves, so
 #: that cached curves built by older code are not reused (it enters every cache file name).
@@ -386,6 +387,28 @@ class CurvesSpec:
         return CachedCurves(self.build_and_store(progress), self.path, True)
 
 
+def spec_at(rig: Rig, op: OperatingPoint, max_order: int,
+            cache_dir: str | os.PathLike[str] | None = None,
+            tsa_revolutions: int = DEFAULT_AVERAGED) -> CurvesSpec:
+    """The curves the depth needs at ``op``: its speed and load, and its average.
+
+    ``op.depth_revolutions`` (0: ``tsa_revolutions``, the monitor's TSA) is the curves'
+    ``n_avg``; ``op.graduation_corrected`` builds the model's own curves without the
+    calibration's baseline or a graduation error
+    (:func:`gear_te_monitor.depth_average.graduation_free`). The one place the live monitor
+    and ``diagnose`` (``cli.curves_for``) turn an operating point into a set of curves.
+
+    Raises:
+        OperatingPointError: ``op`` lies outside what the model can simulate.
+    """
+    from gear_te_monitor.depth_average import graduation_free
+    from gear_te_monitor.operating_point import rig_at
+
+    at = rig_at(graduation_free(rig) if op.graduation_corrected else rig, op)
+    return CurvesSpec(at, max_order, cache_dir,
+                      n_avg=int(op.depth_revolutions) or int(tsa_revolutions))
+
+
 def load_or_build_curves(rig: Rig, max_order: int,
                          cache_dir: str | os.PathLike[str] | None = None,
                          n_avg: int = DEFAULT_AVERAGED, depths: Sequence[float] = DEFAULT_DEPTHS,
@@ -583,4 +606,5 @@ __all__ = [
     "save_curves",
     "seed_statistics",
     "simulated_tsa",
+    "spec_at",
 ]

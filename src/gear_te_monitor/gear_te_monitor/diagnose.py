@@ -204,6 +204,7 @@ def replay(batches: Iterable[EncoderBatch | tuple[str, EncoderBatch]], rig: Rig,
                 bar.update(16)
         bar.update(n % 16)
     path = None
+    pipe.finish()  # the last revolution is averaged before the curves are chosen
     op = pipe.operating_point()
     if curves_at is not None and op is not None and speed_problem(op.pinion_speed_rpm) is None:
         t_feed = time.perf_counter()
@@ -290,6 +291,8 @@ def diagnosis_json(run: Replay, rig: Rig, settings: MonitorSettings,
                           'residual': None if cal is None else cal.residual}
     if a.detection is not None:
         out['detection'] = a.detection.to_json_dict()
+    if a.depth_average is not None:  # which TSA the depth inverts (depth_average)
+        out['depth_average'] = a.depth_average.to_json_dict()
     out['metrics'] = dict(a.metrics)
     out['counters'] = run.pipeline.counters()
     if recording_info is not None:

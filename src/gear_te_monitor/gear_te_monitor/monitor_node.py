@@ -68,7 +68,7 @@ from gear_msgs_py.topics import (
 from gear_rig.rig import RigError, load_rig
 from gear_runtime.feedback import ConsumerFeedback
 from gear_runtime.node_main import Parameters, declare_all, descriptor, run_node
-from gear_te_monitor.curves import CurvesLoader, CurvesSpec
+from gear_te_monitor.curves import CurvesLoader, spec_at
 from gear_te_monitor.estimator import IndicatorCurves
 from gear_te_monitor.history import HistoryRecorder
 from gear_te_monitor.localiser_levels import moving_average_levels
@@ -77,7 +77,6 @@ from gear_te_monitor.operating_point import (
     CurvesFollower,
     OperatingPoint,
     resolve_power,
-    rig_at,
 )
 from gear_te_monitor.pipeline import Analysis, MonitorPipeline, MonitorSettings
 from gear_te_monitor.update_policy import HEARTBEAT_S, ErrorBoundary, UpdatePolicy
@@ -241,10 +240,10 @@ class MonitorNode(Node):
 
     def _load_curves(self, op: OperatingPoint) -> IndicatorCurves:
         """The curves at ``op`` from the cache, simulated on a miss (the loader's thread)."""
-        return CurvesSpec(rig_at(self.rig, op), self.settings.max_order(self.pipeline.n_teeth),
-                          self.get_parameter('curves_cache').value or None,
-                          n_avg=self.settings.revolutions).get(  # a superseded build stops
-                              lambda _done, _total: self.curves_loader.check_cancelled()).curves
+        return spec_at(self.rig, op, self.settings.max_order(self.pipeline.n_teeth),
+                       self.get_parameter('curves_cache').value or None,
+                       self.settings.revolutions).get(  # a superseded build stops
+                           lambda _done, _total: self.curves_loader.check_cancelled()).curves
 
     def _log(self, level: str, text: str) -> None:
         """The follower's log lines."""

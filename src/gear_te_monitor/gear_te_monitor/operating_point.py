@@ -76,15 +76,23 @@ class OperatingPointError(ValueError):
 
 @dataclass(frozen=True)
 class OperatingPoint:
-    """Pinion speed and load the depth curves are (to be) simulated at.
+    """Pinion speed and load the depth curves are (to be) simulated at, and their average.
 
     Attributes:
         pinion_speed_rpm: Pinion speed n_p [rpm].
         power_w: Transmitted power P [W]; the pinion torque is T_p = P / Omega_p.
+        depth_revolutions: Revolutions each simulated TSA averages (the curves' ``n_avg``);
+            0 = the monitor's TSA length (``MonitorSettings.revolutions``). Chosen with the
+            depth's TSA by :func:`gear_te_monitor.depth_average.depth_average`.
+        graduation_corrected: Curves for the baseline-corrected TSA: those of the model
+            alone, without the calibration's baseline or a graduation error
+            (:func:`gear_te_monitor.depth_average.graduation_free`).
     """
 
     pinion_speed_rpm: float
     power_w: float
+    depth_revolutions: int = 0
+    graduation_corrected: bool = False
 
     @property
     def omega_rad_s(self) -> float:
@@ -97,11 +105,28 @@ class OperatingPoint:
         return self.power_w / self.omega_rad_s
 
     def label(self) -> str:
-        """Short text for messages: ``1500 rpm, 2700 W``."""
-        return f'{self.pinion_speed_rpm:g} rpm, {self.power_w:g} W'
+        """Short text for messages: ``1500 rpm, 2700 W`` (``, 23-revolution average``)."""
+        text = f'{self.pinion_speed_rpm:g} rpm, {self.power_w:g} W'
+        if self.depth_revolutions:
+            text += f', {self.depth_revolutions}-revolution average'
+        return text + (', graduation-corrected' if self.graduation_corrected else '')
+
+    def with_average(self, depth_revolutions: int = 0,
+                     graduation_corrected: bool = False) -> OperatingPoint:
+        """This speed and load with another average of the curves."""
+        return OperatingPoint(self.pinion_speed_rpm, self.power_w, int(depth_revolutions),
+                              bool(graduation_corrected))
+
+    @property
+    def average(self) -> tuple[int, bool]:
+        """``(depth_revolutions, graduation_corrected)``: what the curves average."""
+        return int(self.depth_revolutions), bool(self.graduation_corrected)
 
     def to_json_dict(self) -> dict[str, float]:
-        """``{pinion_speed_rpm, power_w}`` (the diagnose JSON's ``operating_point``)."""
+        """``{pinion_speed_rpm, power_w}``: the diagnose JSON's ``operating_point``.
+
+        The curves' average is the JSON's ``depth_average``.
+        """
         return {'pinion_speed_rpm': float(self.pinion_speed_rpm),
                 'power_w': float(self.power_w)}
 

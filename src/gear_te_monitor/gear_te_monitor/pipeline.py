@@ -39,6 +39,13 @@ from gear_te_monitor.analysis import (  # re-exported: the chain's one-TSA step
     fill_depth,
     with_calibration,
 )
+from gear_te_monitor.depth_average import (
+    TSA,
+    DepthAverage,
+    depth_average,
+    depth_tsa,
+    healthy_model_tsa,
+)
 from gear_te_monitor.detection import (
     OrderAccumulator,
     long_detection,
@@ -294,7 +301,19 @@ class MonitorPipeline:
             return None
         curves, curves_op = self._curves
         ref = curves_op if reference is None and curves is not None else reference
-        return choose_operating_point(ref, speed, self.power_w)
+        return choose_operating_point(ref, speed, self.power_w).with_average(
+            *self._curves_average())
+
+    def depth_average(self) -> DepthAverage:
+        """Which TSA the depth inverts now, and its curves' average (``depth_average``)."""
+        return depth_average(self.rig, self.speed_rpm, self.settings.revolutions,
+                             self.detector if self.settings.detect_revolutions > 0 else None,
+                             self.settings.max_order(self.n_teeth), self.lines)
+
+    def _curves_average(self) -> tuple[int, bool]:
+        """``OperatingPoint.average`` of the curves the depth needs now."""
+        avg = self.depth_average()
+        return (0 if avg.method == TSA else avg.curves_revolutions), avg.corrected
 
     @property
     def curves(self) -> IndicatorCurves | None:
@@ -318,7 +337,8 @@ class MonitorPipeline:
         """
         speed = self.speed_rpm
         curves, curves_op = self._curves
-        if curves is not None and keeps_curves(curves_op, speed, self.power_w):
+        if curves is not None and keeps_curves(curves_op, speed, self.power_w) \
+                and curves_op.average == self._curves_average():
             return curves, curves_op, ''
         if not math.isfinite(speed):
             return None, None, 'curves not ready yet'
@@ -395,10 +415,20 @@ class MonitorPipeline:
         (:meth:`_restart_on_speed_change`); ``final`` (the data end here, as in ``diagnose``)
         averages it now, and the live monitor passes False.
         """
-        if final and self._held is not None:
+        if final:
+            self.finish()
+        return with_calibration(self._evaluate(stamp_s), self.rig)
+
+    def finish(self) -> None:
+        """The data end here: average the held newest revolution now.
+
+        What ``evaluate(final=True)`` does first; an offline caller that asks for the
+        curves (:meth:`operating_point`) before evaluating calls it first, so the curves
+        are those of the revolutions the diagnosis averages.
+        """
+        if self._held is not None:
             self._average(self._held)
             self._held = None
-        return with_calibration(self._evaluate(stamp_s), self.rig)
 
     def fault_analysis(self, reason: str, stamp_s: float = 0.0,
                        prefix: str = 'input fault') -> Analysis:
@@ -444,10 +474,17 @@ class MonitorPipeline:
         detection, long_tsa = long_detection(self.detector, self.rig, template,
                                              self.settings.max_order(self.n_teeth),
                                              self.lines, self.settings.detect_false_alarm)
+        avg = self.depth_average()
+        depth_x = None
+        if avg.method != TSA and curves is not None:
+            model0 = healthy_model_tsa(self.rig, curves_op) if avg.corrected else None
+            depth_x = depth_tsa(avg, self.detector, self.rig, self.speed_rpm, self.lines,
+                                model0)
         a = analyse(self.accumulator.mean, self.n_teeth, self.zones, self.settings,
                     curves, n, self.speed_rpm, stamp_s, metrics=reuse, missing_depth=note,
                     power_w=power, template=template, noise_power=noise,
-                    detection=detection, locate_x=long_tsa)
+                    detection=detection, locate_x=long_tsa, depth_x=depth_x)
+        a.depth_average = avg
         if reuse is None:
             self._metrics, self._metrics_age = a.metrics, 0
         return a

@@ -168,8 +168,13 @@ def test_a_speed_change_switches_curves_and_says_so_meanwhile(recordings, stand_
 
     for b in recordings[1500]:  # the source restarts at 1500 rpm
         pipe.feed(b)
+    pipe.finish()  # the recording ends: its last revolution is averaged too
     assert pipe.speed_rpm == pytest.approx(1500.0, abs=0.5)
-    assert follower.follow(pipe) == OperatingPoint(1500.0, 2700.0)
+    # 1500 rpm: the depth averages what the stream holds (11 of the 23 the speed asks for,
+    # depth_average.rule_revolutions), so the curves are those of an 11-revolution TSA
+    wanted = OperatingPoint(1500.0, 2700.0, depth_revolutions=pipe.detector.count)
+    assert pipe.detector.count == 11
+    assert follower.follow(pipe) == wanted
     assert follower.follow(pipe) is None  # requested once, not on every update
     a = pipe.evaluate()  # the 1000 rpm curves are still loaded but must not be used
     assert a.estimate.state == CRACK and a.estimate.tooth_id == 15
@@ -180,7 +185,7 @@ def test_a_speed_change_switches_curves_and_says_so_meanwhile(recordings, stand_
     assert pipe.curves is stand_in_curves[1500] and pipe.curves_op.pinion_speed_rpm == 1500.0
     a = pipe.evaluate()
     assert math.isfinite(a.estimate.depth_ratio) and 'not ready' not in a.message
-    assert built == [OperatingPoint(1000.0, 2700.0), OperatingPoint(1500.0, 2700.0)]
+    assert built == [OperatingPoint(1000.0, 2700.0), wanted]
 
 
 def test_a_power_change_requests_curves_for_the_new_load(recordings, stand_in_curves):

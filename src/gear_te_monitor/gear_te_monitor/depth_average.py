@@ -1,0 +1,222 @@
+"""How many revolutions the depth estimate averages, and the TSA it inverts (model.md 7).
+
+The paper averages 10 revolutions at 1000 rpm (Fig. 6), and the monitor publishes that TSA
+(``/gear/tsa``) and localises on it. The depth needs more at higher speeds, for a reason of
+physics rather than tuning:
+
+* the counter's quantisation noise of one TE-speed sample is
+  ``sigma_TE ~ R_p Omega / (sqrt(6) f_c) sqrt(dt_1^-2 + dt_2^-2)`` (model.md 5) with pulse
+  intervals ``dt ~ 1 / Omega``: it grows as ``Omega^2`` (a fixed clock tick on a shorter
+  interval);
+* the crack's signature in TE speed (the time derivative of the TE, eq. 18) grows as
+  ``Omega``.
+
+The TSA of N revolutions divides the noise by ``sqrt(N)``, so the same signal-to-noise ratio
+as N_tsa revolutions at the reference speed needs
+
+    N_depth = ceil(N_tsa (n / n_ref)^2),   N_depth >= N_tsa,
+
+with ``n_ref`` = :data:`DEPTH_REFERENCE_RPM` (the paper's 1000 rpm, where its 10
+revolutions resolve the depth; ``bench/bench_operating_point.py``): 10 up to 1000 rpm, 23
+at 1500 rpm, 40 at 2000 rpm. It is limited by what the stream holds: the long detection
+average (:class:`gear_te_monitor.detection.OrderAccumulator`) keeps the order coefficients
+0..max_order of its last revolutions, which rebuild the band-limited TSA of any length up to
+its count exactly (the indicators are computed on the band-limited TSA anyway,
+:func:`gear_te_monitor.tsa.band_limit`). So ``N_depth = max(N_tsa, min(rule, held))``; the
+depth curves are simulated for that N (their seed spread must be that of the TSA they are
+compared with), and :func:`depth_average` is the one place the choice is made, for the live
+monitor and ``diagnose`` alike.
+
+**Behind a graduation error** (model.md 6, "Graduation errors with a healthy baseline").
+A calibrated rig whose healthy baseline was measured at this speed carries the encoders'
+pinion-synchronous pattern; with at least one hunting period H of revolutions held (the gear
+encoder's pattern then cancels from the TSA) the depth inverts the corrected TSA
+
+    x_c = model(0) + (x_long - x_baseline),
+
+x_long the TSA over the whole hunting periods held, x_baseline the measured healthy TSA and
+model(0) the noise-free healthy TSA of the (calibrated) model at this operating point: every
+healthy pinion-synchronous term cancels at every order, and what is left is the model's
+healthy signal plus the crack's change plus noise. Its noise is that of the window plus
+that of the baseline, i.e. of ``N_eff = 1 / (1 / N_window + 1 / N_baseline)`` revolutions,
+and the curves are those of the model itself (no calibration section, no graduation error)
+simulated for N_eff revolutions. Without a baseline at this speed, or with less than a
+hunting period held, the pattern keeps its "not a crack (calibrate)" reading
+(:mod:`gear_te_monitor.detection`).
+
+Imports no ROS code.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gear_te_monitor.detection import baseline_correction, detection_orders, hunting_period
+
+if TYPE_CHECKING:
+    from gear_rig.rig import Rig
+    from gear_te_monitor.detection import OrderAccumulator
+    from gear_te_monitor.operating_point import OperatingPoint
+
+DEPTH_REFERENCE_RPM = 1000.0
+"""Speed at which the monitor's TSA length resolves the depth (the paper's 1000 rpm) [rpm]."""
+
+TSA, LONG, CORRECTED = 'tsa', 'long', 'corrected'
+"""Where the depth's TSA comes from: the monitor's TSA, the long average's last N
+revolutions, or the long average corrected by the healthy baseline."""
+
+
+def rule_revolutions(speed_rpm: float, tsa_revolutions: int,
+                     reference_rpm: float = DEPTH_REFERENCE_RPM) -> int:
+    """Revolutions the depth needs at ``speed_rpm``: ceil(N_tsa (n / n_ref)^2), >= N_tsa.
+
+    Args:
+        speed_rpm: Measured pinion speed [rpm] (NaN: N_tsa).
+        tsa_revolutions: The monitor's TSA length N_tsa.
+        reference_rpm: The speed where N_tsa suffices.
+    """
+    n = int(tsa_revolutions)
+    s = float(speed_rpm)
+    if not (math.isfinite(s) and s > reference_rpm):
+        return n
+    return max(n, math.ceil(n * (s / reference_rpm) ** 2 - 1e-9))
+
+
+@dataclass(frozen=True)
+class DepthAverage:
+    """Which TSA the depth inverts and the average its curves must be simulated for.
+
+    Attributes:
+        method: :data:`TSA`, :data:`LONG` or :data:`CORRECTED`.
+        revolutions: Revolutions of the measured window behind the depth's TSA.
+        curves_revolutions: The curves' ``n_avg``: ``revolutions``, or for
+            :data:`CORRECTED` the window and baseline together (N_eff).
+        wanted: What the speed rule asks for (:func:`rule_revolutions`).
+    """
+
+    method: str
+    revolutions: int
+    curves_revolutions: int
+    wanted: int
+
+    @property
+    def corrected(self) -> bool:
+        """The graduation-corrected TSA (curves of the model without the baseline)."""
+        return self.method == CORRECTED
+
+    def to_json_dict(self) -> dict[str, object]:
+        """The diagnose JSON's ``depth_average``."""
+        return {'method': self.method, 'revolutions': int(self.revolutions),
+                'curves_revolutions': int(self.curves_revolutions), 'wanted': int(self.wanted)}
+
+
+def depth_average(rig: Rig, speed_rpm: float, tsa_revolutions: int,
+                  accumulator: OrderAccumulator | None, max_order: int,
+                  n_samples: int) -> DepthAverage:
+    """The depth's average at ``speed_rpm`` given what the long average holds (module doc).
+
+    Args:
+        rig: The rig (teeth; its calibration baseline, if any).
+        speed_rpm: Mean speed of the averaged revolutions [rpm].
+        tsa_revolutions: The monitor's TSA length N_tsa (and revolutions it holds).
+        accumulator: The long detection average (None or empty: the monitor's TSA).
+        max_order: The chain's band limit; 0 or >= M/2 (the raw TSA) keeps the TSA, which
+            the stored orders cannot rebuild.
+        n_samples: Samples per revolution M.
+    """
+    n_tsa = int(tsa_revolutions)
+    wanted = rule_revolutions(speed_rpm, n_tsa)
+    keep = DepthAverage(TSA, n_tsa, n_tsa, wanted)
+    if accumulator is None or not 0 < max_order < n_samples // 2 \
+            or accumulator.orders.size < max_order + 1:
+        return keep
+    held = int(accumulator.count)
+    period = hunting_period(rig.geometry.N1, rig.geometry.N2)
+    orders = detection_orders(rig.geometry.N1, max_order, n_samples)
+    _, n_base = baseline_correction(rig.calibration, speed_rpm, orders)
+    if n_base and held >= period:
+        window = (held // period) * period
+        n_eff = max(1, round(1.0 / (1.0 / window + 1.0 / n_base)))
+        return DepthAverage(CORRECTED, window, n_eff, wanted)
+    n = max(n_tsa, min(wanted, held))
+    if n == n_tsa:
+        return keep
+    return DepthAverage(LONG, n, n, wanted)
+
+
+def order_tsa(coefficients: NDArray, n_samples: int) -> NDArray[np.float64]:
+    """The TSA [m/s] whose rfft is the mean of ``coefficients`` (orders 0..K-1), (M,)."""
+    spec = np.zeros(n_samples // 2 + 1, dtype=np.complex128)
+    c = np.asarray(coefficients)
+    spec[: c.shape[1]] = c.mean(axis=0)
+    return np.fft.irfft(spec, n_samples)
+
+
+def depth_tsa(average: DepthAverage, accumulator: OrderAccumulator, rig: Rig,
+              speed_rpm: float, n_samples: int, model_healthy: NDArray[np.float64] | None = None
+              ) -> NDArray[np.float64]:
+    """The TSA the depth inverts for ``average`` [m/s] (not for :data:`TSA`: the caller's).
+
+    :data:`LONG`: the band-limited TSA of the last ``average.revolutions`` revolutions held.
+    :data:`CORRECTED`: ``model(0) + (x_long - x_baseline)`` band-limited, x_long over the
+    last whole hunting periods, ``model_healthy`` model(0) (:func:`healthy_model_tsa`).
+    """
+    coef = accumulator.coefficients[-int(average.revolutions):]
+    x = order_tsa(coef, n_samples)
+    if not average.corrected:
+        return x
+    if model_healthy is None:
+        raise ValueError('the corrected depth TSA needs the model\'s healthy TSA')
+    base = np.fft.rfft(np.asarray(rig.calibration.baseline_tsa, dtype=np.float64))
+    spec = np.zeros(n_samples // 2 + 1, dtype=np.complex128)
+    k = accumulator.orders.size
+    spec[:k] = base[:k]
+    return np.asarray(model_healthy, dtype=np.float64) + x - np.fft.irfft(spec, n_samples)
+
+
+def graduation_free(rig: Rig) -> Rig:
+    """``rig`` as the model alone: no calibration section, no graduation error.
+
+    The curves of the corrected TSA (module docstring): at the calibrated parameters, with
+    the rig's counter, but without what the baseline removed.
+    """
+    bare = replace(rig, calibration=None)
+    if bare.encoder.graduation_error:
+        bare = bare.with_values({'encoder.graduation_error': 0.0})
+    return bare
+
+
+_HEALTHY_CACHE: dict[str, NDArray[np.float64]] = {}
+HEALTHY_CACHE_SIZE = 16
+"""Healthy model TSAs kept in memory (one per operating point visited)."""
+
+
+def _healthy_model(rig: Rig) -> NDArray[np.float64]:
+    from gear_sim.encoder import CounterSettings
+    from gear_te_monitor.curves_build import simulated_tsa
+
+    key = rig.fingerprint()
+    hit = _HEALTHY_CACHE.get(key)
+    if hit is None:
+        hit = simulated_tsa(rig, 0.0, 1, 0, counter=CounterSettings.ideal())
+        hit.setflags(write=False)
+        while len(_HEALTHY_CACHE) >= HEALTHY_CACHE_SIZE:
+            _HEALTHY_CACHE.pop(next(iter(_HEALTHY_CACHE)))
+        _HEALTHY_CACHE[key] = hit
+    return hit
+
+
+def healthy_model_tsa(rig: Rig, op: OperatingPoint) -> NDArray[np.float64]:
+    """model(0): the noise-free healthy TSA [m/s] of the model at ``op`` (cached).
+
+    The rig's model at the operating point, without calibration or graduation error
+    (:func:`graduation_free`), through the curves' own chain
+    (:func:`gear_te_monitor.curves_build.simulated_tsa`, ideal encoders, one revolution).
+    """
+    from gear_te_monitor.operating_point import rig_at
+
+    return _healthy_model(rig_at(graduation_free(rig), op))

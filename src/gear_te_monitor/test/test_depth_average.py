@@ -1,0 +1,102 @@
+"""depth_average: the depth's average length by speed, its TSA from the long average."""
+import math
+
+import numpy as np
+import pytest
+
+from gear_rig.rig import load_rig
+from gear_te_monitor.depth_average import (
+    CORRECTED,
+    LONG,
+    TSA,
+    depth_average,
+    depth_tsa,
+    graduation_free,
+    rule_revolutions,
+)
+from gear_te_monitor.detection import OrderAccumulator
+from gear_te_monitor.tsa import band_limit, tsa
+
+RIG = load_rig()
+M = RIG.encoder.lines
+ORDER = 4 * RIG.pinion.teeth
+
+
+def test_the_rule_keeps_the_snr_of_10_revolutions_at_1000_rpm():
+    # noise ~ omega^2 / sqrt(N), signal ~ omega: N ~ omega^2
+    assert rule_revolutions(1000.0, 10) == 10
+    assert rule_revolutions(600.0, 10) == 10  # never below the monitor's TSA
+    assert rule_revolutions(1500.0, 10) == 23  # 22.5 up
+    assert rule_revolutions(2000.0, 10) == 40
+    assert rule_revolutions(math.nan, 10) == 10
+
+
+def accumulator(n, rng, pattern=None):
+    acc = OrderAccumulator(60, np.arange(ORDER + 1))
+    revs = []
+    for _ in range(n):
+        r = rng.normal(0.0, 1e-3, M) + (0 if pattern is None else pattern)
+        revs.append(r)
+        acc.add(r, 1500.0 * 2 * math.pi / 60)
+    return acc, np.array(revs)
+
+
+def test_the_depth_averages_what_the_stream_holds_up_to_the_rule():
+    rng = np.random.default_rng(1)
+    acc, _ = accumulator(15, rng)
+    got = depth_average(RIG, 1500.0, 10, acc, ORDER, M)
+    assert (got.method, got.revolutions, got.curves_revolutions, got.wanted) == (LONG, 15, 15, 23)
+    acc, _ = accumulator(30, rng)
+    assert depth_average(RIG, 1500.0, 10, acc, ORDER, M).revolutions == 23
+    assert depth_average(RIG, 1000.0, 10, acc, ORDER, M).method == TSA
+    assert depth_average(RIG, 1500.0, 10, None, ORDER, M).method == TSA  # no long average
+    assert depth_average(RIG, 1500.0, 10, acc, 0, M).method == TSA  # raw TSA: not rebuilt
+
+
+def test_the_long_tsa_is_the_band_limited_tsa_of_the_last_revolutions():
+    rng = np.random.default_rng(2)
+    acc, revs = accumulator(30, rng)
+    avg = depth_average(RIG, 1500.0, 10, acc, ORDER, M)
+    x = depth_tsa(avg, acc, RIG, 1500.0, M)
+    np.testing.assert_allclose(x, band_limit(tsa(revs[-23:]), ORDER), atol=1e-15)
+
+
+def test_the_corrected_tsa_removes_the_baseline_at_every_order(tmp_path):
+    from test_detection import calibrated_rig
+
+    class Baseline:  # what calibrate measured: a healthy TSA holding the pattern
+        tsa = None
+        revolutions = 119
+
+    rng = np.random.default_rng(3)
+    theta = 2 * np.pi * (np.arange(M) + 0.5) / M
+    pattern = 2e-3 * np.sin(7 * theta) + 1e-3 * np.cos(44 * theta)  # non-mesh and mesh order
+    Baseline.tsa = pattern.copy()
+    cal = calibrated_rig(RIG, Baseline, tmp_path / 'cal.yaml')
+    acc, revs = accumulator(60, rng, pattern)
+    avg = depth_average(cal, RIG.operation.pinion_speed_rpm, 10, acc, ORDER, M)
+    assert avg.method == CORRECTED and avg.revolutions == 59  # one whole hunting period
+    assert avg.curves_revolutions == round(1 / (1 / 59 + 1 / 119))
+    model0 = np.cos(3 * theta)
+    x = depth_tsa(avg, acc, cal, RIG.operation.pinion_speed_rpm, M, model0)
+    noise = band_limit(tsa(revs[-59:]) - pattern, ORDER)
+    np.testing.assert_allclose(x, model0 + noise, atol=1e-12)
+    # another speed than the baseline's: no correction, the pattern stays (and says so)
+    assert depth_average(cal, 1.02 * RIG.operation.pinion_speed_rpm, 10, acc, ORDER,
+                         M).method != CORRECTED
+    with pytest.raises(ValueError, match='healthy TSA'):
+        depth_tsa(avg, acc, cal, RIG.operation.pinion_speed_rpm, M)
+
+
+def test_graduation_free_drops_the_calibration_and_the_line_errors(tmp_path):
+    from test_detection import calibrated_rig
+
+    class Baseline:
+        tsa = np.zeros(M)
+        revolutions = 20
+
+    base = RIG.with_values({'encoder.graduation_error': 5e-6})
+    cal = calibrated_rig(base, Baseline, tmp_path / 'cal.yaml')
+    bare = graduation_free(cal)
+    assert bare.calibration is None and bare.encoder.graduation_error == 0.0
+    assert bare.fingerprint() == RIG.fingerprint()
