@@ -98,7 +98,7 @@ def binning_cost() -> None:
 
 
 def depth_errors(root: Path, cache: Path, seeds: int, revolutions: int = 10,
-                 speeds: tuple = SPEEDS, depths: tuple = DEPTHS) -> None:
+                 speeds: tuple = SPEEDS, depths: tuple = DEPTHS, recorded: int = 20) -> None:
     """Section 3: the error table before and after, over speeds x depths x seeds."""
     from gear_io.sources import open_recording
     from gear_rig.rig import load_rig
@@ -114,36 +114,43 @@ def depth_errors(root: Path, cache: Path, seeds: int, revolutions: int = 10,
         return curves_for(rig, order, settings.revolutions, str(cache), False, op=op)[0]
 
     nominal = curves_at(nominal_operating_point(rig))
-    print(f'3. depth error, {seeds} seeds per cell (make_bag, tooth {TOOTH}, 20 revolutions, '
-          f'{revolutions} averaged); '
+    print(f'3. depth error, {seeds} seeds per cell (make_bag, tooth {TOOTH}, {recorded} '
+          f'revolutions, TSA {revolutions}, the depth by depth_average); '
           'before: curves at the rig file\'s 1000 rpm, after: at the recording\'s speed')
     print(f'   {"rpm":>5} {"q":>4}  {"before bias":>11} {"sd":>6} {"max":>6}   '
           f'{"after bias":>10} {"sd":>6} {"max":>6}  tooth')
     all_after, all_before = [], []
     for speed in speeds:
         for depth in depths:
-            before, after, hits = [], [], 0
+            before, after, hits, used = [], [], 0, set()
             for k in range(seeds):
                 seed = 1000 + 97 * k
                 out = root / f'b{speed:.0f}_{depth}_{seed}'
                 with contextlib.redirect_stdout(io.StringIO()), \
                         contextlib.redirect_stderr(io.StringIO()):
                     rc = make_bag([str(out), '--crack-tooth', str(TOOTH), '--crack-depth',
-                                   str(depth), '--revolutions', '20', '--seed', str(seed),
+                                   str(depth), '--revolutions', str(recorded), '--seed', str(seed),
                                    '--speed-rpm', str(speed)])
                 if rc != 0:
                     raise SystemExit('make_bag failed')
                 pipe = MonitorPipeline(rig, settings)
                 for _, batch in open_recording(out).batches():
                     pipe.feed(batch)
+                pipe.finish()
                 op = pipe.operating_point()
-                pipe.set_curves(nominal, op)  # deliberately the wrong curves: "before"
+                nominal_op = nominal_operating_point(rig)
+                # deliberately the wrong curves ("before"): the rig file's speed, the TSA's
+                # 10 revolutions
+                pipe.set_curves(nominal, op.with_average())
+                pipe.settings = MonitorSettings(revolutions=revolutions, detect_revolutions=0)
                 a_before = pipe.evaluate()
+                pipe.settings = settings
                 pipe.set_curves(curves_at(op), op)
                 a_after = pipe.evaluate()
                 before.append(a_before.estimate.depth_ratio - depth)
                 after.append(a_after.estimate.depth_ratio - depth)
                 hits += int(a_after.estimate.tooth_id == TOOTH)
+                used.add(a_after.depth_average.revolutions)
             all_before += before
             all_after += after
 
@@ -157,7 +164,7 @@ def depth_errors(root: Path, cache: Path, seeds: int, revolutions: int = 10,
                 return f'{np.mean(e):+11.3f} {sd:6.3f} {np.max(np.abs(e)):6.3f}{none}'
 
             print(f'   {speed:5.0f} {depth:4.1f}  {stats(before)}   {stats(after)[1:]}  '
-                  f'{hits}/{seeds}')
+                  f'{hits}/{seeds}  depth over {sorted(used)} rev ({nominal_op.label()})')
     ab = np.abs([x for x in all_after if math.isfinite(x)])
     bb = np.abs([x for x in all_before if math.isfinite(x)])
     print(f'   all cells: mean |error| before {bb.mean():.3f} (max {bb.max():.3f}), '
@@ -175,6 +182,8 @@ def main() -> None:
     ap.add_argument('--speeds', type=float, nargs='+', default=list(SPEEDS))
     ap.add_argument('--depths', type=float, nargs='+', default=list(DEPTHS))
     ap.add_argument('--no-build-time', action='store_true', help='skip section 1')
+    ap.add_argument('--recording-revolutions', type=int, default=20,
+                    help='revolutions of each make_bag recording')
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix='bench_op_') as tmp:
         root = Path(tmp)
@@ -183,7 +192,7 @@ def main() -> None:
         if args.binning:
             binning_cost()
         depth_errors(root, root / 'cache', args.seeds, args.revolutions, tuple(args.speeds),
-                     tuple(args.depths))
+                     tuple(args.depths), args.recording_revolutions)
 
 
 if __name__ == '__main__':
