@@ -11,7 +11,8 @@ never the calibration seed) are diagnosed through the monitor's chain with the n
 file (its curves) and with the calibrated one (its baseline-carrying curves). Printed: mean
 error (bias) and seed-to-seed standard deviation of the combined depth, before and after.
 
-Run: ``source scripts/env.sh && python bench/bench_calibrate.py [--seeds N] [--extra]`` (needs
+Run: ``source scripts/env.sh && python bench/bench_calibrate.py [--seeds N] [--extra]
+[--rigs NAME ...]`` (needs
 ``make build``; curves are cached in a temporary directory, so the nominal curves are built
 once per run).
 """
@@ -68,6 +69,8 @@ def main() -> None:
     ap.add_argument('--seeds', type=int, default=4, help='test seeds per depth (default 4)')
     ap.add_argument('--extra', action='store_true',
                     help='also the `paper` coupling and the `physical` preset')
+    ap.add_argument('--rigs', nargs='+', metavar='NAME',
+                    help='only these rigs (names as printed, e.g. "pinion mass -20 %%")')
     args = ap.parse_args()
     base = load_rig()
     settings = MonitorSettings()
@@ -77,6 +80,8 @@ def main() -> None:
     nominal = CurvesSpec(base, order, cache).get().curves
     rows, times = [], []
     rigs = dict(PERTURBED, **(EXTRA if args.extra else {}))
+    if args.rigs:
+        rigs = {name: rigs[name] for name in args.rigs}
     for name, values in rigs.items():
         true = base.with_values(values)
         d = work / name.replace(' ', '_').replace('%', 'pc').replace('`', '')
