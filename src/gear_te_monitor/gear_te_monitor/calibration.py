@@ -68,8 +68,30 @@ Uncertainty
 Gauss-Newton at the optimum: cov = s^2 (J^T J)^-1 with J the Jacobian of the residual vector
 in the fitted coordinates (log of the positive parameters, phi_e in rad; the prior rows
 included) and s^2 = ||r||^2 / (m - n) the variance of the data residual; a pseudo-inverse
-keeps any direction neither data nor prior constrain finite. Uncertainties are converted to
-the rig file's units (sigma_value = value * sigma_log for log coordinates).
+keeps any direction neither data nor prior constrain finite. That covariance assumes white
+noise of the measured level at every order; the counter's noise is not quite that (its
+quantisation pattern drifts slowly from revolution to revolution, docs/model.md 5), so the
+counter noise is also simulated as the measurement holds it (the rig's counter on the
+fitted model over the same revolutions, :data:`COVARIANCE_SEEDS`, each over another window)
+and propagated through the fit's linear response (:func:`_simulated_spread`); the stated
+sigma is the larger of the two (the Gauss-Newton one keeps what the recording holds beyond
+the counter, e.g. a graduation error's share of the residual). It adds 5-7 % to the sigmas.
+
+What the coverage shows (``bench/bench_calibration_coverage.py``, gear inertia -20 % rig,
+20-revolution healthy recordings): over 12 seeds (206-217) the fitted values scatter 0.88-1.04
+times their stated sigma, rms z 0.86-1.22, 83-100 % of |z| <= 1.645 (90 % nominal): honest.
+The earlier "1.5-2 x too small" came from 4-6 seeds and one kind of seed: the fit has a heavy
+tail along its weakest direction (bearing damping, load, pinion mass and e(t)'s phase move
+together): seed 220 lands 2.2-3.6 sigma off in those four (bearing damping 0.49 for 1.0, load
+3164 W for 2700), and a fit started at the true values (prior there too) ends at the same
+place, so it is the data, not the optimiser. Neither a parametric bootstrap (12 non-linear
+refits to the fitted TSA plus white noise of each order's level) nor the simulated noise
+widens the sigma of such a seed: a Gaussian sigma at the optimum does not describe that
+tail. Open: a profile-likelihood interval along the weak direction, or more data (a longer
+healthy recording: the sigma falls as 1/sqrt(revolutions)).
+
+Uncertainties are converted to the rig file's units (sigma_value = value * sigma_log for
+log coordinates).
 
 SI units inside; degrees and rpm only in the rig file's keys.
 """
@@ -342,10 +364,39 @@ def _covariance(r: NDArray[np.float64], jac: NDArray[np.float64]) -> NDArray[np.
     return s2 * np.linalg.pinv(jac.T @ jac, rcond=1e-12)
 
 
+COVARIANCE_SEEDS = tuple(range(7_101, 7_117))
+"""Counter-noise seeds of the simulated noise behind the uncertainties (module docstring,
+"Uncertainty"): 16 draws, so the spread is good to about 18 % (1 / sqrt(2 x 16))."""
+
+
+def _simulated_spread(noises: Sequence[NDArray[np.complex128]], meas: NDArray[np.complex128],
+                      n1: int, jac: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Spread of the fitted coordinates under simulated counter noise (linear response).
+
+    For each noise draw n (orders 1..K of a simulated TSA minus the noise-free one, as the
+    measurement holds it) the fit moves by du = -(J^T J)^+ J_d^T w n / ||X_meas||, J the
+    Jacobian of the weighted residual (prior rows included), J_d its data rows and w the
+    orders' noise weights of the fit (:func:`order_noise`). The rms of du over the draws is
+    the fit's noise with the counter noise's real structure across orders and revolutions,
+    not the white noise the Gauss-Newton covariance assumes.
+    """
+    scale = float(np.linalg.norm(meas))
+    k = np.arange(1, meas.size + 1)
+    sigma_c = float(np.sqrt(np.mean(to_real(meas[k % n1 != 0] / scale) ** 2)))
+    sigma_k = order_noise(meas, n1) / scale
+    w = np.tile(sigma_c / sigma_k, 2) if sigma_c > 0 and np.all(sigma_k > 0) \
+        else np.ones(2 * meas.size)
+    m = 2 * meas.size
+    gain = np.linalg.pinv(jac.T @ jac, rcond=1e-12) @ jac[:m].T
+    du = np.array([gain @ (w * to_real(n) / scale) for n in noises])
+    return np.sqrt(np.mean(du ** 2, axis=0))
+
+
 def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
             params: Sequence[FitParameter] = FIT_PARAMETERS,
             models: Sequence[tuple[str, str]] = CANDIDATE_MODELS,
-            progress: Callable[[str], None] | None = None) -> CalibrationResult:
+            progress: Callable[[str], None] | None = None,
+            noise_draws: int | None = None) -> CalibrationResult:
     """Fit the model's unknowns to a healthy TSA (see the module docstring).
 
     Args:
@@ -355,10 +406,15 @@ def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
         params: Unknowns fitted.
         models: (te_mode, coupling) candidates.
         progress: Called with a short text after each stage.
+        noise_draws: Simulated counter-noise draws behind the uncertainties (module
+            docstring, "Uncertainty"); None = all of :data:`COVARIANCE_SEEDS`, 0 = the
+            Gauss-Newton covariance alone.
 
     Returns:
         The :class:`CalibrationResult`.
     """
+    draws = COVARIANCE_SEEDS[:len(COVARIANCE_SEEDS) if noise_draws is None
+                             else max(int(noise_draws), 0)]
     from gear_sim.encoder import CounterSettings
     from gear_sim.equations import ModelParameters, km_grid, stiffness_function
     from gear_te_monitor.curves import simulated_tsa
@@ -396,14 +452,15 @@ def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
     r = r_w = jac = None
     # Defect correction with the exact noise-free chain (module docstring): one pass, the
     # fast chain is within 0.1 % of it.
+    corr = np.zeros_like(meas)
     for _ in range(1):
         fitted = at_speed.with_values({**rig_values(values), 'model.te_mode': te_mode,
                                        'model.coupling': coupling})
         exact = orders(simulated_tsa(fitted, 0.0, 1, 0, counter=CounterSettings.ideal()),
                        order)
-        fast = model_tsa(apply_values(p0, values), km, order, te_mode, lines)
+        corr = exact - model_tsa(apply_values(p0, values), km, order, te_mode, lines)
         values, r, r_w, jac, n = _fit_one(meas, p0, km, order, te_mode, lines, params,
-                                          base, values, exact - fast)
+                                          base, values, corr)
         evals += n
     assert r is not None and r_w is not None and jac is not None
     fitted = at_speed.with_values({**rig_values(values), 'model.te_mode': te_mode,
@@ -411,23 +468,30 @@ def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
     residual = float(np.linalg.norm(r))
     cov = _covariance(r_w, jac)
     sig = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    shown = rig_values(values)
-    unc: dict[str, float] = {}
-    for fp, s in zip(params, sig):
-        unc[fp.key] = float(values[fp.key] * s) if fp.log else float(math.degrees(s))
     # Noise floor: the rig's counter on the fitted model over the same revolutions.
     # The counter alone: a graduation error in the base rig is not noise, so it is left out.
     counter_only = fitted.with_values({'encoder.graduation_error': 0.0})
+    cache: dict = {}
     exact = simulated_tsa(counter_only, 0.0, 1, 0, counter=CounterSettings.ideal())
     floors = []
     # The simulated stream can start between index pulses and lose a revolution: simulate
     # two fewer and scale the rms as 1/sqrt(revolutions) (averaging white counter noise).
     n_sim = max(baseline.revolutions - 2, 1)
+    shrink = math.sqrt(n_sim / baseline.revolutions)
     for seed in NOISE_SEEDS:
-        noisy = simulated_tsa(counter_only, 0.0, n_sim, seed)
+        noisy = simulated_tsa(counter_only, 0.0, n_sim, seed, response_cache=cache)
         floors.append(np.linalg.norm(orders(noisy - exact, order)) / np.linalg.norm(meas)
-                      * math.sqrt(n_sim / baseline.revolutions))
+                      * shrink)
     noise = float(np.sqrt(np.mean(np.square(floors))))
+    if draws:  # the fit's noise under the counter's real noise (module doc, "Uncertainty")
+        noises = [shrink * orders(simulated_tsa(counter_only, 0.0, n_sim, seed,
+                                                response_cache=cache, skip=j) - exact, order)
+                  for j, seed in enumerate(draws)]
+        sig = np.maximum(sig, _simulated_spread(noises, meas, n1, jac))
+    shown = rig_values(values)
+    unc: dict[str, float] = {}
+    for fp, s in zip(params, sig):
+        unc[fp.key] = float(values[fp.key] * s) if fp.log else float(math.degrees(s))
     threshold = max(POOR_FACTOR * noise, POOR_MIN)
     status = 'ok' if residual <= threshold else 'poor'
     warning = ''

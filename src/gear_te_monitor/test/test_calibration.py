@@ -265,3 +265,29 @@ def test_fitted_mass_inertia_and_load_lie_within_3_sigma_of_the_truth():
                        ('operation.power', rig.operation.power)):
         pull = (res.values[key] - truth) / res.uncertainties[key]
         assert abs(pull) <= 3.0, (key, res.values[key], truth, res.uncertainties[key])
+
+
+def test_simulated_spread_is_the_least_squares_response_to_the_noise():
+    """_simulated_spread: the rms of du = (J^T J)^+ J_d^T w n / ||X|| over the draws.
+
+    A measurement whose non-mesh orders all have one magnitude has weights 1; a Jacobian
+    with prior rows; correlated noise draws. The spread must be that of the explicit
+    least-squares responses (what a linear fit does to each draw).
+    """
+    from gear_te_monitor.calibration import _simulated_spread
+    from gear_te_monitor.calibration_model import to_real
+
+    rng = np.random.default_rng(5)
+    n1, k, n = 4, 16, 3
+    meas = np.exp(1j * rng.uniform(0, 2 * np.pi, k))  # |X_k| = 1: every weight 1
+    scale = float(np.linalg.norm(meas))
+    jac = np.vstack([rng.normal(size=(2 * k, n)), 0.3 * np.eye(n)])
+    mix = rng.normal(size=(k, k))  # correlated across orders
+    draws = [mix @ (rng.normal(size=k) + 1j * rng.normal(size=k)) for _ in range(40)]
+    want = []
+    for d in draws:
+        rhs = np.concatenate([to_real(d) / scale, np.zeros(n)])
+        want.append(np.linalg.lstsq(jac, rhs, rcond=None)[0])
+    got = _simulated_spread(draws, meas, n1, jac)
+    np.testing.assert_allclose(got, np.sqrt(np.mean(np.square(want), axis=0)), rtol=1e-9)
+
