@@ -157,7 +157,7 @@ def order_tsa(coefficients: NDArray, n_samples: int) -> NDArray[np.float64]:
 
 
 def depth_tsa(average: DepthAverage, accumulator: OrderAccumulator, rig: Rig,
-              speed_rpm: float, n_samples: int, model_healthy: NDArray[np.float64] | None = None
+              n_samples: int, model_healthy: NDArray[np.float64] | None = None
               ) -> NDArray[np.float64]:
     """The TSA the depth inverts for ``average`` [m/s] (not for :data:`TSA`: the caller's).
 

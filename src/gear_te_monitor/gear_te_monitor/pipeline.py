@@ -478,8 +478,7 @@ class MonitorPipeline:
         depth_x = None
         if avg.method != TSA and curves is not None:
             model0 = healthy_model_tsa(self.rig, curves_op) if avg.corrected else None
-            depth_x = depth_tsa(avg, self.detector, self.rig, self.speed_rpm, self.lines,
-                                model0)
+            depth_x = depth_tsa(avg, self.detector, self.rig, self.lines, model0)
         a = analyse(self.accumulator.mean, self.n_teeth, self.zones, self.settings,
                     curves, n, self.speed_rpm, stamp_s, metrics=reuse, missing_depth=note,
                     power_w=power, template=template, noise_power=noise,

@@ -57,7 +57,7 @@ def test_the_long_tsa_is_the_band_limited_tsa_of_the_last_revolutions():
     rng = np.random.default_rng(2)
     acc, revs = accumulator(30, rng)
     avg = depth_average(RIG, 1500.0, 10, acc, ORDER, M)
-    x = depth_tsa(avg, acc, RIG, 1500.0, M)
+    x = depth_tsa(avg, acc, RIG, M)
     np.testing.assert_allclose(x, band_limit(tsa(revs[-23:]), ORDER), atol=1e-15)
 
 
@@ -78,14 +78,14 @@ def test_the_corrected_tsa_removes_the_baseline_at_every_order(tmp_path):
     assert avg.method == CORRECTED and avg.revolutions == 59  # one whole hunting period
     assert avg.curves_revolutions == round(1 / (1 / 59 + 1 / 119))
     model0 = np.cos(3 * theta)
-    x = depth_tsa(avg, acc, cal, RIG.operation.pinion_speed_rpm, M, model0)
+    x = depth_tsa(avg, acc, cal, M, model0)
     noise = band_limit(tsa(revs[-59:]) - pattern, ORDER)
     np.testing.assert_allclose(x, model0 + noise, atol=1e-12)
     # another speed than the baseline's: no correction, the pattern stays (and says so)
     assert depth_average(cal, 1.02 * RIG.operation.pinion_speed_rpm, 10, acc, ORDER,
                          M).method != CORRECTED
     with pytest.raises(ValueError, match='healthy TSA'):
-        depth_tsa(avg, acc, cal, RIG.operation.pinion_speed_rpm, M)
+        depth_tsa(avg, acc, cal, M)
 
 
 def test_graduation_free_drops_the_calibration_and_the_line_errors(tmp_path):
