@@ -75,7 +75,7 @@ counter noise is also simulated as the measurement holds it (the rig's counter o
 fitted model over the same revolutions, :data:`COVARIANCE_SEEDS`, each over another window)
 and propagated through the fit's linear response (:func:`_simulated_spread`); the stated
 sigma is the larger of the two (the Gauss-Newton one keeps what the recording holds beyond
-the counter, e.g. a graduation error's share of the residual). It adds 5-7 % to the sigmas.
+the counter, e.g. a graduation error's share of the residual). It adds 1-7 % to the sigmas.
 
 What the coverage shows (``bench/bench_calibration_coverage.py``, gear inertia -20 % rig,
 20-revolution healthy recordings): over 12 seeds (206-217) the fitted values scatter 0.88-1.04
