@@ -29,3 +29,7 @@ float64 last_revolution_end_s    # rig time at its end [s]
 float64 recent_pulse_loss        # pulse-loss fraction over the recent window
 string[] counter_names           # input counters for the diagnosis KeyValues
 float64[] counter_values
+uint32 held_revolutions          # revolutions the long average holds (0: none; the depth's
+uint32 depth_revolutions         #   rule, depth_average); the window the depth reads without
+float64[] depth_window_re        #   a baseline: its mean rfft coefficients, orders
+float64[] depth_window_im        #   0..max_order [m/s] (empty: the TSA itself)

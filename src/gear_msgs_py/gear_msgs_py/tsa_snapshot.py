@@ -85,6 +85,12 @@ class TsaSnapshot:
         last_revolution_end_s: Rig time at its end [s] (NaN: none).
         recent_pulse_loss: Pulse-loss fraction over the recent window [-].
         counters: The input counters for the diagnosis KeyValues (name -> number).
+        held_revolutions: Revolutions the long detection average holds (0: none), for the
+            depth's average (``gear_te_monitor.depth_average``).
+        depth_revolutions: Revolutions of :attr:`depth_window` (0: none).
+        depth_window: (max_order + 1,) complex mean rfft coefficients of the newest
+            ``depth_revolutions`` revolutions [m/s], when the depth's rule wants more than
+            the TSA's revolutions; empty otherwise.
     """
 
     stamp_s: float = 0.0
@@ -105,6 +111,9 @@ class TsaSnapshot:
     last_revolution_end_s: float = math.nan
     recent_pulse_loss: float = 0.0
     counters: dict = field(default_factory=dict)
+    held_revolutions: int = 0
+    depth_revolutions: int = 0
+    depth_window: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.complex128))
 
     @property
     def status_name(self) -> str:
@@ -140,7 +149,9 @@ def context_fields(snap: TsaSnapshot | None) -> dict[str, Any]:
         'detect_speed_rpm': 0.0, 'detect_window_re': e, 'detect_window_im': e,
         'detect_mean_re': e, 'detect_mean_im': e, 'detect_variance': e,
         'detect_dof': 0.0, 'last_revolution': 0, 'last_revolution_end_s': 0.0,
-        'recent_pulse_loss': 0.0, 'counter_names': [], 'counter_values': e}
+        'recent_pulse_loss': 0.0, 'counter_names': [], 'counter_values': e,
+        'held_revolutions': 0, 'depth_revolutions': 0, 'depth_window_re': e,
+        'depth_window_im': e}
     if snap is None:
         return f
 
@@ -156,7 +167,11 @@ def context_fields(snap: TsaSnapshot | None) -> dict[str, Any]:
              last_revolution_end_s=float(snap.last_revolution_end_s),
              recent_pulse_loss=float(snap.recent_pulse_loss),
              counter_names=[str(k) for k in snap.counters],
-             counter_values=arr([float(v) for v in snap.counters.values()]))
+             counter_values=arr([float(v) for v in snap.counters.values()]),
+             held_revolutions=int(snap.held_revolutions),
+             depth_revolutions=int(snap.depth_revolutions),
+             depth_window_re=arr(np.real(snap.depth_window)),
+             depth_window_im=arr(np.imag(snap.depth_window)))
     d = snap.detection
     if d is not None:
         f.update(detect_revolutions=int(d.revolutions), detect_speed_rpm=float(d.speed_rpm),
@@ -215,7 +230,9 @@ def tsa_snapshot_from_msg(msg: Any) -> TsaSnapshot | None:
         last_revolution=int(c.last_revolution),
         last_revolution_end_s=float(c.last_revolution_end_s),
         recent_pulse_loss=float(c.recent_pulse_loss),
-        counters={str(k): _counter(float(v)) for k, v in zip(c.counter_names, values)})
+        counters={str(k): _counter(float(v)) for k, v in zip(c.counter_names, values)},
+        held_revolutions=int(c.held_revolutions), depth_revolutions=int(c.depth_revolutions),
+        depth_window=_complex(c.depth_window_re, c.depth_window_im))
 
 
 def _counter(v: float) -> float | int:

@@ -67,13 +67,13 @@ def diagnose_snapshot(snap: TsaSnapshot, rig: Rig, settings: MonitorSettings,
     from gear_te_monitor.operating_point import speed_problem
 
     stage = DiagnoserStage(rig, settings)
-    op = stage.operating_point(speed_rpm=snap.speed_rpm)
+    op = stage.operating_point(speed_rpm=snap.speed_rpm, held=snap.held_revolutions)
     path = None
     if curves_at is not None and op is not None and speed_problem(op.pinion_speed_rpm) is None:
         curves, path = curves_at(op)
         stage.set_curves(curves, op)
     a = stage.diagnose(snap)
-    used, used_op, _ = stage.depth_curves(snap.speed_rpm)
+    used, used_op, _ = stage.depth_curves(snap.speed_rpm, snap.held_revolutions)
     return a, used_op, path if used is not None else None
 
 
@@ -119,7 +119,7 @@ def tsa_timeline(snaps: list[TsaSnapshot], rig: Rig, settings: MonitorSettings,
                     continue
             elif snap.last_revolution - rows[-1].revolution < step.value:
                 continue
-        op = stage.operating_point(speed_rpm=snap.speed_rpm)
+        op = stage.operating_point(speed_rpm=snap.speed_rpm, held=snap.held_revolutions)
         if curves_at is not None and op is not None and op != stage.curves_op \
                 and speed_problem(op.pinion_speed_rpm) is None:
             if op not in loaded:
@@ -131,5 +131,6 @@ def tsa_timeline(snaps: list[TsaSnapshot], rig: Rig, settings: MonitorSettings,
             rows.append(TimelineRow.from_analysis(a, snap.last_revolution_end_s,
                                                   snap.last_revolution,
                                                   snap.recent_pulse_loss))
-    used_op = stage.depth_curves(last_s.speed_rpm)[1] if last_s is not None else None
+    used_op = (stage.depth_curves(last_s.speed_rpm, last_s.held_revolutions)[1]
+               if last_s is not None else None)
     return rows, last_a, last_s, used_op

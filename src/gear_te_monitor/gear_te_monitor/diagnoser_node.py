@@ -49,7 +49,7 @@ from gear_msgs_py.tsa_snapshot import STATUS_OK, STATUS_STALE, tsa_snapshot_from
 from gear_rig.rig import RigError, load_rig
 from gear_runtime.node_main import declare_all, run_node
 from gear_te_monitor.analysis import Analysis, MonitorSettings
-from gear_te_monitor.curves import CurvesLoader, CurvesSpec
+from gear_te_monitor.curves import CurvesLoader, spec_at
 from gear_te_monitor.diagnoser_stage import DiagnoserStage
 from gear_te_monitor.estimator import IndicatorCurves
 from gear_te_monitor.history import HistoryRecorder
@@ -61,7 +61,7 @@ from gear_te_monitor.node_parameters import (
     diagnoser_parameters,
     settings_from,
 )
-from gear_te_monitor.operating_point import CurvesFollower, OperatingPoint, resolve_power, rig_at
+from gear_te_monitor.operating_point import CurvesFollower, OperatingPoint, resolve_power
 from gear_te_monitor.update_policy import HEARTBEAT_S, ErrorBoundary
 
 WAITING = 'waiting for gear/tsa'
@@ -139,10 +139,10 @@ class DiagnoserNode(Node):
 
     def _load_curves(self, op: OperatingPoint) -> IndicatorCurves:
         """The curves at ``op`` from the cache, simulated on a miss (the loader's thread)."""
-        return CurvesSpec(rig_at(self.rig, op), self.settings.max_order(self.stage.n_teeth),
-                          self.get_parameter('curves_cache').value or None,
-                          n_avg=self.settings.revolutions).get(
-                              lambda _done, _total: self.curves_loader.check_cancelled()).curves
+        return spec_at(self.rig, op, self.settings.max_order(self.stage.n_teeth),
+                       self.get_parameter('curves_cache').value or None,
+                       self.settings.revolutions).get(  # a superseded build stops
+                           lambda _done, _total: self.curves_loader.check_cancelled()).curves
 
     def _log(self, level: str, text: str) -> None:
         logger = self.get_logger()

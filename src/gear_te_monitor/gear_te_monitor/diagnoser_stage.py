@@ -14,6 +14,9 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+import numpy as np
+from numpy.typing import NDArray
+
 from gear_msgs_py.estimate import COLLECTING, FAULT, CrackEstimate
 from gear_msgs_py.tsa_snapshot import (
     STATUS_COLLECTING,
@@ -22,6 +25,13 @@ from gear_msgs_py.tsa_snapshot import (
     TsaSnapshot,
 )
 from gear_te_monitor.analysis import Analysis, MonitorSettings, analyse, with_calibration
+from gear_te_monitor.depth_average import (
+    TSA,
+    DepthAverage,
+    depth_average,
+    depth_tsa,
+    healthy_model_tsa,
+)
 from gear_te_monitor.detection import long_decision
 from gear_te_monitor.operating_point import (
     OperatingPoint,
@@ -94,19 +104,42 @@ class DiagnoserStage:
         return resolve_power(self.rig, self.settings.power_w)
 
     def operating_point(self, reference: OperatingPoint | None = None,
-                        speed_rpm: float | None = None) -> OperatingPoint | None:
+                        speed_rpm: float | None = None,
+                        held: int | None = None) -> OperatingPoint | None:
         """The operating point whose curves a TSA at ``speed_rpm`` needs; None without speed.
 
         ``speed_rpm`` None = the last snapshot's. The speed's bin at :attr:`power_w`, or
         ``reference`` (default: the curves in use) while that still serves the speed
-        (:func:`~gear_te_monitor.operating_point.choose_operating_point`).
+        (:func:`~gear_te_monitor.operating_point.choose_operating_point`), with the
+        average the depth's curves need (:meth:`depth_average`; ``held``: revolutions the
+        long average holds, None = the last snapshot's).
         """
         speed = self.speed_rpm if speed_rpm is None else speed_rpm
         if not math.isfinite(speed):
             return None
         curves, curves_op = self._curves
         ref = curves_op if reference is None and curves is not None else reference
-        return choose_operating_point(ref, speed, self.power_w)
+        return choose_operating_point(ref, speed, self.power_w).with_average(
+            *self._curves_average(speed, held))
+
+    def depth_average(self, speed_rpm: float | None = None,
+                      held: int | None = None) -> DepthAverage:
+        """Which TSA the depth inverts at ``speed_rpm`` and its curves' average.
+
+        :func:`gear_te_monitor.depth_average.depth_average` with the long average's
+        ``held`` revolutions (None: the last snapshot's) and the rig's calibration.
+        """
+        speed = self.speed_rpm if speed_rpm is None else speed_rpm
+        if held is None:
+            held = self.last.held_revolutions if self.last is not None else 0
+        return depth_average(self.rig, speed, self.settings.revolutions, held,
+                             self.settings.max_order(self.n_teeth), self.lines)
+
+    def _curves_average(self, speed_rpm: float | None = None,
+                        held: int | None = None) -> tuple[int, bool]:
+        """``OperatingPoint.average`` of the curves the depth needs."""
+        avg = self.depth_average(speed_rpm, held)
+        return (0 if avg.method == TSA else avg.curves_revolutions), avg.corrected
 
     @property
     def curves(self) -> IndicatorCurves | None:
@@ -122,20 +155,22 @@ class DiagnoserStage:
         """Use ``curves``, simulated at ``op``, from the next diagnosis on (thread-safe)."""
         self._curves = (curves, op)
 
-    def depth_curves(self, speed_rpm: float | None = None
+    def depth_curves(self, speed_rpm: float | None = None, held: int | None = None
                      ) -> tuple[IndicatorCurves | None, OperatingPoint | None, str]:
         """The curves to invert at ``speed_rpm`` (None: the last snapshot's), or why none.
 
-        Never curves of another operating point than the measured one. The note is the
-        message's ``depth:`` text ("curves for 1500 rpm not ready yet").
+        Never curves of another operating point, or of another average than the depth's
+        (:meth:`depth_average`), than the measured one. The note is the message's
+        ``depth:`` text ("curves for 1500 rpm not ready yet").
         """
         speed = self.speed_rpm if speed_rpm is None else speed_rpm
         curves, curves_op = self._curves
-        if curves is not None and keeps_curves(curves_op, speed, self.power_w):
+        if curves is not None and keeps_curves(curves_op, speed, self.power_w) \
+                and curves_op.average == self._curves_average(speed, held):
             return curves, curves_op, ''
         if not math.isfinite(speed):
             return None, None, 'curves not ready yet'
-        op = self.operating_point(speed_rpm=speed)
+        op = self.operating_point(speed_rpm=speed, held=held)
         problem = speed_problem(op.pinion_speed_rpm)
         if problem:
             return None, None, f'no curves: {problem}'
@@ -216,7 +251,7 @@ class DiagnoserStage:
         reuse = None
         if self._metrics is not None and self._metrics_age < s.metrics_every - 1:
             reuse, self._metrics_age = self._metrics, self._metrics_age + 1
-        curves, curves_op, note = self.depth_curves(snap.speed_rpm)
+        curves, curves_op, note = self.depth_curves(snap.speed_rpm, snap.held_revolutions)
         power = curves_op.power_w if curves_op is not None else self.power_w
         template = self.tooth_template(snap.speed_rpm)
         noise = None
@@ -225,10 +260,39 @@ class DiagnoserStage:
         detection, long_tsa = long_decision(snap.detection, self.rig, template,
                                             s.max_order(self.n_teeth), self.lines,
                                             s.detect_false_alarm)
+        avg = self.depth_average(snap.speed_rpm, snap.held_revolutions)
+        depth_x = None
+        if avg.method != TSA and curves is not None:
+            depth_x = self._depth_tsa(avg, snap, curves_op)
         a = analyse(snap.tsa, self.n_teeth, self.zones, s, curves, snap.revolutions,
                     snap.speed_rpm, stamp_s, metrics=reuse, missing_depth=note,
                     power_w=power, template=template, noise_power=noise,
-                    detection=detection, locate_x=long_tsa)
+                    detection=detection, locate_x=long_tsa, depth_x=depth_x)
+        a.depth_average = avg
         if reuse is None:
             self._metrics, self._metrics_age = a.metrics, 0
         return a
+
+    def _depth_tsa(self, avg: DepthAverage, snap: TsaSnapshot,
+                   curves_op: OperatingPoint) -> NDArray[np.float64]:
+        """The TSA the depth inverts for ``avg`` from the snapshot's windows (depth_average).
+
+        :data:`~gear_te_monitor.depth_average.LONG`: the snapshot's depth window;
+        :data:`~gear_te_monitor.depth_average.CORRECTED`: the long detection window (whole
+        hunting periods) less the baseline, plus the model's healthy TSA.
+
+        Raises:
+            ValueError: The snapshot does not hold the window ``avg`` names (a TSA stage
+                of other settings); the update path makes that a FAULT.
+        """
+        if avg.corrected:
+            det = snap.detection
+            if det is None or det.revolutions != avg.revolutions:
+                raise ValueError(f'the TSA carries no {avg.revolutions}-revolution long window '
+                                 'for the corrected depth')
+            return depth_tsa(avg, det.window_mean, self.rig, self.lines,
+                             healthy_model_tsa(self.rig, curves_op))
+        if snap.depth_revolutions != avg.revolutions or snap.depth_window.size == 0:
+            raise ValueError(f'the TSA carries a {snap.depth_revolutions}-revolution depth '
+                             f'window, the depth needs {avg.revolutions}')
+        return depth_tsa(avg, snap.depth_window, self.rig, self.lines)

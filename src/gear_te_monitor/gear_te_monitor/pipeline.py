@@ -42,6 +42,7 @@ from gear_te_monitor.te_tsa_stage import (  # re-exported: the input half's name
 if TYPE_CHECKING:
     from gear_msgs_py.tsa_snapshot import TsaSnapshot
     from gear_rig.rig import Rig
+    from gear_te_monitor.depth_average import DepthAverage
     from gear_te_monitor.estimator import IndicatorCurves
     from gear_te_monitor.operating_point import OperatingPoint
     from gear_te_monitor.tooth_scores import SignatureTemplate
@@ -102,7 +103,7 @@ class MonitorPipeline(TeTsaStage):
 
         :meth:`DiagnoserStage.operating_point` at :attr:`speed_rpm`.
         """
-        return self.diagnoser.operating_point(reference, self.speed_rpm)
+        return self.diagnoser.operating_point(reference, self.speed_rpm, self.held_revolutions)
 
     @property
     def curves(self) -> IndicatorCurves | None:
@@ -123,7 +124,11 @@ class MonitorPipeline(TeTsaStage):
 
         :meth:`DiagnoserStage.depth_curves` at :attr:`speed_rpm`.
         """
-        return self.diagnoser.depth_curves(self.speed_rpm)
+        return self.diagnoser.depth_curves(self.speed_rpm, self.held_revolutions)
+
+    def depth_average(self) -> DepthAverage:
+        """Which TSA the depth inverts now, and its curves' average (``depth_average``)."""
+        return self.diagnoser.depth_average(self.speed_rpm, self.held_revolutions)
 
     def tooth_template(self) -> SignatureTemplate | None:
         """The model's crack signature at the measured operating point (model.md 6.1)."""

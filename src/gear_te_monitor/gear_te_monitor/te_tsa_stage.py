@@ -26,6 +26,7 @@ from gear_msgs_py.tsa_snapshot import (
     TsaSnapshot,
 )
 from gear_te_monitor.analysis import MonitorSettings
+from gear_te_monitor.depth_average import long_revolutions, window_mean
 from gear_te_monitor.detection import OrderAccumulator, long_statistics
 from gear_te_monitor.operating_point import resolve_power
 from gear_te_monitor.restarts import RestartState, implausible_reason, speed_changed
@@ -300,9 +301,8 @@ class TeTsaStage:
         is the diagnosis line ("input fault: <reason>"); while the TSA refills after a
         restart with a reason, FAULT until it is full again.
         """
-        if final and self._held is not None:
-            self._average(self._held)
-            self._held = None
+        if final:
+            self.finish()
         self._since_update = 0
         n, need = self.accumulator.count, self.settings.revolutions
         reason = self.fault_reason()
@@ -328,7 +328,29 @@ class TeTsaStage:
                             spectral_noise_power(spectra, self.n_teeth, top))
         snap.detection = long_statistics(self.detector, self.rig,
                                          self.settings.max_order(self.n_teeth), self.lines)
+        snap.held_revolutions = self.held_revolutions
+        n_long = long_revolutions(snap.speed_rpm, n, snap.held_revolutions,
+                                  self.settings.max_order(self.n_teeth), self.lines)
+        if n_long > n:  # the depth's rule wants more than the TSA (depth_average)
+            snap.depth_revolutions = n_long
+            snap.depth_window = window_mean(self.detector, n_long)
         return snap
+
+    def finish(self) -> None:
+        """The data end here: average the held newest revolution now.
+
+        What ``snapshot(final=True)`` does first; an offline caller that asks for the
+        curves (``MonitorPipeline.operating_point``) before the snapshot calls it first, so
+        the curves are those of the revolutions the diagnosis averages.
+        """
+        if self._held is not None:
+            self._average(self._held)
+            self._held = None
+
+    @property
+    def held_revolutions(self) -> int:
+        """Revolutions the long detection average holds (0 when it is off)."""
+        return int(self.detector.count) if self.settings.detect_revolutions > 0 else 0
 
     def fault_snapshot(self, reason: str, stamp_s: float = 0.0,
                        prefix: str = 'input fault') -> TsaSnapshot:
