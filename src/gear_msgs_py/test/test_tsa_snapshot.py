@@ -33,19 +33,23 @@ def full_snapshot() -> TsaSnapshot:
         noise_power=rng.uniform(0, 1e-10, 177), detection=det, last_revolution=70,
         last_revolution_end_s=4.2, recent_pulse_loss=0.001,
         counters={'lost_pulses': 3, 'speed_ratio': 1.3409090909, 'source_restarts': 0,
-                  'pulse_loss_fraction': math.nan})
+                  'pulse_loss_fraction': math.nan},
+        held_revolutions=60, depth_revolutions=23,
+        depth_window=rng.normal(size=177) + 1j * rng.normal(size=177))
 
 
 def same(a: TsaSnapshot, b: TsaSnapshot) -> None:
     for name in ('stamp_s', 'status', 'reason', 'rig_id', 'lines', 'pinion_teeth',
                  'gear_teeth', 'max_order', 'revolutions_target', 'revolutions',
-                 'last_revolution', 'recent_pulse_loss'):
+                 'last_revolution', 'recent_pulse_loss', 'held_revolutions',
+                 'depth_revolutions'):
         assert getattr(a, name) == getattr(b, name), name
     for name in ('speed_rpm', 'last_revolution_end_s'):
         x, y = getattr(a, name), getattr(b, name)
         assert x == y or (math.isnan(x) and math.isnan(y)), name
     np.testing.assert_array_equal(a.tsa, b.tsa)  # exact: the context's m/s copy
     np.testing.assert_array_equal(a.noise_power, b.noise_power)
+    np.testing.assert_array_equal(a.depth_window, b.depth_window)
     assert a.counters.keys() == b.counters.keys()
     np.testing.assert_array_equal(list(a.counters.values()), list(b.counters.values()))
     assert (a.detection is None) == (b.detection is None)

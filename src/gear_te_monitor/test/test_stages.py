@@ -82,6 +82,37 @@ def test_the_snapshot_through_gear_tsa_gives_the_pipelines_diagnosis(rig, defaul
     assert a.tooth_scores.noise == b.tooth_scores.noise
 
 
+def test_the_depth_window_travels_with_the_snapshot(rig, default_curves):
+    """At 1500 rpm the depth reads 23 revolutions of the long average (depth_average): the
+    snapshot carries that window, so the diagnoser inverts the same TSA as the pipeline."""
+    from gear_te_monitor.operating_point import OperatingPoint, rig_at
+
+    fast = rig_at(rig, OperatingPoint(1500.0, rig.operation.power))
+    settings = MonitorSettings()
+    pipe = MonitorPipeline(fast, settings)
+    for b in EncoderStream(fast, CrackSpec(15, 0.8), batch_size=1800, revolutions=30, seed=8):
+        pipe.feed(b)
+    pipe.finish()
+    op = pipe.operating_point()
+    assert op.depth_revolutions == 23  # ceil(10 (1500 / 1000)^2)
+    pipe.set_curves(default_curves, op)  # stand-in curves: the transport is under test here
+    a = pipe.evaluate(3.0)
+    assert (a.depth_average.method, a.depth_average.revolutions) == ('long', 23)
+    snap = tsa_snapshot_from_msg(tsa_signal_msg(pipe.last_snapshot))
+    assert snap.depth_revolutions == 23 and snap.held_revolutions >= 23
+    stage = DiagnoserStage(fast, settings)
+    stage.set_curves(default_curves, op)
+    b = stage.diagnose(snap, 3.0)
+    assert b.depth_average == a.depth_average and b.message == a.message
+    x, y = a.estimate.numbers(), b.estimate.numbers()
+    for k in x:
+        assert x[k] == y[k] or (math.isnan(x[k]) and math.isnan(y[k])), k
+    # Without its window the diagnoser cannot read the depth's TSA: it says so, no depth.
+    snap.depth_window, snap.depth_revolutions = np.zeros(0, dtype=np.complex128), 0
+    with pytest.raises(ValueError, match='depth window'):
+        DiagnoserStage(fast, settings, default_curves, op).diagnose(snap, 3.0)
+
+
 def test_the_tsa_stage_says_collecting_then_gives_the_tsa_and_its_statistics(rig):
     stage = TeTsaStage(rig, MonitorSettings())
     snaps = []
