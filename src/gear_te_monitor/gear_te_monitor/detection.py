@@ -470,6 +470,21 @@ def baseline_correction(calibration: Calibration | None, speed_rpm: float,
             max(int(calibration.baseline_revolutions), 1))
 
 
+def _whole_periods(accumulator: OrderAccumulator, rig: Rig
+                   ) -> tuple[float, int, int, NDArray]:
+    """The long average's window: speed [rpm], N1, hunting period H, coefficients.
+
+    The held coefficients are cut to whole periods once it holds one (oldest first).
+    """
+    speed = float(np.mean(accumulator.speeds)) * 60.0 / (2.0 * math.pi)
+    n1 = rig.geometry.N1
+    period = hunting_period(n1, rig.geometry.N2)
+    coef = accumulator.coefficients
+    if coef.shape[0] >= period:
+        coef = coef[coef.shape[0] - (coef.shape[0] // period) * period:]
+    return speed, n1, period, coef
+
+
 def long_detection(accumulator: OrderAccumulator, rig: Rig,
                    template: SignatureTemplate | None, max_order: int, n_samples: int,
                    false_alarm: float = DETECT_FALSE_ALARM
@@ -492,12 +507,7 @@ def long_detection(accumulator: OrderAccumulator, rig: Rig,
     """
     if accumulator.count < MIN_DETECT_REVOLUTIONS or template is None:
         return None, None
-    speed = float(np.mean(accumulator.speeds)) * 60.0 / (2.0 * math.pi)
-    n1 = rig.geometry.N1
-    period = hunting_period(n1, rig.geometry.N2)
-    coef = accumulator.coefficients
-    if coef.shape[0] >= period:
-        coef = coef[coef.shape[0] - (coef.shape[0] // period) * period:]
+    speed, n1, period, coef = _whole_periods(accumulator, rig)
     orders = detection_orders(n1, max_order, n_samples)
     base, n_base = baseline_correction(rig.calibration, speed, orders)
     mean = np.zeros(n_samples // 2 + 1, dtype=np.complex128)
@@ -546,12 +556,7 @@ def long_statistics(accumulator: OrderAccumulator, rig: Rig, max_order: int, n_s
 
     if accumulator.count < MIN_DETECT_REVOLUTIONS:
         return None
-    speed = float(np.mean(accumulator.speeds)) * 60.0 / (2.0 * math.pi)
-    n1 = rig.geometry.N1
-    period = hunting_period(n1, rig.geometry.N2)
-    coef = accumulator.coefficients
-    if coef.shape[0] >= period:
-        coef = coef[coef.shape[0] - (coef.shape[0] // period) * period:]
+    speed, n1, period, coef = _whole_periods(accumulator, rig)
     orders = detection_orders(n1, max_order, n_samples)
     window = coef.mean(axis=0)
     mean = np.zeros(n_samples // 2 + 1, dtype=np.complex128)

@@ -529,7 +529,13 @@ def _run_tsa_timeline(args: argparse.Namespace, bag: Path, tsa: object, snaps: l
                       rig: Rig, settings: MonitorSettings, curves_at: CurvesAt,
                       t_start: float) -> int:
     """``--timeline`` / ``--timeline-out`` of a gear/tsa recording (each TSA's diagnosis)."""
-    from gear_te_monitor.diagnose_timeline import _outputs, _step, endurance_json, timeline_csv
+    from gear_te_monitor.diagnose_timeline import (
+        _outputs,
+        _step,
+        endurance_json,
+        report_timeline,
+        write_timeline,
+    )
     from gear_te_monitor.diagnose_tsa import SnapshotCounters, tsa_timeline
     from gear_te_monitor.growth_rate import timeline_growth_rate
     from gear_te_monitor.onset import find_onset
@@ -551,25 +557,8 @@ def _run_tsa_timeline(args: argparse.Namespace, bag: Path, tsa: object, snaps: l
                             'tsa_messages': len(snaps)}
     payload.update(endurance_json(tl, onset, growth))
     payload['timing_s']['total'] = time.perf_counter() - t_start
-    if timeline_out is not None:
-        from gear_te_monitor.cli import json_safe, replace_text
-
-        text = timeline_csv(tl) if timeline_out.suffix.lower() == '.csv' else json_text(
-            {'step': str(step), 'columns': list(json_safe([*rows[0].flat()])),
-             'rows': [json_safe(r.flat()) for r in rows], **endurance_json(tl, onset, growth)})
-        replace_text(timeline_out, text)
-    json_path = Path(args.json).expanduser()
-    to_stdout = json_path == STDOUT
-    if to_stdout:
-        sys.stdout.write(json_text(payload))
-    else:
-        StagedJson(json_path, payload).commit()
-    where = 'stdout' if to_stdout else str(json_path)
-    o = (f'onset {onset.time_s:.1f} s on tooth {onset.tooth_id}' if onset is not None
-         else 'no onset')
-    print(f'{PROG}: timeline of {len(rows)} diagnoses of {tsa.topic} every {step}: {o}; '
-          f'last: {last.message} (JSON {where})', file=sys.stderr if to_stdout else sys.stdout)
-    return 0 if last.estimate.state_name in ('healthy', 'crack') else 2
+    write_timeline(tl, step, onset, growth, timeline_out)
+    return report_timeline(tl, step, onset, growth, args.json, payload, f' of {tsa.topic}')
 
 
 def main(argv: Sequence[str] | None = None) -> int:

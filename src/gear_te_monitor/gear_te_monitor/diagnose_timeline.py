@@ -156,7 +156,6 @@ def run_endurance(args: argparse.Namespace, bag: Path, rec: Recording, rig: Rig,
     t_start = time.perf_counter()
     timeline_out, mcap_path = _outputs(args, bag)
     step = _step(args, rig, settings, rec.info.duration_s)
-    json_path = Path(args.json).expanduser()
     mcap = None
     if mcap_path is not None:
         from gear_te_monitor.mcap_out import McapOutput
@@ -202,22 +201,40 @@ def run_endurance(args: argparse.Namespace, bag: Path, rec: Recording, rig: Rig,
                           time.perf_counter() - t_start, figures)
         payload.update(endurance_json(tl, onset, growth))
         payload['timing_s']['total'] = time.perf_counter() - t_start
-        if timeline_out is not None:
-            if timeline_out.suffix.lower() == '.csv':
-                text = timeline_csv(tl)
-            else:
-                text = json_text({'step': str(step), 'columns': list(json_safe(
-                    [*tl.rows[0].flat()] if tl.rows else [])),
-                    'rows': [json_safe(r.flat()) for r in tl.rows],
-                    **endurance_json(tl, onset, growth)})
-            replace_text(timeline_out, text)
+        write_timeline(tl, step, onset, growth, timeline_out)
         if mcap is not None:
             mcap.commit()
             mcap = None
     finally:
         if mcap is not None:
             mcap.discard()
-    to_stdout = args.json == '-'
+    return report_timeline(tl, step, onset, growth, args.json, payload)
+
+
+def write_timeline(tl: Timeline, step: object, onset: object, growth: object,
+                   timeline_out: Path | None) -> None:
+    """``--timeline-out``: the rows as CSV or JSON (by extension), onset and growth beside."""
+    if timeline_out is None:
+        return
+    if timeline_out.suffix.lower() == '.csv':
+        text = timeline_csv(tl)
+    else:
+        text = json_text({'step': str(step), 'columns': list(json_safe(
+            [*tl.rows[0].flat()] if tl.rows else [])),
+            'rows': [json_safe(r.flat()) for r in tl.rows],
+            **endurance_json(tl, onset, growth)})
+    replace_text(timeline_out, text)
+
+
+def report_timeline(tl: Timeline, step: object, onset: object, growth: object,
+                    json_arg: str, payload: dict, source: str = '') -> int:
+    """Write the JSON (``-``: stdout), print the one-line result; the exit code.
+
+    ``source``: what was diagnosed, for the line (e.g. " of /gear/tsa"). 0 when the last
+    diagnosis is healthy or a crack, else 2.
+    """
+    to_stdout = json_arg == '-'
+    json_path = Path(json_arg).expanduser()
     if to_stdout:
         sys.stdout.write(json_text(payload))
     else:
@@ -227,7 +244,7 @@ def run_endurance(args: argparse.Namespace, bag: Path, rec: Recording, rig: Rig,
          else 'no onset')
     g = (f', growth {growth.per_hour:.3g}/h ({growth.low:.3g}-{growth.high:.3g})'
          if growth is not None else '')
-    print(f'{PROG}: timeline of {len(tl.rows)} diagnoses every {step}: {o}{g}; last: '
+    print(f'{PROG}: timeline of {len(tl.rows)} diagnoses{source} every {step}: {o}{g}; last: '
           f'{tl.last.message} (JSON {where})',
           file=sys.stderr if to_stdout else sys.stdout)
     return 0 if tl.last.estimate.state_name in ('healthy', 'crack') else 2

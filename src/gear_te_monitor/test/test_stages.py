@@ -83,8 +83,10 @@ def test_the_snapshot_through_gear_tsa_gives_the_pipelines_diagnosis(rig, defaul
 
 
 def test_the_depth_window_travels_with_the_snapshot(rig, default_curves):
-    """At 1500 rpm the depth reads 23 revolutions of the long average (depth_average): the
-    snapshot carries that window, so the diagnoser inverts the same TSA as the pipeline."""
+    """At 1500 rpm the depth reads 23 revolutions of the long average (depth_average).
+
+    The snapshot carries that window, so the diagnoser inverts the same TSA as the pipeline.
+    """
     from gear_te_monitor.operating_point import OperatingPoint, rig_at
 
     fast = rig_at(rig, OperatingPoint(1500.0, rig.operation.power))
