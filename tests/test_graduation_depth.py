@@ -25,7 +25,7 @@ from gear_te_monitor.pipeline import MonitorSettings
 
 GRADUATION = 5e-6
 REVOLUTIONS = 120
-SETTINGS = MonitorSettings(detect_revolutions=118)
+SETTINGS = MonitorSettings()  # the default long average: 118 revolutions behind a baseline
 CAL_SEED = 3
 
 

@@ -423,6 +423,24 @@ class OrderAccumulator:
         return np.roll(self._coef, -self._next, axis=0)
 
 
+def long_average_revolutions(requested: int, rig: Rig) -> int:
+    """Revolutions the long detection average holds (two hunting periods behind a baseline).
+
+    ``requested``, or at least two hunting periods H on a rig whose calibration carries a
+    healthy baseline. The monitor then subtracts the pinion encoder's pattern (graduation
+    errors, run-out: :func:`baseline_correction`); what is left of the encoders' patterns
+    is the gear encoder's, which cancels only over whole hunting periods and inflates the
+    revolution scatter many-fold (model.md 6). The noise is then the scatter of the
+    period TSAs (:func:`block_noise`), which needs two periods: ``max(requested, 2 H)``
+    (118 revolutions for 44/59 teeth, 7 s at 1000 rpm). 0 (the long average off) stays 0.
+    """
+    n = int(requested)
+    cal = rig.calibration
+    if n <= 0 or cal is None or np.asarray(cal.baseline_tsa).size == 0:
+        return n
+    return max(n, 2 * hunting_period(rig.geometry.N1, rig.geometry.N2))
+
+
 def detect_revolutions(revolutions: Sequence[ArrayLike] | NDArray, rig: Rig, max_order: int,
                        false_alarm: float = DETECT_FALSE_ALARM,
                        signature: bool = True) -> Detection:

@@ -27,7 +27,11 @@ from gear_msgs_py.tsa_snapshot import (
 )
 from gear_te_monitor.analysis import MonitorSettings
 from gear_te_monitor.depth_average import long_revolutions, window_mean
-from gear_te_monitor.detection import OrderAccumulator, long_statistics
+from gear_te_monitor.detection import (
+    OrderAccumulator,
+    long_average_revolutions,
+    long_statistics,
+)
 from gear_te_monitor.operating_point import resolve_power
 from gear_te_monitor.restarts import RestartState, implausible_reason, speed_changed
 from gear_te_monitor.speed_ratio import RatioWindow
@@ -89,8 +93,9 @@ class TeTsaStage:
         """Restart the averaging and forget the input history (e.g. after a gear change)."""
         self.te = TeSpeedStream(*self._radii, self.lines, self.lines)
         self.accumulator = TsaAccumulator(self.settings.revolutions, self.lines)
-        self.detector = OrderAccumulator(max(self.settings.detect_revolutions, 1),
-                                         np.arange(self.settings.max_order(self.n_teeth) + 1))
+        self.detector = OrderAccumulator(  # two hunting periods behind a baseline
+            max(long_average_revolutions(self.settings.detect_revolutions, self.rig), 1),
+            np.arange(self.settings.max_order(self.n_teeth) + 1))
         self._speeds: deque = deque(maxlen=self.settings.revolutions)
         self._held: TeRevolution | None = None  # newest revolution, averaged after the next
         self._since_update = 0

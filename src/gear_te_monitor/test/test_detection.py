@@ -195,6 +195,17 @@ def test_with_the_encoders_baseline_a_graduated_healthy_gear_reads_healthy(gradu
     assert a.detection.energy < a.detection.energy_threshold
 
 
+def test_behind_a_baseline_the_long_average_holds_two_hunting_periods(rig, graduated):
+    from gear_te_monitor.detection import long_average_revolutions
+    from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
+
+    _, _, cal, _ = graduated
+    assert long_average_revolutions(60, rig) == 60  # no calibration: as requested
+    assert long_average_revolutions(60, cal) == 2 * 59  # the block noise needs two periods
+    assert long_average_revolutions(200, cal) == 200 and long_average_revolutions(0, cal) == 0
+    assert MonitorPipeline(cal, MonitorSettings()).detector.capacity == 118
+
+
 def test_the_baseline_is_not_subtracted_at_another_speed(graduated):
     _, _, cal, _ = graduated
     _, a = run(cal.with_values({'operation.pinion_speed_rpm': 1100.0}), None, 3)
