@@ -72,8 +72,9 @@ def monitor_parameters() -> Parameters:
             "transmitted power the depth curves are simulated at [W]; <= 0 = the rig's "
             'operation.power; a change requests curves for the new load', -1.0, MAX_POWER_W)),
         'detect_revolutions': (d.detect_revolutions, _int(
-            'revolutions of the long detection average (restarted on a speed change); '
-            '0 = the moving-average peak rule decides', 0, 1000)),
+            'revolutions of the long detection average (restarted on a speed change; two '
+            'hunting periods at least behind a calibration baseline); 0 = the '
+            'moving-average peak rule decides', 0, 1000)),
         'detect_false_alarm': (d.detect_false_alarm, _float(
             'false-alarm probability of one detection window', 1e-12, 0.1)),
         'max_update_hz': (20.0, _float(
