@@ -12,6 +12,8 @@ import yaml
 
 pytest.importorskip('gear_msgs.msg', reason='gear_msgs is not built (run make build)')
 
+from ros_params import get_parameters  # noqa: E402 (tests/tools)
+
 from gear_msgs_py.diagnosis import ESSENTIAL_KEYS, OK, WARN  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -96,18 +98,6 @@ def test_aggregator_yaml_groups_the_suites_status_names():
             prefixes['Encoder links'])
     assert all(a['type'] == 'diagnostic_aggregator/GenericAnalyzer'
                for a in params.values() if isinstance(a, dict))
-
-
-def get_parameters(ros_node, node_name: str, names: list[str]) -> dict:
-    """Parameter values of a running node through its ``get_parameters`` service."""
-    from rcl_interfaces.srv import GetParameters
-    from rclpy.parameter import parameter_value_to_python
-
-    client = ros_node.create_client(GetParameters, f'{node_name}/get_parameters')
-    assert ros_node.spin_until(client.service_is_ready, timeout=30), node_name
-    fut = client.call_async(GetParameters.Request(names=names))
-    assert ros_node.spin_until(fut.done, timeout=10)
-    return {n: parameter_value_to_python(v) for n, v in zip(names, fut.result().values)}
 
 
 def test_params_file_configures_a_namespaced_monitor(processes, ros_node, tmp_path,

@@ -59,6 +59,40 @@ def declare_all(node: Any, parameters: Parameters) -> None:
         node.declare_parameter(name, default, desc)
 
 
+def undeclared_overrides(node: Any) -> list[str]:
+    """Names given to ``node`` (``--params-file``, ``-p``) that it does not declare.
+
+    rclpy keeps every override meant for a node (its ``/**`` and ``<node name>:`` sections,
+    ``-p``) and uses one only when the node declares that name; the others are dropped
+    without a word (``Node(allow_undeclared_parameters=False)``, the default; there is no
+    public accessor, so this reads the node's ``_parameter_overrides``). Call it once the
+    node has declared everything.
+    """
+    overrides = getattr(node, '_parameter_overrides', None) or {}
+    return sorted(n for n in overrides if not node.has_parameter(n))
+
+
+def warn_undeclared_overrides(node: Any,
+                              owner: Callable[[str], str] | None = None) -> list[str]:
+    """Log one WARN line naming the overrides ``node`` ignores (:func:`undeclared_overrides`).
+
+    ``owner(name)`` says which node declares a name ('' for none), for the line's hints.
+
+    Returns:
+        The ignored names.
+    """
+    names = undeclared_overrides(node)
+    if names:
+        def hint(name: str) -> str:
+            who = owner(name) if owner is not None else ''
+            return f'{name} ({who}\'s)' if who else name
+
+        node.get_logger().warning(
+            f'ignored, not parameters of {node.get_name()}: '
+            f'{", ".join(hint(n) for n in names)} (see --help)')
+    return names
+
+
 _TYPE_NAMES = {bool: 'bool', int: 'int', float: 'float', str: 'string'}
 
 
@@ -210,7 +244,9 @@ def run_node(factory: Callable[[], object], name: str,
         factory: Builds the node; it may have ``start()``, ``stop()``, ``done`` and
             ``exit_code`` (a node without them runs until a signal), and ``companions``:
             more nodes of the same process, spun by the same executor (its
-            ``destroy_node`` destroys them).
+            ``destroy_node`` destroys them). Overrides it does not declare are one WARN
+            line (:func:`warn_undeclared_overrides`, with its ``parameter_owner(name)``
+            when it has one), not silence.
         name: Logger name for errors raised while building the node.
         user_errors: Exceptions that mean bad input (one ERROR line, exit code 2).
         args: Command-line arguments for ``rclpy.init``.
@@ -240,6 +276,7 @@ def run_node(factory: Callable[[], object], name: str,
     code = 0
     try:
         node = factory()
+        warn_undeclared_overrides(node, getattr(node, 'parameter_owner', None))
         if ack_note:
             node.get_logger().debug(ack_note)
         if events:

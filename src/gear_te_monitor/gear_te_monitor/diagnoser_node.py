@@ -59,6 +59,7 @@ from gear_te_monitor.node_parameters import (
     DIAGNOSTICS_PERIOD_S,
     MM_PER_M,
     diagnoser_parameters,
+    owner,
     settings_from,
 )
 from gear_te_monitor.operating_point import CurvesFollower, OperatingPoint, resolve_power
@@ -112,6 +113,11 @@ class DiagnoserNode(Node):
         self.get_logger().info(f'diagnoser: {self.rig.gearbox_name}, {WAITING}')
 
     # -- parameters ----------------------------------------------------------------------
+
+    @staticmethod
+    def parameter_owner(name: str) -> str:
+        """Which node declares ``name`` (for run_node's line on ignored overrides)."""
+        return owner(name)
 
     def _settings_from(self, overrides: dict) -> MonitorSettings:
         return settings_from({n: overrides.get(n, self.get_parameter(n).value)

@@ -52,6 +52,7 @@ from gear_te_monitor.node_parameters import (
     MM_PER_M,
     TE_TSA_POLICY,
     TE_TSA_SETTINGS,
+    owner,
     settings_from,
     te_tsa_parameters,
 )
@@ -109,6 +110,11 @@ class TeTsaNode(Node):
                                f'{self.settings.revolutions} revolutions')
 
     # -- parameters ----------------------------------------------------------------------
+
+    @staticmethod
+    def parameter_owner(name: str) -> str:
+        """Which node declares ``name`` (for run_node's line on ignored overrides)."""
+        return owner(name)
 
     def _settings_from(self, overrides: dict) -> MonitorSettings:
         return settings_from({n: overrides.get(n, self.get_parameter(n).value)
