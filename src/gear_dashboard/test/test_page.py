@@ -106,3 +106,17 @@ def test_every_rig_gets_a_column_and_a_busy_client_is_skipped() -> None:
     assert client_busy(busy) and not client_busy(doc)
     make_document(rigs, OUTLINE, lambda: 1.0, 0.0)(busy)
     assert [c.name for c in busy.roots[0].children] == ['waiting']  # its poll was skipped
+
+
+def test_panel_draws_no_tsa_or_the_last_one_when_the_tsa_has_no_values() -> None:
+    # Issue 14: while COLLECTING or FAULT gear/tsa has empty values.
+    empty = Signal(np.empty(0), np.empty(0))
+    rigs = Rigs()
+    rigs.update('/', 'on_signal', 'tsa', empty, 0.0)  # a rig still collecting
+    panel = RigPanel('/', OUTLINE, signals_period_s=0.0)  # every draw draws the signals
+    panel.draw(rigs.snapshots(0.0)[0], 0.0)
+    assert len(panel.signals.data['a']) == len(panel.signals.data['tsa']) == 0
+    cracked_rig(rigs, '/')
+    rigs.update('/', 'on_signal', 'tsa', empty, 1.5)  # then a FAULT update
+    panel.draw(rigs.snapshots(1.5)[0], 0.0)
+    assert len(panel.signals.data['a']) == len(panel.signals.data['tsa']) == 3600

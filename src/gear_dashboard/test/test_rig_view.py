@@ -120,3 +120,16 @@ def test_rigs_side_by_side_by_namespace() -> None:
     assert [s.banner for s in snaps] == ['CRACK', 'HEALTHY']
     assert math.isclose(snaps[0].estimate.depth_ratio, 0.81)
     assert [s.banner for s in rigs.snapshots(2.5)] == ['CRACK', 'STALE']
+
+
+def test_a_tsa_without_values_keeps_the_last_one_drawn() -> None:
+    # Issue 14: gear/tsa carries no values while COLLECTING or FAULT (its context says why).
+    view = RigView('/')
+    empty = Signal(np.empty(0), np.empty(0), 'mm/s', 0)
+    view.on_signal('tsa', empty, 0.0)
+    assert view.snapshot(0.0).tsa is None  # nothing to draw yet
+    ang = np.arange(3600) * 0.1 + 0.05
+    view.on_signal('tsa', Signal(ang, np.sin(np.radians(ang)), 'mm/s', 10), 1.0)
+    view.on_signal('tsa', empty, 2.0)  # a FAULT update after it
+    snap = view.snapshot(2.0)
+    assert snap.tsa.values.size == 3600 and snap.tsa.revolutions == 10
