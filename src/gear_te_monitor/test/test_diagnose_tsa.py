@@ -25,7 +25,8 @@ def write_bag(path, messages, topic='/gear/tsa'):
 
 @pytest.fixture(scope='module')
 def recorded(default_curves, tmp_path_factory):
-    """A TSA recording of 40 revolutions (tooth 15, 0.8) and the pipeline's own answer."""
+    """A TSA recording of 40 revolutions (tooth 15, 0.8), the pipeline's own answer, its
+    messages and the pipeline (its state after the last revolution)."""
     from gear_msgs_py.tsa_snapshot import tsa_signal_msg
 
     rig = load_rig()
@@ -39,12 +40,12 @@ def recorded(default_curves, tmp_path_factory):
     msgs.append(tsa_signal_msg(pipe.last_snapshot))
     bag = tmp_path_factory.mktemp('tsa') / 'bag'
     write_bag(bag, msgs)
-    return bag, a
+    return bag, a, msgs, pipe
 
 
 def test_a_tsa_bag_diagnoses_to_the_pipelines_answer(recorded, curves_cache_dir, tmp_path,
                                                      capsys):
-    bag, a = recorded
+    bag, a, *_ = recorded
     out = tmp_path / 'd.json'
     assert main([str(bag), '--json', str(out), '--curves-cache', str(curves_cache_dir),
                  '--no-progress']) == 0
@@ -58,7 +59,7 @@ def test_a_tsa_bag_diagnoses_to_the_pipelines_answer(recorded, curves_cache_dir,
 
 def test_a_tsa_bag_timeline_has_a_row_per_step_and_an_onset(recorded, curves_cache_dir,
                                                             tmp_path):
-    bag, a = recorded
+    bag, a, *_ = recorded
     out, rows = tmp_path / 't.json', tmp_path / 'rows.csv'
     assert main([str(bag), '--json', str(out), '--curves-cache', str(curves_cache_dir),
                  '--no-progress', '--timeline', '10', '--timeline-out', str(rows)]) == 0
@@ -82,3 +83,30 @@ def test_tsas_without_context_are_one_line_and_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and 'without the TSA context' in err[0], err
     assert not (tmp_path / 'x.json').exists()
+
+
+def test_tsas_without_values_diagnose_as_their_state(recorded, curves_cache_dir, tmp_path,
+                                                      capsys):
+    # Issue 14: while COLLECTING or FAULT gear/tsa has no values (its context says why); a
+    # recording that holds or ends with such TSAs is its state, one line, exit 2, no depth.
+    from gear_msgs_py.codecs import angle_signal_values
+    from gear_msgs_py.tsa_snapshot import tsa_signal_msg
+
+    _, _, msgs, pipe = recorded
+    collecting = [m for m in msgs if angle_signal_values(m).size == 0]
+    assert 5 <= len(collecting) < len(msgs)  # the recording starts with them
+    fault = tsa_signal_msg(pipe.fault_snapshot('gear encoder silent', 99.0))
+    assert angle_signal_values(fault).size == 0
+    cases = {'collecting': (collecting, 'collecting'),
+             'fault': ([*msgs, fault], 'input fault: gear encoder silent')}
+    for name, (messages, message) in cases.items():
+        bag, out = tmp_path / name, tmp_path / f'{name}.json'
+        write_bag(bag, messages)
+        capsys.readouterr()
+        assert main([str(bag), '--json', str(out), '--curves-cache', str(curves_cache_dir),
+                     '--no-progress']) == 2
+        got = json.loads(out.read_text())
+        assert got['state'] == name and got['message'].startswith(message), got['message']
+        assert got['depth_ratio'] is None or got['depth_ratio'] != got['depth_ratio']
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f'state {name}' in err[0], err
