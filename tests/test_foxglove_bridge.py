@@ -183,3 +183,64 @@ def test_every_client_that_opens_a_latched_topic_gets_its_latest_message(process
             assert client.receive(timeout=1.0) is None  # nothing else, /diagnostics too
         finally:
             client.close()
+
+
+def test_tsas_without_values_pass_the_bridge_and_decode_as_their_state(processes, ros_node):
+    """gear/tsa has no values while COLLECTING or FAULT (issue 14); the bridge forwards it.
+
+    The bridge forwards the CDR untouched (nothing of ours decodes it); the client decodes
+    an empty ``values`` with its context's state and reason, and a TSA with values after
+    them, in order, and the bridge keeps running.
+    """
+    from dataclasses import replace
+
+    from gear_msgs.msg import AngleSignal
+    import numpy as np
+
+    from gear_msgs_py.topics import TSA_QOS, TSA_TOPIC
+    from gear_msgs_py.tsa_snapshot import (
+        STATUS_COLLECTING,
+        STATUS_FAULT,
+        STATUS_OK,
+        tsa_signal_msg,
+    )
+    from gear_rig.rig import load_rig
+    from gear_te_monitor.pipeline import MonitorSettings
+    from gear_te_monitor.te_tsa_stage import TeTsaStage
+
+    stage = TeTsaStage(load_rig(), MonitorSettings())
+    collecting = stage.snapshot(1.0, final=False)  # before any revolution
+    fault = stage.fault_snapshot('gear encoder silent', 2.0)
+    full = replace(collecting, status=STATUS_OK, reason='', stamp_s=3.0,
+                   tsa=np.linspace(-1e-3, 1e-3, stage.lines))
+    assert collecting.status == STATUS_COLLECTING and collecting.tsa.size == 0
+    pub = ros_node.create_publisher(AngleSignal, TSA_TOPIC, TSA_QOS)
+    pub.publish(tsa_signal_msg(collecting))  # latched: a newcomer gets it first
+    proc = processes.node('gear_dashboard', 'foxglove', '--ros-args', '-p', 'port:=0')
+    client = FoxgloveClient(bridge_url(proc))
+    try:
+        client.subscribe('/gear/tsa')
+        got = []
+
+        def take(n: int) -> None:
+            deadline = time.monotonic() + 10.0
+            while time.monotonic() < deadline and len(got) < n:
+                ros_node.spin_until(lambda: False, timeout=0.01)
+                if (m := client.receive(timeout=0.2)) is not None:
+                    got.append(client.decode(m))
+
+        take(1)
+        assert pub.get_subscription_count() == 1  # the bridge, for this client
+        pub.publish(tsa_signal_msg(fault))
+        pub.publish(tsa_signal_msg(full))
+        take(3)
+    finally:
+        client.close()
+    assert [(m.context.status, len(m.values)) for m in got] == [
+        (STATUS_COLLECTING, 0), (STATUS_FAULT, 0), (STATUS_OK, stage.lines)]
+    assert got[0].context.reason == collecting.reason.strip() != ''
+    assert got[1].context.reason == 'input fault: gear encoder silent'
+    np.testing.assert_allclose(got[2].values, full.tsa * 1e3)  # values in mm/s
+    assert proc.poll() is None
+    rc, _, err = processes.stop(proc)
+    assert rc == 0 and '[ERROR]' not in err, err

@@ -25,8 +25,10 @@ def write_bag(path, messages, topic='/gear/tsa'):
 
 @pytest.fixture(scope='module')
 def recorded(default_curves, tmp_path_factory):
-    """A TSA recording of 40 revolutions (tooth 15, 0.8), the pipeline's own answer, its
-    messages and the pipeline (its state after the last revolution)."""
+    """A TSA recording of 40 revolutions (tooth 15, 0.8) and the pipeline's own answer.
+
+    Also its messages and the pipeline (in its state after the last revolution).
+    """
     from gear_msgs_py.tsa_snapshot import tsa_signal_msg
 
     rig = load_rig()
