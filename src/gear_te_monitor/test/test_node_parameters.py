@@ -110,3 +110,14 @@ def test_shipped_config_file_loads_in_its_node(processes, ros_node, exe, table):
     rc, _, err = processes.stop(proc)
     assert rc == 0, err
     assert '[ERROR]' not in err and '[WARN]' not in err, err
+
+
+@pytest.mark.parametrize('exe,table', [('monitor', tuple(monitor_parameters())),
+                                       ('te_tsa', TE_TSA_PARAMETERS),
+                                       ('diagnoser', DIAGNOSER_PARAMETERS)])
+def test_readme_parameter_table_names_each_nodes_own(exe, table):
+    # README "Node parameters": the row of each node names exactly what it declares.
+    text = (REPO / 'README.md').read_text()
+    row = next(ln for ln in text.splitlines() if ln.startswith(f'| `{exe}` |'))
+    named = set(re.findall(r'`([a-z][a-z0-9_]*)`', row.split('|')[2]))
+    assert named - {'default', 'te_tsa', 'diagnoser'} == set(table), row
