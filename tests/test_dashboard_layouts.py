@@ -16,6 +16,7 @@ pytest.importorskip('gear_msgs.msg', reason='gear_msgs is not built (run make bu
 from gear_foxglove.channels import BRIDGED_TOPICS  # noqa: E402
 from gear_foxglove.layout import STATES, layout_text  # noqa: E402
 from gear_msgs_py.topics import resolved  # noqa: E402
+from gear_msgs_py.tsa_snapshot import STATUS_OK  # noqa: E402
 from gear_msgs_py.typestore import CRACK_ESTIMATE, gear_typestore  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -43,9 +44,18 @@ def field_type(typename: str, fields: list[str]) -> tuple[str, bool]:
 
 
 def split_path(path: str) -> tuple[str, list[str]]:
-    """A message path ``/topic.field.sub`` as (topic, fields), the topic one we publish."""
-    topic, _, rest = path.partition('.')
+    """A message path ``/topic{filter}.field.sub`` as (topic, fields), the topic one we publish.
+
+    Each filter ``{a.b==value}`` on the topic's message must name a numeric field of it.
+    """
+    head, _, rest = path.partition('.') if '{' not in path else path.partition('}.')
+    topic, *filters = head.split('{')
     assert topic in TOPIC_TYPES, f'{path}: {topic} is not a topic of the suite'
+    for f in filters:
+        field, _, value = f.rstrip('}').partition('==')
+        base, is_array = field_type(TOPIC_TYPES[topic], field.split('.'))
+        assert base in NUMERIC and not is_array, f'{path}: filter on a {base}'
+        assert value.lstrip('-').isdigit(), path
     return topic, rest.split('.') if rest else []
 
 
@@ -105,7 +115,9 @@ def test_the_issues_panels_are_there(layout):
     assert '/gear/crack.depth_ratio' in time_paths
     index_paths = {s['value'] for c in cfg.values() if c.get('xAxisVal') == 'index'
                    for s in c['paths']}
-    assert index_paths == {'/gear/tsa.values', '/gear/moving_average.values'}
+    # The TSA's only when usable (empty values while COLLECTING or FAULT, issue 14).
+    assert index_paths == {f'/gear/tsa{{context.status=={STATUS_OK}}}.values',
+                           '/gear/moving_average.values'}
 
 
 def test_state_indicator_rules_are_the_messages_constants(layout):

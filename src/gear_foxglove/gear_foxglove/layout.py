@@ -13,7 +13,10 @@ Panels: the ``/diagnostics`` summary and the detail of the selected status, the 
 ratio as a gauge (0..1, the crack depth over the tooth's critical depth, docs/model.md
 section 2) and over time with its 90 % interval, the tooth over time, the five indicators
 (paper eqs. 24-28) over time, and the TSA and the moving average (paper eq. 21) against
-their sample index (``angle_start_deg + i * angle_step_deg`` is the pinion angle).
+their sample index (``angle_start_deg + i * angle_step_deg`` is the pinion angle). The TSA
+plot takes only the ``gear/tsa`` messages whose ``context.status`` is ok (a message-path
+filter, ``/gear/tsa{context.status==1}.values``): while COLLECTING or FAULT the TSA has no
+values, and the plot keeps the last usable one, as the dashboard does.
 
 Run ``python -m gear_foxglove.layout dashboards/gear_rig.foxglove.json`` after changing it.
 """
@@ -33,6 +36,7 @@ from gear_msgs_py.topics import (
     TSA_TOPIC,
     resolved,
 )
+from gear_msgs_py.tsa_snapshot import STATUS_OK
 
 STATES = (('0', 'COLLECTING', '#808080'), ('1', 'HEALTHY', '#2e9e44'),
           ('2', 'CRACK', '#d62728'), ('3', 'FAULT', '#ff7f0e'))
@@ -92,7 +96,8 @@ def foxglove_layout(namespace: str = '/') -> dict[str, Any]:
             'cracked tooth over time'),
         'Plot!gear_indicators_time': _time_plot(
             [(f'{crack}.{name}', name) for name in INDICATOR_FIELDS], 'indicators over time'),
-        'Plot!gear_tsa': _index_plot(f'{tsa}.values', 'TSA (sample index)'),
+        'Plot!gear_tsa': _index_plot(f'{tsa}{{context.status=={STATUS_OK}}}.values',
+                                     'TSA (sample index)'),
         'Plot!gear_moving_average': _index_plot(f'{moving_average}.values',
                                                 'moving average (sample index)'),
     }
