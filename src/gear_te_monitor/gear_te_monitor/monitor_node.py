@@ -56,8 +56,10 @@ from gear_te_monitor.node_parameters import (  # re-exported: the monitor's tabl
 from gear_te_monitor.te_tsa_node import TeTsaNode
 
 __all__ = ['DIAGNOSTICS_PERIOD_S', 'MM_PER_M', 'MonitorNode', 'main', 'monitor_parameters']
-DIAGNOSER_NAME = 'monitor_diagnoser'
-"""The composed monitor's diagnoser node (``ros2 param`` on it works too)."""
+DIAGNOSER_SUFFIX = '_diagnoser'
+DIAGNOSER_NAME = 'monitor' + DIAGNOSER_SUFFIX
+"""The composed monitor's diagnoser node (``ros2 param`` on it works too); a monitor renamed
+``x`` (``-r __node:=x``) has ``x_diagnoser``."""
 ROUTED = tuple(n for n in DIAGNOSER_PARAMETERS if n != 'rig')
 """The parameters ``monitor`` hands to its diagnoser (``rig`` is read by both at start)."""
 
@@ -74,9 +76,14 @@ class MonitorNode(TeTsaNode):
         super().__init__('monitor', parameters=monitor_parameters(), diagnostics=False,
                          **node_kwargs)
         extra = {k: v for k, v in node_kwargs.items() if k == 'context'}
-        self.diagnoser = DiagnoserNode(DIAGNOSER_NAME, subscribe=False, parameter_overrides=[
-            Parameter(n, value=self.get_parameter(n).value) for n in DIAGNOSER_PARAMETERS],
-            **extra)
+        # Named after this node as it was finally named: a global ``-r __node:=x`` renames
+        # every node of the process, so the diagnoser's own local rule (which rcl applies
+        # first) keeps it apart as ``x_diagnoser`` (topic and namespace rules still apply).
+        name = self.get_name() + DIAGNOSER_SUFFIX  # DIAGNOSER_NAME unless renamed
+        self.diagnoser = DiagnoserNode(
+            name, subscribe=False, cli_args=['--ros-args', '-r', f'__node:={name}'],
+            parameter_overrides=[Parameter(n, value=self.get_parameter(n).value)
+                                 for n in DIAGNOSER_PARAMETERS], **extra)
         self.companions = (self.diagnoser,)
         self.sink = self.diagnoser.on_tsa
         self.add_on_set_parameters_callback(self._check_routed)

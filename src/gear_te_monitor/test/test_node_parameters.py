@@ -121,3 +121,26 @@ def test_readme_parameter_table_names_each_nodes_own(exe, table):
     row = next(ln for ln in text.splitlines() if ln.startswith(f'| `{exe}` |'))
     named = set(re.findall(r'`([a-z][a-z0-9_]*)`', row.split('|')[2]))
     assert named - {'default', 'te_tsa', 'diagnoser'} == set(table), row
+
+
+def test_a_renamed_monitor_keeps_its_diagnoser_apart(ros_domain):
+    # A global -r __node:=x renames every node of the process: the composed diagnoser must
+    # not become a second x (two nodes of one name share their parameter services).
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+
+    from gear_te_monitor.monitor_node import MonitorNode
+
+    ctx = Context()
+    rclpy.init(args=['--ros-args', '-r', '__node:=mon', '-r', '__ns:=/rig_r',
+                     '-p', 'detect_sigma:=7.5'], context=ctx, domain_id=ros_domain)
+    try:
+        node = MonitorNode(context=ctx, parameter_overrides=[
+            Parameter('build_curves', value=False), Parameter('history_db', value='')])
+        assert node.get_fully_qualified_name() == '/rig_r/mon'
+        assert node.diagnoser.get_fully_qualified_name() == '/rig_r/mon_diagnoser'
+        assert node.diagnoser.get_parameter('detect_sigma').value == 7.5
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
