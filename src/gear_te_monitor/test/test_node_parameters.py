@@ -144,3 +144,16 @@ def test_a_renamed_monitor_keeps_its_diagnoser_apart(ros_domain):
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+@pytest.mark.parametrize('exe', ['monitor', 'te_tsa', 'diagnoser'])
+@pytest.mark.parametrize('value,needle', [
+    (4.5, "expecting type 'INTEGER'"), (0, 'bad parameter revolutions: ')])
+def test_a_bad_row_in_a_params_file_is_one_error_line_and_exit_2(processes, tmp_path, exe,
+                                                                 value, needle):
+    f = params_file(tmp_path / 'bad.yaml', {'/**': {'revolutions': value}})
+    proc = processes.node('gear_te_monitor', exe, '--ros-args', '--params-file', f)
+    proc.wait(60)  # it ends by itself
+    rc, _, err = processes.stop(proc)
+    errors = [ln for ln in err.splitlines() if '[ERROR]' in ln]
+    assert rc == 2 and len(errors) == 1 and needle in errors[0], err
