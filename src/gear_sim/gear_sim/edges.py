@@ -15,8 +15,9 @@ pinion revolution (2684.75 of 3600 lines on the Table 1 rig), so its edges do no
 with pinion revolutions: pinion revolution r holds gear edges
 k in [ceil(r L N1/N2), ceil((r+1) L N1/N2)), whose local targets
 k Delta_theta - r 2 pi N1/N2 repeat only after P = N2/gcd(N1, N2) pinion revolutions
-(59 here, = 44 gear revolutions). :class:`EdgeTables` solves the edges of all P
-revolutions once (158 400 gear edges) and replays them, exactly.
+(59 here, = 44 gear revolutions). :class:`EdgeTables` solves the edges of each of the P
+revolutions once, when a stream first reaches it (158 400 gear edges for all P), and
+replays them, exactly.
 
 The counter, its noise and the batch stream are in :mod:`gear_sim.encoder`.
 
@@ -25,7 +26,7 @@ SI units: s, rad.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 
 import numpy as np
@@ -85,15 +86,21 @@ def solve_edge_times(
 class EdgeTables:
     """Noise-free edge times of one steady state, exact over any number of revolutions.
 
+    The pinion's L edges are solved at once; the gear edges of each revolution r' of the
+    P-revolution super-period are solved when first asked for (:meth:`gear_local`) and
+    kept: a finite stream of R < P revolutions (a curve build: 11-42 of the 59) solves only
+    the R it replays. Newton's iterations act on each edge alone, so an edge's time is the
+    same whether it is solved alone, with its revolution or with the whole super-period.
+
     Attributes:
         period: Pinion revolution period T [s].
         lines: Encoder lines L (both encoders).
         n1: Pinion teeth N1.
         n2: Gear teeth N2.
         pinion: Local times of pinion edges j = 0..L-1 within a revolution [s].
-        gear: Local times of the gear edges of the P-revolution super-period [s],
-            concatenated by revolution.
-        gear_offsets: Start of revolution r' (0..P) in ``gear``.
+        gear_offsets: Start of revolution r' (0..P) in :attr:`gear`.
+        angles: The steady state's encoder angles the gear edges are solved from.
+        graduation_g: Fixed gear line errors [rad], shape (L,), or None.
     """
 
     period: float
@@ -101,29 +108,54 @@ class EdgeTables:
     n1: int
     n2: int
     pinion: np.ndarray
-    gear: np.ndarray
     gear_offsets: np.ndarray
+    angles: EncoderAngles
+    graduation_g: np.ndarray | None = None
+    _gear_revs: dict[int, np.ndarray] = field(default_factory=dict, repr=False,
+                                               compare=False)
 
     @property
     def super_period(self) -> int:
         """P = N2/gcd(N1, N2): revolutions after which the gear edge pattern repeats."""
         return self.n2 // math.gcd(self.n1, self.n2)
 
+    @property
+    def gear(self) -> np.ndarray:
+        """Local times of the gear edges of the whole super-period, by revolution [s]."""
+        return np.concatenate([self.gear_local(r) for r in range(self.super_period)])
+
     def gear_first_edge(self, rev: int) -> int:
         """First gear edge of pinion revolution ``rev``: ceil(rev L N1 / N2)."""
         return -((-rev * self.lines * self.n1) // self.n2)
 
     def gear_local(self, rev: int) -> np.ndarray:
-        """Local times of the gear edges of pinion revolution ``rev`` [s]."""
+        """Local times of the gear edges of pinion revolution ``rev`` [s] (solved once)."""
         rp = rev % self.super_period
-        return self.gear[self.gear_offsets[rp]:self.gear_offsets[rp + 1]]
+        done = self._gear_revs.get(rp)
+        if done is None:
+            done = self._solve_gear(rp)
+            self._gear_revs[rp] = done
+        return done
+
+    def _solve_gear(self, rp: int) -> np.ndarray:
+        """Gear edges k of super-period revolution ``rp``, target k dtheta - rp 2 pi a/c."""
+        g = math.gcd(self.n1, self.n2)
+        a, c = self.n1 // g, self.n2 // g
+        lines, ang = self.lines, self.angles
+        k = np.arange(self.gear_offsets[rp], self.gear_offsets[rp + 1])
+        # target = k dtheta - r' 2 pi a/c = (k c - r' L a) 2 pi / (L c)
+        targets = (k * c - rp * lines * a) * (TWO_PI / (lines * c))
+        if self.graduation_g is not None:
+            targets = targets + self.graduation_g[k % lines]
+        return solve_edge_times(ang.t, ang.dev_g, ang.rate_dev_g, ang.omega_g, ang.period,
+                                targets)
 
     @classmethod
     def build(
         cls, angles: EncoderAngles, lines: int, n1: int, n2: int,
         graduation_p: np.ndarray | None = None, graduation_g: np.ndarray | None = None,
     ) -> EdgeTables:
-        """Solve the edge times of a periodic response.
+        """Solve the pinion's edge times of a periodic response (the gear's on demand).
 
         Args:
             angles: One revolution of encoder angles (steady state).
@@ -144,16 +176,9 @@ class EdgeTables:
         # Super-period of c pinion revolutions holds lines * a gear edges.
         revs = np.arange(c + 1)
         firsts = -((-revs * lines * a) // c)
-        k = np.arange(lines * a)
-        rev_of_k = (k * c) // (lines * a)
-        # target = k dtheta - r' 2 pi a/c = (k c - r' L a) 2 pi / (L c)
-        targets_g = (k * c - rev_of_k * lines * a) * (TWO_PI / (lines * c))
-        if graduation_g is not None:
-            targets_g = targets_g + graduation_g[k % lines]
-        tau_g = solve_edge_times(angles.t, angles.dev_g, angles.rate_dev_g, angles.omega_g,
-                                 angles.period, targets_g)
         return cls(period=angles.period, lines=lines, n1=n1, n2=n2, pinion=tau_p,
-                   gear=tau_g, gear_offsets=firsts.astype(np.int64))
+                   gear_offsets=firsts.astype(np.int64), angles=angles,
+                   graduation_g=graduation_g)
 
     def edge_times(self, revolutions: int) -> tuple[np.ndarray, np.ndarray]:
         """Noise-free edge times [s] of both encoders over ``revolutions`` revolutions.

@@ -139,6 +139,27 @@ def test_edges_at_model_samples_are_exact(cracked):
         assert np.max(np.abs(tau - mid)) < 0.05 * ang.t[1]
 
 
+def test_gear_edges_solved_on_demand_equal_one_solve(rig, cracked):
+    """A revolution's gear edges solved alone equal the whole super-period's, bit for bit.
+
+    The tables solve a revolution's gear edges when a stream first reaches it; Newton acts
+    on each edge alone, so a stream of a few revolutions replays exactly the edges a
+    table of all 59 would hold (graduation errors included).
+    """
+    ang = cracked.encoder_angles("mesh")
+    grad = np.random.default_rng(3).standard_normal((2, LINES)) * 2e-5
+    tab = EdgeTables.build(ang, LINES, 44, 59, grad[0], grad[1])
+    k = np.arange(LINES * 44)
+    rev_of_k = (k * 59) // (LINES * 44)
+    targets = (k * 59 - rev_of_k * LINES * 44) * (2 * math.pi / (LINES * 59)) + grad[1][k % LINES]
+    whole = solve_edge_times(ang.t, ang.dev_g, ang.rate_dev_g, ang.omega_g, ang.period, targets)
+    for rev in (61, 0, 7, 58):      # out of order, one past the super-period first
+        np.testing.assert_array_equal(
+            tab.gear_local(rev), whole[tab.gear_offsets[rev % 59]:tab.gear_offsets[rev % 59 + 1]])
+    assert len(tab._gear_revs) == 4
+    np.testing.assert_array_equal(tab.gear, whole)
+
+
 def test_gear_edges_over_super_period(rig, cracked):
     """Tabulated gear edges equal a direct multi-revolution solve over 61 revolutions.
 
