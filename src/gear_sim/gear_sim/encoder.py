@@ -222,6 +222,7 @@ class EncoderStream:
         store_every: int = 2,
         tables_cache: dict | None = None,
         growth: CrackGrowth | None = None,
+        first_revolution: int = 0,
     ) -> None:
         """Create the stream.
 
@@ -246,11 +247,18 @@ class EncoderStream:
             growth: A growing crack (:class:`gear_sim.crack_growth.CrackGrowth`): each
                 revolution is synthesised with the crack scheduled at its start (model)
                 time, replacing ``crack``; None keeps the crack fixed.
+            first_revolution: Pinion revolution the stream starts at, model time
+                first_revolution * T (its edges keep their indices): a finite stream emits
+                revolutions first_revolution .. first_revolution + revolutions - 1, the
+                window a longer stream from revolution 0 would end with, without
+                synthesising the ones before it.
         """
         if batch_size < 1:
             raise ValueError("batch_size must be >= 1")
         if revolutions is not None and revolutions < 1:
             raise ValueError("revolutions must be >= 1 or None")
+        if first_revolution < 0:
+            raise ValueError("first_revolution must be >= 0")
         self.rig = rig
         self.batch_size = int(batch_size)
         self.revolutions = revolutions
@@ -280,14 +288,19 @@ class EncoderStream:
         self._crack = growth.crack_at(0.0) if growth is not None else crack
         self._speed = float(speed_rpm if speed_rpm is not None else rig.operation.pinion_speed_rpm)
         dtype = np.int64 if self._quantised else np.float64
+        self._first_rev = int(first_revolution)
         self._buf = {"pinion": _Buffer(dtype), "gear": _Buffer(dtype)}
-        # Revolution bookkeeping: next revolution to synthesise, its model/rig start times.
-        self._next_rev = 0
-        self._rev_start: dict[int, tuple[float, float, tuple]] = {0: (0.0, 0.0, ())}
+        for name, buf in self._buf.items():
+            buf.first = buf.next_k = self._first_edge(name, self._first_rev)
         self._config_of_rev: dict[int, tuple] = {}
         self._ref: int | float | None = None
         self._current_key = self._key()
-        self._tables(self._current_key)   # solve the first operating point eagerly
+        tables = self._tables(self._current_key)   # solve the first operating point eagerly
+        # Revolution bookkeeping: next revolution to synthesise, its model/rig start times.
+        self._next_rev = self._first_rev
+        u_first = self._first_rev * tables.period
+        self._rev_start: dict[int, tuple[float, float, tuple]] = {
+            self._first_rev: (u_first, u_first, ())}
 
     # ---- operating points --------------------------------------------------------------
 
@@ -340,8 +353,8 @@ class EncoderStream:
         key = self._key()
         self._tables(key)
         last = [self._rev_of_edge(name, b.next_k) for name, b in self._buf.items()
-                if b.next_k > 0]
-        first_new = max(last) + 1 if last else 0
+                if b.next_k > self._first_edge(name, self._first_rev)]
+        first_new = max(last) + 1 if last else self._first_rev
         first_new = min(first_new, self._next_rev)
         if first_new < self._next_rev:
             self._rollback(first_new)
@@ -384,7 +397,7 @@ class EncoderStream:
         self._next_rev = rev
         for r in [r for r in self._rev_start if r > rev]:
             del self._rev_start[r]
-        if rev == 0:
+        if rev == self._first_rev:
             self._ref = None
 
     # ---- synthesis -------------------------------------------------------------------
@@ -437,7 +450,7 @@ class EncoderStream:
         """One past the last interval start edge of a finite stream."""
         if self.revolutions is None:
             return None
-        return self._first_edge(name, self.revolutions)
+        return self._first_edge(name, self._first_rev + self.revolutions)
 
     def _seconds(self, value: float | int) -> float:
         if self._quantised:

@@ -481,3 +481,32 @@ def test_invalid_arguments(rig, healthy):
         stream_for(rig, healthy).set_operating_point(speed_rpm=-5.0)
     with pytest.raises(ValueError):
         stream_for(rig, healthy).collect()
+
+
+def test_stream_from_a_later_revolution_is_the_tail_of_a_longer_stream(rig, cracked):
+    """``first_revolution=s`` emits the edges revolutions s.. of a stream from 0 emits.
+
+    Ideal encoders (no noise): same edge indices, intervals equal to rounding of the model
+    time (1e-15 s on 20 revolutions of 0.06 s); and the stream really starts there (its
+    first batches carry the window's first indices, and it solves only its own revolutions'
+    gear edges).
+    """
+    s, revs = 7, 5
+    full = stream_for(rig, cracked, revolutions=s + revs, counter=CounterSettings.ideal(),
+                      batch_size=900).collect()
+    tail = stream_for(rig, cracked, revolutions=revs, counter=CounterSettings.ideal(),
+                      batch_size=900, first_revolution=s)
+    firsts = {}
+    parts = {"pinion": [], "gear": []}
+    for b in tail:
+        firsts.setdefault(b.encoder_id, b.first_pulse_index)
+        parts[b.encoder_id].append(b.intervals)
+    k_g = -((-s * LINES * 44) // 59)
+    assert firsts == {"pinion": s * LINES, "gear": k_g}
+    np.testing.assert_allclose(np.concatenate(parts["pinion"]), full["pinion"][s * LINES:],
+                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(np.concatenate(parts["gear"]), full["gear"][k_g:],
+                               rtol=0, atol=1e-15)
+    assert sorted(tail._tables(tail._key())._gear_revs) == list(range(s, s + revs + 1))
+    with pytest.raises(ValueError):
+        stream_for(rig, cracked, revolutions=2, first_revolution=-1)

@@ -73,8 +73,9 @@ if TYPE_CHECKING:
 
 #: Version of the curve-building code. Bump it whenever a change would alter the curves, so
 #: that cached curves built by older code are not reused (it enters every cache file name).
-# 2: seed spread and correlation; 3: also for calibrated rigs; 4: plus the parameter spread.
-CURVES_CODE_VERSION = "4"
+# 2: seed spread and correlation; 3: also for calibrated rigs; 4: plus the parameter spread;
+# 5: each seed's stream starts at its window of revolutions (chain-3).
+CURVES_CODE_VERSION = "5"
 
 #: Layout version of the .npz file written by :func:`save_curves`.
 _FILE_FORMAT = 1

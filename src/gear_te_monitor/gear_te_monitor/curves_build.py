@@ -45,7 +45,9 @@ for 0.9 s more build time (2.4 s for 21 depths). The spread is then good to abou
 (9 dof per depth, 45 pooled over five depths)."""
 DEFAULT_AVERAGED = 10
 DEFAULT_TOOTH = 15
-CHAIN_VERSION = 'chain-2'  # 2: seeds average over different windows of revolutions
+CHAIN_VERSION = 'chain-3'
+# 2: seeds average over different windows of revolutions; 3: a seed's stream starts at its
+# window (the same windows, other counter-noise draws; build 1.6x faster at n_avg 10)
 """Bump when the simulation chain changes, so cached curves are rebuilt (in :func:`curves_key`)."""
 
 Progress = Callable[[int, int], None]
@@ -66,8 +68,10 @@ def simulated_tsa(rig: Rig, depth: float, n_avg: int, seed: int, tooth: int = DE
         counter: Counter settings; default the rig's (``gear_sim.encoder.CounterSettings``).
         response_cache: Dict reused across calls so each depth is solved once (it also
             holds the noise-free edge tables, which the seeds of one depth share).
-        skip: Revolutions simulated before the averaged ones (beyond the one every stream
-            needs), so that the TSA covers another window of revolutions.
+        skip: Revolutions before the averaged ones (beyond the one every stream needs),
+            so that the TSA covers another window of revolutions: the stream starts at
+            revolution ``skip`` (``EncoderStream(first_revolution=skip)``) and replays only
+            the ``n_avg + 1`` of its window.
     """
     from gear_sim.dynamics import steady_state
     from gear_sim.encoder import EncoderStream
@@ -84,9 +88,9 @@ def simulated_tsa(rig: Rig, depth: float, n_avg: int, seed: int, tooth: int = DE
 
     # One extra revolution: the stream starts between index pulses of the gear encoder.
     tables = cache.setdefault(('edge_tables', rig.fingerprint()), {})
-    stream = EncoderStream(rig, crack, batch_size=3600, revolutions=n_avg + 1 + int(skip),
+    stream = EncoderStream(rig, crack, batch_size=3600, revolutions=n_avg + 1,
                            seed=seed, counter=counter, response_fn=response,
-                           tables_cache=tables)
+                           tables_cache=tables, first_revolution=int(skip))
     batches = {'pinion': [], 'gear': []}
     for b in stream:
         # The stamps matter: they put both encoders on one time base (a few microseconds of
