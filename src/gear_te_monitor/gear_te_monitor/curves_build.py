@@ -50,6 +50,10 @@ CHAIN_VERSION = 'chain-3'
 # window (the same windows, other counter-noise draws; build 1.6x faster at n_avg 10)
 """Bump when the simulation chain changes, so cached curves are rebuilt (in :func:`curves_key`)."""
 
+BATCH_REVOLUTIONS = 4
+"""Pinion revolutions per simulated batch: the per-batch work of stream and TE (about 15 %
+of a build at one revolution per batch) shrinks fourfold; the TSA is bit-identical."""
+
 Progress = Callable[[int, int], None]
 """``progress(done, total)``: called after each simulation of a build."""
 
@@ -88,7 +92,10 @@ def simulated_tsa(rig: Rig, depth: float, n_avg: int, seed: int, tooth: int = DE
 
     # One extra revolution: the stream starts between index pulses of the gear encoder.
     tables = cache.setdefault(('edge_tables', rig.fingerprint()), {})
-    stream = EncoderStream(rig, crack, batch_size=3600, revolutions=n_avg + 1,
+    # Batches of BATCH_REVOLUTIONS revolutions: the TE speed does not depend on how the
+    # intervals are batched, only the per-batch cost does.
+    stream = EncoderStream(rig, crack, batch_size=BATCH_REVOLUTIONS * rig.encoder.lines,
+                           revolutions=n_avg + 1,
                            seed=seed, counter=counter, response_fn=response,
                            tables_cache=tables, first_revolution=int(skip))
     batches = {'pinion': [], 'gear': []}

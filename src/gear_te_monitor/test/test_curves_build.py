@@ -11,7 +11,7 @@ import pytest
 from gear_rig.rig import load_rig
 from gear_sim.encoder import CounterSettings, EncoderStream
 from gear_sim.stiffness import CrackSpec
-from gear_te_monitor.curves import SEED_SKIP, simulated_tsa
+from gear_te_monitor.curves_build import BATCH_REVOLUTIONS, SEED_SKIP, simulated_tsa
 from gear_te_monitor.indicators import INDICATOR_KEYS, indicators
 from gear_te_monitor.pipeline import MonitorSettings
 from gear_te_monitor.te import te_speed_revolutions
@@ -25,10 +25,15 @@ def rig():
     return load_rig()
 
 
-def tsa_from_revolution_zero(rig, depth, n_avg, seed, skip, counter=None):
-    """The former chain: replay revolutions 0 .. n_avg + skip, TSA of the last n_avg."""
-    stream = EncoderStream(rig, CrackSpec(TOOTH, depth), batch_size=3600,
-                           revolutions=n_avg + 1 + skip, seed=seed, counter=counter)
+def tsa_from_revolution_zero(rig, depth, n_avg, seed, skip, counter=None, first=0):
+    """The former chain: replay revolutions 0 .. n_avg + skip, TSA of the last n_avg.
+
+    One revolution per batch; ``first`` > 0 starts the stream there instead (and replays
+    n_avg + 1 + skip - first revolutions).
+    """
+    stream = EncoderStream(rig, CrackSpec(TOOTH, depth), batch_size=rig.encoder.lines,
+                           revolutions=n_avg + 1 + skip - first, seed=seed, counter=counter,
+                           first_revolution=first)
     parts = {'pinion': [], 'gear': []}
     for b in stream:
         parts[b.encoder_id].append(b)
@@ -83,3 +88,12 @@ def test_noisy_indicators_agree_with_the_former_chain_within_their_spread(rig):
     assert np.all(np.abs(z) < 4.0), dict(zip(INDICATOR_KEYS, z))
     ratio = new.std(axis=0, ddof=1) / old.std(axis=0, ddof=1)
     assert np.all((ratio > 0.33) & (ratio < 3.0)), dict(zip(INDICATOR_KEYS, ratio))
+
+
+def test_batching_leaves_the_tsa_bit_identical(rig):
+    """BATCH_REVOLUTIONS revolutions per batch give exactly the TSA of one per batch."""
+    assert BATCH_REVOLUTIONS > 1
+    for seed, skip in ((5, 0), (6, 6)):
+        new = simulated_tsa(rig, DEPTH, 5, seed, TOOTH, skip=skip)
+        np.testing.assert_array_equal(
+            new, tsa_from_revolution_zero(rig, DEPTH, 5, seed, skip, first=skip))
