@@ -403,15 +403,29 @@ class EncoderStream:
     # ---- synthesis -------------------------------------------------------------------
 
     def _measure(self, t_start: float, local: np.ndarray) -> np.ndarray:
-        """Counts (or ideal times) of edges at rig time t_start + local."""
+        """Counts (or ideal times) of edges at rig time t_start + local.
+
+        count = base + floor((x0 - base) + (local + jitter) f), x0 = (t_start + phase) f,
+        evaluated in place in one buffer (the same IEEE operations, so the same counts).
+        """
         sj = self.counter.jitter_s
         if sj > 0:
-            local = local + self._rng.standard_normal(local.shape[0]) * sj
+            x = self._rng.standard_normal(local.shape[0])
+            x *= sj
+            x += local
+        else:
+            x = np.array(local, dtype=np.float64)
         if not self._quantised:
-            return t_start + local
+            x += t_start
+            return x
         x0 = (t_start + self._phase) * self._f_true
         base = math.floor(x0)
-        return base + np.floor((x0 - base) + local * self._f_true).astype(np.int64)
+        x *= self._f_true
+        x += x0 - base
+        np.floor(x, out=x)
+        counts = x.astype(np.int64)
+        counts += base
+        return counts
 
     def _synthesise(self) -> None:
         """Synthesise revolution ``self._next_rev`` for both encoders."""
