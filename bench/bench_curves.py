@@ -3,8 +3,9 @@
 A curve set is 21 crack depths (0, 0.05, ..., 1) x 10 noise seeds through the rig's encoder
 chain (80 MHz counter, 37 ppm, 1 ns jitter), TE speed (eq. 20) and TSA, with the depth's
 average at that speed (``depth_average.rule_revolutions``: 10 revolutions up to 1000 rpm,
-23 at 1500 rpm). Printed per speed: the best of ``--repeat`` builds (wall time) and where
-one build's time goes, measured part by part with the same calls the build makes:
+23 at 1500 rpm). Printed per speed: the best of ``--repeat`` builds (wall time, and the
+process's CPU time, less sensitive to other jobs on the machine) and where one build's
+wall time goes, measured part by part with the same calls the build makes:
 
 * ``steady``: the noise-free dynamics solve per depth (``gear_sim.dynamics.steady_state``),
 * ``edges``: the noise-free edge tables per depth (pinion, and the gear revolutions the
@@ -66,15 +67,16 @@ def main() -> None:
         rig = rig_at(base, OperatingPoint(speed, base.operation.power))
         order = settings.max_order(rig.pinion.teeth)
         n_avg = rule_revolutions(speed, settings.revolutions)
-        best = float('inf')
+        best = cpu = float('inf')
         for _ in range(max(args.repeat, 1)):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             curves = build_curves(rig, order, n_avg=n_avg)
             best = min(best, time.perf_counter() - t0)
+            cpu = min(cpu, time.process_time() - c0)
         t_steady, t_edges = parts(rig, n_avg)
         cf = curves.values['crest_factor']
         print(f'{speed:6.0f} rpm, {len(curves.depths)} depths x {len(DEFAULT_SEEDS)} seeds x '
-              f'{n_avg:2d} revolutions: {best:5.2f} s '
+              f'{n_avg:2d} revolutions: {best:5.2f} s (CPU {cpu:4.2f} s) '
               f'({"ok" if best <= TARGET_S else "over"} the {TARGET_S:g} s target; '
               f'steady {t_steady:.2f} s, edges {t_edges:.2f} s, '
               f'seeds {best - t_steady - t_edges:.2f} s); CF at q = 0, 0.5, 1: '
