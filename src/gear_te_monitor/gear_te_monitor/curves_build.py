@@ -41,8 +41,8 @@ local quadratic does not average it away and the curve mean carries it as an err
 every diagnosis: with five seeds the fit at q = 0.8 lay 0.7 measurement spreads below the
 recordings' mean (a depth bias of +0.008 and 9/12 of the 90 % intervals over the truth at
 0.8); with ten it lies within 0.1 of a spread (bias +0.001, 12/12 on seeds not tuned on),
-for 0.9 s more build time (then 2.4 s for 21 depths; 1.3 s since chain-3). The spread is then good to about 12 %
-(9 dof per depth, 45 pooled over five depths)."""
+for 0.9 s more build time (then 2.4 s for 21 depths; 1.3 s since chain-3). The spread is
+then good to about 12 % (9 dof per depth, 45 pooled over five depths)."""
 DEFAULT_AVERAGED = 10
 DEFAULT_TOOTH = 15
 CHAIN_VERSION = 'chain-3'
