@@ -32,6 +32,15 @@ def log_of(ros_node, topic):
     return got
 
 
+def messages(log):
+    """The diagnosis lines in order, repeats collapsed (what a failed comparison shows)."""
+    seq = []
+    for d in log:
+        if not seq or seq[-1] != d['message']:
+            seq.append(d['message'])
+    return seq
+
+
 def states(log):
     """The sequence of (level, state) with repeats (heartbeats) collapsed."""
     seq = []
@@ -113,7 +122,7 @@ def test_two_processes_give_the_monitors_diagnosis(processes, ros_node, curves_c
     # The same states in the same order; the diagnoser's "waiting" line comes first.
     sa, sb = states(one), states(two)
     assert sb[0] == (OK, 0)
-    assert sb[1:] == sa, (sa, sb)
+    assert sb[1:] == sa, (sa, sb, messages(one)[-6:], messages(two)[-6:])
     # The recording of gear/tsa alone diagnoses offline to the same answer.
     bag = tmp_path / 'tsa_bag'
     write_tsa_bag(bag, '/two/gear/tsa', tsas)

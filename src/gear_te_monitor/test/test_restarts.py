@@ -3,8 +3,10 @@
 Model data (gear_sim.encoder.EncoderStream, the default 80 MHz counter chain) with scripted
 faults, diagnosed by MonitorPipeline after every revolution with the default curves. Each
 case uses its own tooth, depth and noise seed (none of them the one the rules were tried
-on: tooth 15, depth 0.8, seed 3). Tolerances: the tooth exact and the depth within 0.05,
-as tests/test_diagnosis_accuracy.py (seed-to-seed spread of the depth about 0.01-0.02).
+on: tooth 15, depth 0.8, seed 3). Tolerances: the tooth exact and the depth of every
+diagnosis after a recovery within 0.07, issue 11's bound (as tests/test_fault_injection.py):
+a single 10-revolution window's 90 % interval is about +-0.05 at q 0.5-0.6, so 0.05 over a
+run of some twenty windows is not a bound the estimator promises.
 Recovery must come within ``RECOVERY_REVOLUTIONS`` of clean data: one full average (10)
 plus the batches that confirm a moved time base (3 gear batches of 1800 intervals, 1.5
 pinion revolutions) plus the revolutions the TE stream holds while gear data catch up (2).
@@ -24,7 +26,7 @@ from gear_sim.tooth_stiffness import CrackSpec
 from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
 
 SETTINGS = MonitorSettings()
-DEPTH_TOL = 0.05
+DEPTH_TOL = 0.07
 RECOVERY_REVOLUTIONS = SETTINGS.revolutions + 4
 REV_S = 60.0 / 1000.0  # one pinion revolution at the rig's 1000 rpm [s]
 CLOCK_HZ = 80e6  # the rig's counter clock (rigs/table1.yaml encoder.clock_hz)
