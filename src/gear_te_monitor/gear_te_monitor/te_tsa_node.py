@@ -19,6 +19,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from gear_msgs.msg import AngleSignal, EncoderIntervals
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -163,7 +164,10 @@ class TeTsaNode(Node):
             return
         self.policy.data_received(time.monotonic(), topic_encoder)
         t0, c0 = time.perf_counter(), time.thread_time()
-        revs = self.stage.feed(encoder_batch_from_msg(msg))
+        batch = encoder_batch_from_msg(msg)
+        # Its last edge in rig time: a backlog's late batches are not an encoder's silence.
+        self.policy.rig_time(topic_encoder, batch.stamp_s + float(np.nansum(batch.intervals)))
+        revs = self.stage.feed(batch)
         now = self._now_s()
         step = 360.0 / self.stage.lines
         for rev in revs:

@@ -125,6 +125,7 @@ class UpdatePolicy:
     encoder_data_s: dict = field(default_factory=dict)
     first_data_s: float | None = None
     encoders: tuple = ('pinion', 'gear')
+    encoder_rig_end_s: dict = field(default_factory=dict)
     _fault_reported: str = field(default='', init=False, repr=False)
 
     # -- what happened --------------------------------------------------------------------
@@ -140,6 +141,22 @@ class UpdatePolicy:
             self.first_data_s = now
         if encoder is not None:
             self.encoder_data_s[encoder] = now
+
+    def rig_time(self, encoder: str, end_s: float) -> None:
+        """``encoder``'s data now reach rig time ``end_s`` [s] (its last edge so far).
+
+        Lets :meth:`silent_encoder` tell a silent encoder from one whose data are merely
+        processed later: a node working through a backlog handles one topic's last
+        batches after the other's, so their arrival times part although the rig times
+        do not. A rig time that goes back by more than ``stale_timeout_s`` is a new time
+        base: the other encoders' rig times are forgotten until they report again.
+        """
+        if not math.isfinite(end_s):
+            return
+        prev = self.encoder_rig_end_s.get(encoder)
+        if prev is not None and end_s < prev - self.stale_timeout_s:
+            self.encoder_rig_end_s.clear()  # a new time base (a source restarted): the
+        self.encoder_rig_end_s[encoder] = end_s  # other's end is unknown until it reports
 
     def updated(self, now: float) -> None:
         """A diagnosis started at ``now`` (counts against the rate limit)."""
@@ -181,7 +198,21 @@ class UpdatePolicy:
         quiet = [(e, s) for e, s in silent if s > self.stale_timeout_s]
         if not quiet or len(quiet) == len(silent):
             return ''
+        quiet = [(e, s) for e, s in quiet if self._rig_lead_s(e) > self.stale_timeout_s]
+        if not quiet:  # the others' data reach no further in rig time: a backlog, not silence
+            return ''
         return '; '.join(f'{e} encoder silent: no data for {s:.1f} s' for e, s in quiet)
+
+    def _rig_lead_s(self, encoder: str) -> float:
+        """How far the other encoders' data reach beyond ``encoder``'s in rig time [s].
+
+        inf when a rig time is unknown (the arrival times alone decide).
+        """
+        ends = self.encoder_rig_end_s
+        others = [ends.get(e) for e in self.encoders if e != encoder]
+        if encoder not in ends or not others or None in others:
+            return math.inf
+        return max(others) - ends[encoder]
 
     def update_after_batch(self, now: float, revolutions: int, update_due: bool,
                            lines_mismatch: bool) -> bool:

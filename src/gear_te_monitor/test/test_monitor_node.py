@@ -207,21 +207,26 @@ def test_one_encoder_silent_is_a_fault_not_the_old_diagnosis(processes, ros_node
     assert ros_node.spin_until(lambda: all(p.get_subscription_count() for p in pubs.values()),
                                timeout=30)
     iv_p = np.full(360, 60.0 / 1000 / 3600)  # 1000 rpm, 3600 lines: 0.1 revolution a batch
-    iv_g = iv_p * 59 / 44
-    k_p = k_g = 0
+    # The gear's batch spans the same rig time (268 of its slower lines, 44/59 of 360): the
+    # monitor tells a silent encoder by the other's rig time running on beyond its last edge.
+    iv_g = np.full(268, iv_p[0] * 59 / 44)
+    k_p = k_g = n = 0
+    t0 = time.monotonic()
 
     def send(encoders, seconds):
-        nonlocal k_p, k_g
+        nonlocal k_p, k_g, n
         deadline = time.monotonic() + seconds
         while time.monotonic() < deadline:
-            if 'pinion' in encoders:
-                pubs['pinion'].publish(encoder_intervals_msg(
-                    EncoderBatch('pinion', 3600, k_p, k_p * iv_p[0], iv_p)))
-                k_p += iv_p.size
-            if 'gear' in encoders:
-                pubs['gear'].publish(encoder_intervals_msg(
-                    EncoderBatch('gear', 3600, k_g, k_g * iv_g[0], iv_g)))
-                k_g += iv_g.size
+            while n * 0.006 < time.monotonic() - t0:  # in real time, as encoders deliver
+                if 'pinion' in encoders:
+                    pubs['pinion'].publish(encoder_intervals_msg(
+                        EncoderBatch('pinion', 3600, k_p, n * 0.006, iv_p)))
+                    k_p += iv_p.size
+                if 'gear' in encoders:
+                    pubs['gear'].publish(encoder_intervals_msg(
+                        EncoderBatch('gear', 3600, k_g, n * 0.006, iv_g)))
+                    k_g += iv_g.size
+                n += 1
             ros_node.spin_until(lambda: False, timeout=0.006)
 
     send(('pinion', 'gear'), 1.0)

@@ -132,3 +132,34 @@ def test_both_silent_stays_stale_not_fault():
     # feeds neither encoder's timer: neither encoder is singled out as the silent one.
     p.data_received(3.1)
     assert p.silent_encoder(3.1) == ''
+
+
+def test_a_backlog_of_one_encoders_batches_is_not_the_others_silence():
+    # The data end together in rig time (10.0 s), but the node handles the gear's last
+    # batches 0.8 s after the pinion's (a loaded machine works through its queue): no
+    # "pinion encoder silent", the next word is STALE once both are quiet.
+    p = UpdatePolicy(stale_timeout_s=0.5)
+    p.data_received(0.0, 'pinion')
+    p.rig_time('pinion', 10.0)
+    for k in range(9):  # the gear's queued batches, rig time up to the pinion's end
+        p.data_received(0.1 * k, 'gear')
+        p.rig_time('gear', 9.2 + 0.1 * k)
+    assert p.silent_encoder(0.8) == ''
+    assert p.on_timer(0.8, False).kind != 'fault'
+    # A real silence: the gear's rig time runs on past the pinion's last edge.
+    p.data_received(0.9, 'gear')
+    p.rig_time('gear', 10.6)
+    assert p.silent_encoder(0.9) == 'pinion encoder silent: no data for 0.9 s'
+
+
+def test_a_new_time_base_forgets_the_other_encoders_rig_time():
+    # A source restarts (rig time back to 0): the gear's old rig time says nothing about
+    # the new stream, so the arrival times decide again.
+    p = UpdatePolicy(stale_timeout_s=0.5)
+    p.data_received(0.0, 'gear')
+    p.rig_time('gear', 1000.0)
+    p.data_received(0.0, 'pinion')
+    p.rig_time('pinion', 1000.0)
+    p.data_received(1.0, 'pinion')
+    p.rig_time('pinion', 0.5)  # restarted
+    assert p.silent_encoder(1.0) == 'gear encoder silent: no data for 1.0 s'
