@@ -232,6 +232,7 @@ def test_tsas_without_values_pass_the_bridge_and_decode_as_their_state(processes
         take(1)
         assert pub.get_subscription_count() == 1  # the bridge, for this client
         pub.publish(tsa_signal_msg(fault))
+        take(2)  # gear/tsa keeps the last one only: the next waits until this one is through
         pub.publish(tsa_signal_msg(full))
         take(3)
     finally:
