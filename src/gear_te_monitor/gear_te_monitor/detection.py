@@ -515,7 +515,8 @@ def long_detection(accumulator: OrderAccumulator, rig: Rig,
     decision's: :func:`gear_te_monitor.tooth_template.template_at`). A
     calibrated rig's healthy baseline is subtracted from the non-mesh orders first
     (:func:`baseline_correction`), its own noise (the same chain over its revolutions)
-    added to the variance.
+    added to the variance. The statistics step (:func:`long_statistics`, the TSA stage's)
+    and the decision (:func:`long_decision`, the diagnoser's) in one call.
 
     Returns:
         ``(detection, tsa)``: the decision and the corrected TSA of orders 0..max_order
@@ -523,20 +524,8 @@ def long_detection(accumulator: OrderAccumulator, rig: Rig,
         built); None, None below :data:`MIN_DETECT_REVOLUTIONS` revolutions or without a
         template (the model cannot run at the operating point: the short TSA decides).
     """
-    if accumulator.count < MIN_DETECT_REVOLUTIONS or template is None:
-        return None, None
-    speed, n1, period, coef = _whole_periods(accumulator, rig)
-    orders = detection_orders(n1, max_order, n_samples)
-    base, n_base = baseline_correction(rig.calibration, speed, orders)
-    mean = np.zeros(n_samples // 2 + 1, dtype=np.complex128)
-    mean[accumulator.orders] = coef.mean(axis=0)
-    rms = float(np.sqrt(np.mean(np.fft.irfft(mean, n_samples) ** 2)))
-    c = coef[:, orders] if base is None else coef[:, orders] - base[None, :]
-    mean[orders] = c.mean(axis=0)
-    signature = template_shifts(template, orders)
-    extra = 0.0 if base is None else coef.shape[0] / n_base
-    return (detect(c, n1, orders, signature, false_alarm, rms, n_samples,
-                   baseline_noise=extra, period=period), np.fft.irfft(mean, n_samples))
+    return long_decision(long_statistics(accumulator, rig, max_order, n_samples), rig,
+                         template, max_order, n_samples, false_alarm)
 
 
 def detection_noise_power(detection: Detection, template: SignatureTemplate

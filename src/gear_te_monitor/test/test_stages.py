@@ -23,7 +23,13 @@ from gear_msgs_py.tsa_snapshot import (
 from gear_rig.rig import load_rig
 from gear_sim.encoder import EncoderStream
 from gear_sim.stiffness import CrackSpec
-from gear_te_monitor.detection import long_decision, long_detection, long_statistics
+from gear_te_monitor.detection import (
+    detect,
+    detection_orders,
+    long_decision,
+    long_statistics,
+    template_shifts,
+)
 from gear_te_monitor.diagnoser_stage import DiagnoserStage
 from gear_te_monitor.pipeline import MonitorPipeline, MonitorSettings
 from gear_te_monitor.te_tsa_stage import TeTsaStage
@@ -43,10 +49,20 @@ def fed(rig):
     return pipe
 
 
-def test_statistics_and_decision_are_the_long_detection_bit_for_bit(rig, fed):
+def test_statistics_and_decision_are_the_one_step_detection_bit_for_bit(rig, fed):
+    # The one-step decision: detect() on the held coefficients cut to whole hunting periods.
     template = fed.tooth_template()
     order = MonitorSettings().max_order(44)
-    want, want_tsa = long_detection(fed.detector, rig, template, order, 3600)
+    coef = fed.detector.coefficients
+    coef = coef[coef.shape[0] - (coef.shape[0] // 59) * 59:]
+    orders = detection_orders(44, order, 3600)
+    spec = np.zeros(3600 // 2 + 1, dtype=np.complex128)
+    spec[fed.detector.orders] = coef.mean(axis=0)
+    rms = float(np.sqrt(np.mean(np.fft.irfft(spec, 3600) ** 2)))
+    want = detect(coef[:, orders], 44, orders, template_shifts(template, orders),
+                  rms=rms, n_samples=3600, period=59)
+    spec[orders] = coef[:, orders].mean(axis=0)
+    want_tsa = np.fft.irfft(spec, 3600)
     got, got_tsa = long_decision(long_statistics(fed.detector, rig, order, 3600), rig,
                                  template, order, 3600)
     assert want is not None and want.detected
