@@ -37,23 +37,35 @@ def frames():
 
 class Receiver:
     def __init__(self, node):
+        from diagnostic_msgs.msg import DiagnosticArray
         from gear_msgs.msg import EncoderIntervals
 
         from gear_msgs_py.codecs import encoder_batch_from_msg
-        from gear_msgs_py.topics import ENCODER_QOS, ENCODER_TOPICS
+        from gear_msgs_py.topics import (
+            DIAGNOSIS_QOS,
+            DIAGNOSTICS_TOPIC,
+            ENCODER_QOS,
+            ENCODER_TOPICS,
+        )
 
         self.node = node
         self.topic = ENCODER_TOPICS['pinion']
         self.got = []
+        self.health = []
         for topic in ENCODER_TOPICS.values():
             node.create_subscription(EncoderIntervals, topic,
                                      lambda m: self.got.append(encoder_batch_from_msg(m)),
                                      ENCODER_QOS)
+        node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self.health.append,
+                                 DIAGNOSIS_QOS)
 
     def wait_for_publisher(self, proc, timeout=30.0):
+        # Seeing the node's publisher is one side of discovery; its first 1 Hz health message
+        # here shows the node has matched this participant's readers too (a frame streamed
+        # before that is published to no one: a loaded machine lost all 17 once).
         assert self.node.spin_until(
-            lambda: self.node.count_publishers(self.topic) > 0 or proc.poll() is not None,
-            timeout) and proc.poll() is None, 'live did not come up'
+            lambda: (self.node.count_publishers(self.topic) > 0 and self.health)
+            or proc.poll() is not None, timeout) and proc.poll() is None, 'live did not come up'
         self.node.spin_until(lambda: False, 0.3)
 
     def wait(self, n, timeout=30.0):
