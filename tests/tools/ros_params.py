@@ -13,6 +13,12 @@ def get_parameters(ros_node, node_name: str, names: list[str], timeout: float = 
 
     client = ros_node.create_client(GetParameters, f'{node_name}/get_parameters')
     assert ros_node.spin_until(client.service_is_ready, timeout=timeout), node_name
-    fut = client.call_async(GetParameters.Request(names=names))
-    assert ros_node.spin_until(fut.done, timeout=10), node_name
-    return {n: parameter_value_to_python(v) for n, v in zip(names, fut.result().values)}
+    # A service seen as ready can still drop the first request: its reply writer may not
+    # have matched this client's reader yet (DDS discovery is per endpoint). GetParameters
+    # is idempotent, so ask again rather than fail on a loaded machine.
+    for _ in range(4):
+        fut = client.call_async(GetParameters.Request(names=names))
+        if ros_node.spin_until(fut.done, timeout=5):
+            return {n: parameter_value_to_python(v)
+                    for n, v in zip(names, fut.result().values)}
+    raise AssertionError(f'{node_name}: get_parameters unanswered 4 times in 5 s')
