@@ -54,7 +54,7 @@ def revolutions(rig, crack, n, seed, counter, cache, tables):
     g = rig.geometry
     res = te_speed_revolutions(batches['pinion'], batches['gear'], g.rb1, g.rb2,
                                lines_pinion=rig.encoder.lines, lines_gear=rig.encoder.lines)
-    return res.te_speed[-n:]
+    return res.te_speed[-n:], res.mean_speed_rad_s[-n:]
 
 
 def main() -> None:
@@ -85,9 +85,12 @@ def main() -> None:
           f'{"tooth ok":>8} {"z mean":>7} {"z max":>7} {"z th":>5} {"pattern":>7} {"s":>5}')
     total_fa, total_healthy = 0, 0
     for mhz in args.clocks:
-        counter = CounterSettings(clock_hz=mhz * 1e6)
         for rpm in args.speeds:
-            rig = base.with_values({'operation.pinion_speed_rpm': rpm})
+            # the rig file names the counter the receiver has (its clock and jitter model
+            # the quantisation pattern that does not drift: detection.counter_noise)
+            rig = base.with_values({'operation.pinion_speed_rpm': rpm,
+                                    'encoder.clock_hz': mhz * 1e6})
+            counter = CounterSettings.from_rig(rig)
             cache, tables = {}, {}
             for q in [0.0, *args.depths]:
                 t0 = time.perf_counter()
@@ -98,9 +101,9 @@ def main() -> None:
                 for seed in range(n_trials):
                     tooth = 1 + seed % 44
                     crack = CrackSpec(tooth, q) if q > 0 else None
-                    revs = revolutions(rig, crack, args.revolutions, 7000 + seed, counter,
-                                       cache, tables)
-                    d = detect_revolutions(revs, rig, order)
+                    revs, speeds = revolutions(rig, crack, args.revolutions, 7000 + seed,
+                                               counter, cache, tables)
+                    d = detect_revolutions(revs, rig, order, speeds_rad_s=speeds)
                     th = d.threshold
                     zs.append(d.statistic)
                     hit = d.detected and not d.pattern

@@ -260,7 +260,7 @@ NOT_DECIDED = Detection(False, 'none', math.nan, math.nan, 0)
 def detect(coefficients: NDArray, n_teeth: int, orders: NDArray[np.int64],
            signature: NDArray | None = None, false_alarm: float = DETECT_FALSE_ALARM,
            rms: float = 0.0, n_samples: int = 0, baseline_noise: float = 0.0,
-           period: int = 0) -> Detection:
+           period: int = 0, pattern: NDArray[np.float64] | None = None) -> Detection:
     """Decide crack / healthy from the order coefficients of N revolutions.
 
     Args:
@@ -277,17 +277,19 @@ def detect(coefficients: NDArray, n_teeth: int, orders: NDArray[np.int64],
             (N / N_baseline: the same chain over N_baseline revolutions).
         period: Hunting period H; with N >= 2 H revolutions (consecutive, oldest first)
             the TSA and its noise are those of whole periods (:func:`block_noise`).
+        pattern: (K,) variance beyond the scatter (:func:`counter_noise`); None = 0.
     """
     c = np.asarray(coefficients)
     n = c.shape[0]
     if n < MIN_DETECT_REVOLUTIONS:
         return Detection(False, 'none', math.nan, math.nan, n, false_alarm)
-    mean, var, dof = detection_moments(c, rms, n_samples, period)
+    mean, var, dof = detection_moments(c, rms, n_samples, period, pattern)
     return decide(mean, var * (1.0 + float(baseline_noise)), dof, n, n_teeth, orders,
                   signature, false_alarm)
 
 
-def detection_moments(coefficients: NDArray, rms: float, n_samples: int, period: int = 0
+def detection_moments(coefficients: NDArray, rms: float, n_samples: int, period: int = 0,
+                      pattern: NDArray[np.float64] | None = None
                       ) -> tuple[NDArray, NDArray[np.float64], float]:
     """The statistics step of :func:`detect`: the TSA's order coefficients and their noise.
 
@@ -297,6 +299,8 @@ def detection_moments(coefficients: NDArray, rms: float, n_samples: int, period:
         n_samples: Samples per revolution M.
         period: Hunting period H; with N >= 2 H the mean and noise of whole periods
             (:func:`block_noise`), else of the revolutions (:func:`pooled_noise`).
+        pattern: (K,) variance the TSA holds beyond that scatter, added to it: the
+            counter's repeating quantisation pattern (:func:`counter_noise`); None = 0.
 
     Returns:
         ``(mean, v, dof)``: the mean coefficients [m/s], their variance with its floor
@@ -306,9 +310,36 @@ def detection_moments(coefficients: NDArray, rms: float, n_samples: int, period:
     n = c.shape[0]
     floor = int(n_samples) * (VARIANCE_FLOOR_REL * rms) ** 2 / n
     if period > 0 and n >= 2 * period:
-        return block_noise(c, period, floor=floor)
-    var, dof = pooled_noise(c, floor=floor)
-    return c.mean(axis=0), var, dof
+        mean, var, dof = block_noise(c, period, floor=floor)
+    else:
+        var, dof = pooled_noise(c, floor=floor)
+        mean = c.mean(axis=0)
+    if pattern is not None:
+        var = var + pattern
+    return mean, var, dof
+
+
+def counter_noise(speeds_rad_s: ArrayLike | None, rig: Rig, orders: NDArray[np.int64],
+                  n_samples: int, period: int = 0) -> NDArray[np.float64] | None:
+    """The counter's repeating quantisation pattern as TSA variance at ``orders`` [(m/s)^2].
+
+    The revolution scatter does not see a quantisation pattern that does not drift from one
+    revolution to the next (a whole number of clock ticks per revolution, e.g. 600 rpm with
+    the default 37 ppm clock), although the TSA holds it in full
+    (:mod:`gear_te_monitor.counter_pattern`, model.md 6 "Detection"). ``speeds_rad_s``: the
+    window's revolutions, oldest first, as :func:`detection_moments` gets them (cut to whole
+    hunting periods; the scatter is that of the periods when there are two or more); the
+    rig's counter clock and jitter. None: nothing to add (no speeds, or no repeating pattern).
+    """
+    from gear_te_monitor.counter_pattern import pattern_variance
+
+    if speeds_rad_s is None:
+        return None
+    w = np.asarray(speeds_rad_s, dtype=np.float64)
+    block = int(period) if period > 0 and w.size >= 2 * period else 1
+    enc = rig.encoder
+    return pattern_variance(w, block, orders, n_samples, enc.lines, rig.geometry.rb1,
+                            enc.clock_hz, enc.jitter_s)
 
 
 def decide(mean: NDArray, var: NDArray[np.float64], dof: float, n: int, n_teeth: int,
@@ -422,6 +453,13 @@ class OrderAccumulator:
             return self._coef[: self.count]
         return np.roll(self._coef, -self._next, axis=0)
 
+    @property
+    def ordered_speeds(self) -> NDArray[np.float64]:
+        """(count,) mean speeds of the held revolutions [rad/s], oldest first."""
+        if self.count < self.capacity:
+            return self._speed[: self.count]
+        return np.roll(self._speed, -self._next)
+
 
 def long_average_revolutions(requested: int, rig: Rig) -> int:
     """Revolutions the long detection average holds (two hunting periods behind a baseline).
@@ -443,7 +481,8 @@ def long_average_revolutions(requested: int, rig: Rig) -> int:
 
 def detect_revolutions(revolutions: Sequence[ArrayLike] | NDArray, rig: Rig, max_order: int,
                        false_alarm: float = DETECT_FALSE_ALARM,
-                       signature: bool = True) -> Detection:
+                       signature: bool = True,
+                       speeds_rad_s: ArrayLike | None = None) -> Detection:
     """:func:`detect` over whole revolutions of a recording (offline trials, tests).
 
     Like the pipeline (:func:`long_detection`), the window is cut to whole hunting periods.
@@ -454,19 +493,27 @@ def detect_revolutions(revolutions: Sequence[ArrayLike] | NDArray, rig: Rig, max
         max_order: Band limit in shaft orders.
         false_alarm: Stated false-alarm probability.
         signature: Use the model's signature (else the energy statistic).
+        speeds_rad_s: (N,) mean speed of each revolution [rad/s] (``TeResult``'s), for the
+            counter's repeating pattern (:func:`counter_noise`); None = not modelled.
     """
     from gear_te_monitor.tooth_template import template_for
 
     revs = np.atleast_2d(np.asarray(revolutions, dtype=np.float64))
     n1 = rig.geometry.N1
     period = hunting_period(n1, rig.geometry.N2)
+    speeds = None if speeds_rad_s is None else np.asarray(speeds_rad_s, dtype=np.float64)
+    if speeds is not None and speeds.shape != revs.shape[:1]:
+        raise ValueError(f'{speeds.size} speeds for {revs.shape[0]} revolutions')
     if revs.shape[0] >= period:   # whole hunting periods, as the pipeline
-        revs = revs[revs.shape[0] - (revs.shape[0] // period) * period:]
+        keep = (revs.shape[0] // period) * period
+        revs = revs[revs.shape[0] - keep:]
+        speeds = None if speeds is None else speeds[speeds.size - keep:]
     orders = detection_orders(n1, max_order, revs.shape[1])
     sig = template_shifts(template_for(rig, max_order), orders) if signature else None
     rms = float(np.sqrt(np.nanmean(np.nanmean(revs, axis=0) ** 2)))
     return detect(order_coefficients(revs, orders), n1, orders, sig, false_alarm, rms,
-                  revs.shape[1], period=period)
+                  revs.shape[1], period=period,
+                  pattern=counter_noise(speeds, rig, orders, revs.shape[1], period))
 
 
 def baseline_correction(calibration: Calibration | None, speed_rpm: float,
@@ -570,7 +617,9 @@ def long_statistics(accumulator: OrderAccumulator, rig: Rig, max_order: int, n_s
     mean[accumulator.orders] = window
     rms = float(np.sqrt(np.mean(np.fft.irfft(mean, n_samples) ** 2)))
     c = coef[:, orders]
-    m, var, dof = detection_moments(c, rms, n_samples, period)
+    speeds = accumulator.ordered_speeds[accumulator.count - coef.shape[0]:]
+    m, var, dof = detection_moments(c, rms, n_samples, period,
+                                    counter_noise(speeds, rig, orders, n_samples, period))
     window = window.copy()
     window[orders] = c.mean(axis=0)  # summed as long_detection sums its long TSA
     return DetectionStatistics(int(coef.shape[0]), speed, window, m, var, float(dof))
