@@ -53,8 +53,9 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-HARMONICS = 64
-"""Sawtooth harmonics m summed (the remainder, sum_{m>64} 1/(2 pi^2 m^2), is 8e-4 of 1/12)."""
+HARMONICS = 256
+"""Sawtooth harmonics m summed (the rest, sum_{m>256} 1/(2 pi^2 m^2) = 2.0e-4 ticks^2, is
+0.24 % of 1/12 without jitter, nothing with the default 1 ns at 10 or 80 MHz)."""
 WHOLE_TICK_TOL = 0.01
 """Revolution durations within this many ticks of whole numbers are counter-timed [ticks]."""
 CONSTANT_RATE_TICKS = 2.0
