@@ -84,8 +84,8 @@ def ticks_per_revolution(speeds_rad_s: ArrayLike, clock_hz: float) -> float | No
         return None
     # S_r - S_0 = floor(x_0 + r C) - floor(x_0): fit the fractional part about the first count
     s = np.concatenate(([0.0], np.cumsum(whole - whole[0])))
-    r = np.arange(s.size, dtype=np.float64)
-    slope = float(np.polyfit(r, s, 1)[0])
+    r = np.arange(s.size, dtype=np.float64) - 0.5 * (s.size - 1)
+    slope = float(np.dot(r, s - s.mean()) / np.dot(r, r))
     return float(whole[0]) + slope
 
 
@@ -97,11 +97,23 @@ def coherent_share(drift: float, n: int, jitter_ticks: float) -> float:
         n: Revolutions averaged N >= 1.
         jitter_ticks: rms edge jitter sigma [ticks].
     """
-    m = np.arange(1, HARMONICS + 1, dtype=np.float64)
-    r = np.arange(int(n), dtype=np.float64)
-    d = np.abs(np.exp(2j * np.pi * np.outer(m * float(drift), r)).mean(axis=1)) ** 2
-    damp = np.exp(-4.0 * math.pi ** 2 * m ** 2 * float(jitter_ticks) ** 2)
-    return float(np.sum(d * damp / (2.0 * math.pi ** 2 * m ** 2)))
+    n = int(n)
+    d = _dirichlet_squared(_HARMONIC * float(drift), n)
+    damp = np.exp(-4.0 * math.pi ** 2 * float(jitter_ticks) ** 2 * _HARMONIC ** 2)
+    return float(np.sum(d * damp * _WEIGHT))
+
+
+_HARMONIC = np.arange(1, HARMONICS + 1, dtype=np.float64)
+_WEIGHT = 1.0 / (2.0 * math.pi ** 2 * _HARMONIC ** 2)
+
+
+def _dirichlet_squared(u: NDArray[np.float64], n: int) -> NDArray[np.float64]:
+    """``|D_N(u)|^2 = sin^2(pi N u) / (N sin(pi u))^2``, 1 where u is a whole number."""
+    s = np.sin(math.pi * u)
+    whole = np.abs(s) < 1e-12
+    with np.errstate(divide='ignore', invalid='ignore'):
+        d = (np.sin(math.pi * n * u) / (n * np.where(whole, 1.0, s))) ** 2
+    return np.where(whole, 1.0, d)
 
 
 def unseen_variance(drift: float, n: int, block: int, jitter_ticks: float) -> float:

@@ -9,9 +9,13 @@ gear's TSA is mesh-periodic, model.md 6, Fig. 8 argument):
 * **Noise of the TSA.** The per-order variance of a TSA of N revolutions is the
   revolution-to-revolution scatter of each order's coefficient divided by N, pooled over
   :data:`NOISE_BAND` neighbouring orders (``2 (N - 1)`` degrees of freedom per order). This
-  is the textbook bound for independent revolutions; the counter's quantisation pattern
-  drifts by a fraction of a tick per revolution (model.md 5), so the true TSA noise is
-  smaller and the test conservative. With a window of two or more hunting periods
+  is the textbook bound for independent revolutions; where the counter's quantisation
+  pattern drifts by a fraction of a tick per revolution (model.md 5) the true TSA noise is
+  smaller and the test conservative. Where it does not drift (a whole number of clock ticks
+  per revolution: 600 rpm with the default 37 ppm clock), the pattern repeats, survives the
+  TSA and is not in the scatter; its variance, from the counter's clock and jitter and the
+  tick count the revolutions' durations show, is added (:func:`counter_noise`,
+  :mod:`gear_te_monitor.counter_pattern`). With a window of two or more hunting periods
   (``H = N2 / gcd(N1, N2)`` pinion revolutions, 59 for 44/59) the noise is instead the
   scatter of the TSAs of whole hunting periods, divided by their number
   (:func:`block_noise`): over a hunting period the gear encoder's graduation pattern, and
