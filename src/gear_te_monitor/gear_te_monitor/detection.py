@@ -33,8 +33,11 @@ gear's TSA is mesh-periodic, model.md 6, Fig. 8 argument):
   gear, thresholded at its ``false_alarm`` quantile (F-corrected for the estimated
   variance). Reported with every decision and used for the "not a crack" rule below; it
   decides only when :func:`detect` is given no signature (the pipeline always has one). It
-  is less robust than z: with a 10 MHz counter at 1000 rpm the healthy T averages 1.2 times
-  its chi-square mean (the revolution scatter underestimates the TSA noise there).
+  is less robust than z: with a 10 MHz counter at 1000 rpm the healthy T averaged 1.16-1.18
+  times its chi-square mean over 59 revolutions (30 trials) while the revolution scatter was
+  the whole noise: 600,022.2 ticks per revolution repeat their pattern every 5 revolutions
+  and 1 ns of jitter (0.01 tick) does not dither it. With the counter's repeating share
+  (:func:`counter_noise`) it averages 0.93-0.97.
 * **Not a crack.** A pinion-synchronous pattern that is not a crack (a pinion encoder
   graduation error, run-out) also correlates with the signature. The energy the best
   signature does not explain, ``T - z^2``, is then itself significant (above the energy
