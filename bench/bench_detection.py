@@ -7,7 +7,10 @@ of the default rig at each speed and counter clock, through the monitor's TE cha
 signature, threshold from the stated false-alarm probability 1e-6, nothing tuned on these
 trials). The crack's tooth is ``1 + seed % 44`` so the seeds cover the pinion. Beside it, the
 localiser's old rule (moving-average peak of 6 robust spreads) on the 10-revolution TSA of
-the same trials.
+the same trials. The receiver's rig file names the trial's counter clock (``encoder.clock_hz``)
+and the detection gets the revolutions' speeds, so a counter that counts whole ticks per
+revolution (600 rpm with the 37 ppm clock) has its repeating quantisation pattern in the
+noise (``detection.counter_noise``).
 
 Printed per (clock, speed, depth): detections / trials for the new test and the old rule,
 the tooth the signature matched best (share exact), the mean and max statistic z and the
