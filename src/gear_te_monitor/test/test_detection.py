@@ -306,6 +306,17 @@ def test_newest_coefficients_oldest_first_across_the_ring() -> None:
     assert OrderAccumulator(4, np.arange(1, 6)).newest(1, 3) is None  # not orders 0, 1, ...
 
 
+def test_the_speeds_come_oldest_first_across_the_ring() -> None:
+    # the counter's pattern fits a line through the running tick count: order matters
+    acc = OrderAccumulator(4, np.arange(3), speed_tolerance=0.5)
+    for i in range(6):
+        acc.add(np.ones(16), 100.0 + i)
+    np.testing.assert_array_equal(acc.ordered_speeds, [102.0, 103.0, 104.0, 105.0])
+    acc.reset()
+    acc.add(np.ones(16), 100.0)
+    np.testing.assert_array_equal(acc.ordered_speeds, [100.0])
+
+
 def test_pipeline_long_average_holds_the_tsa_revolutions_spectra() -> None:
     """What the tooth scores' noise reuses is the rfft of the short TSA's revolutions."""
     rig = load_rig()
