@@ -42,9 +42,13 @@ duration is a whole number of ticks, ``C_r = 2 pi f_c / Omega_r``; their running
 spread over more than two ticks (the speed wanders, which dithers the pattern), no coherent
 pattern is assumed.
 
-Checked against the chain (``tests`` of this module): at 600 rpm / 80 MHz, 59 revolutions,
-the TSA's deviation from the noise-free TSA holds 0.4-1.3 times the predicted variance per
-band of orders (1-20, 20-60, 60-120, 120-176) and the revolution scatter a tenth of it.
+Checked against the chain (``test_counter_pattern``): at 600 rpm / 80 MHz, 59 revolutions,
+6 seeds, the TSA's deviation from the noise-free TSA over orders 1-176 is 0.90 of scatter +
+this model, the scatter alone 7 % of it; per band of orders (1-20, 20-60, 60-120, 120-176)
+0.4-1.3 of the prediction, because the chain's line phases are a deterministic sequence
+(2222.308 ticks per line), not uniform draws. At 10 MHz / 1000 rpm (drift 0.2 tick, 5
+revolutions to repeat) the healthy energy statistic falls from 1.16-1.18 to 0.93-0.97 of its
+chi-square mean (:mod:`gear_te_monitor.detection`).
 """
 from __future__ import annotations
 
