@@ -7,7 +7,10 @@ of the default rig at each speed and counter clock, through the monitor's TE cha
 signature, threshold from the stated false-alarm probability 1e-6, nothing tuned on these
 trials). The crack's tooth is ``1 + seed % 44`` so the seeds cover the pinion. Beside it, the
 localiser's old rule (moving-average peak of 6 robust spreads) on the 10-revolution TSA of
-the same trials.
+the same trials. The receiver's rig file names the trial's counter clock (``encoder.clock_hz``)
+and the detection gets the revolutions' speeds, so a counter that counts whole ticks per
+revolution (600 rpm with the 37 ppm clock) has its repeating quantisation pattern in the
+noise (``detection.counter_noise``).
 
 Printed per (clock, speed, depth): detections / trials for the new test and the old rule,
 the tooth the signature matched best (share exact), the mean and max statistic z and the
@@ -54,7 +57,7 @@ def revolutions(rig, crack, n, seed, counter, cache, tables):
     g = rig.geometry
     res = te_speed_revolutions(batches['pinion'], batches['gear'], g.rb1, g.rb2,
                                lines_pinion=rig.encoder.lines, lines_gear=rig.encoder.lines)
-    return res.te_speed[-n:]
+    return res.te_speed[-n:], res.mean_speed_rad_s[-n:]
 
 
 def main() -> None:
@@ -85,9 +88,12 @@ def main() -> None:
           f'{"tooth ok":>8} {"z mean":>7} {"z max":>7} {"z th":>5} {"pattern":>7} {"s":>5}')
     total_fa, total_healthy = 0, 0
     for mhz in args.clocks:
-        counter = CounterSettings(clock_hz=mhz * 1e6)
         for rpm in args.speeds:
-            rig = base.with_values({'operation.pinion_speed_rpm': rpm})
+            # the rig file names the counter the receiver has (its clock and jitter model
+            # the quantisation pattern that does not drift: detection.counter_noise)
+            rig = base.with_values({'operation.pinion_speed_rpm': rpm,
+                                    'encoder.clock_hz': mhz * 1e6})
+            counter = CounterSettings.from_rig(rig)
             cache, tables = {}, {}
             for q in [0.0, *args.depths]:
                 t0 = time.perf_counter()
@@ -98,9 +104,9 @@ def main() -> None:
                 for seed in range(n_trials):
                     tooth = 1 + seed % 44
                     crack = CrackSpec(tooth, q) if q > 0 else None
-                    revs = revolutions(rig, crack, args.revolutions, 7000 + seed, counter,
-                                       cache, tables)
-                    d = detect_revolutions(revs, rig, order)
+                    revs, speeds = revolutions(rig, crack, args.revolutions, 7000 + seed,
+                                               counter, cache, tables)
+                    d = detect_revolutions(revs, rig, order, speeds_rad_s=speeds)
                     th = d.threshold
                     zs.append(d.statistic)
                     hit = d.detected and not d.pattern

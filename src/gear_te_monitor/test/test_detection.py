@@ -134,6 +134,32 @@ def test_healthy_stays_healthy_over_60_revolutions(rig, seed):
     assert 'no crack signature over 59 revolutions' in a.message
 
 
+# -- 600 rpm: the 37 ppm clock counts whole ticks per revolution (counter_pattern) ---------
+
+
+@pytest.mark.parametrize('seed', [31, 32])
+def test_at_600_rpm_the_repeating_counter_pattern_is_noise_not_a_pattern(rig, seed):
+    """At 600 rpm the quantisation pattern repeats every revolution (8,000,296 ticks).
+
+    The revolution scatter does not see it; without the counter's pattern in the noise the
+    healthy gear read "graduation error or run-out suspected" (200 of 200 bench trials).
+    """
+    _, a = run(rig.with_values({'operation.pinion_speed_rpm': 600.0}), None, seed)
+    assert a.estimate.state == HEALTHY, a.message
+    assert not a.detection.pattern, a.message
+    assert 'no crack signature over 59 revolutions' in a.message
+
+
+@pytest.mark.parametrize('tooth', [1, 44])
+def test_at_600_rpm_a_0_2_crack_is_found_on_its_tooth(rig, tooth):
+    """Before the counter's pattern was modelled, 3 of 40 bench seeds (37 read "pattern")."""
+    _, a = run(rig.with_values({'operation.pinion_speed_rpm': 600.0}), CrackSpec(tooth, 0.2),
+               seed=950 + tooth)
+    assert a.estimate.state == CRACK, a.message
+    assert a.estimate.tooth_id == tooth, a.message
+    assert not a.detection.pattern
+
+
 def test_a_graduation_pattern_without_a_baseline_is_no_crack_and_no_depth(rig):
     r = rig.with_values({'encoder.graduation_error': 5e-6})
     _, a = run(r, None, 21)
@@ -278,6 +304,17 @@ def test_newest_coefficients_oldest_first_across_the_ring() -> None:
     assert acc.newest(5, 5) is None          # only 4 held
     assert acc.newest(2, 6) is None          # order 6 not stored
     assert OrderAccumulator(4, np.arange(1, 6)).newest(1, 3) is None  # not orders 0, 1, ...
+
+
+def test_the_speeds_come_oldest_first_across_the_ring() -> None:
+    # the counter's pattern fits a line through the running tick count: order matters
+    acc = OrderAccumulator(4, np.arange(3), speed_tolerance=0.5)
+    for i in range(6):
+        acc.add(np.ones(16), 100.0 + i)
+    np.testing.assert_array_equal(acc.ordered_speeds, [102.0, 103.0, 104.0, 105.0])
+    acc.reset()
+    acc.add(np.ones(16), 100.0)
+    np.testing.assert_array_equal(acc.ordered_speeds, [100.0])
 
 
 def test_pipeline_long_average_holds_the_tsa_revolutions_spectra() -> None:
