@@ -1,7 +1,7 @@
 """``gear_msgs/CrackEstimate`` as a plain dataclass, and conversion to and from the message."""
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 import math
 from typing import TYPE_CHECKING, Any
 
@@ -77,10 +77,12 @@ class CrackEstimate:
         return STATE_NAMES[self.state]
 
     def numbers(self) -> dict[str, float | int]:
-        """Every numeric field but the stamp, keyed as in the message."""
-        d = asdict(self)
-        d.pop('stamp_s')
-        return d
+        """Every numeric field but the stamp, keyed as in the message (field order).
+
+        The fields are plain numbers: read directly (``dataclasses.asdict`` would deep-copy
+        each, ten times the cost, on every diagnosis's KeyValues).
+        """
+        return {k: getattr(self, k) for k in NUMBER_KEYS}
 
 
 NUMBER_KEYS = tuple(f.name for f in fields(CrackEstimate) if f.name != 'stamp_s')

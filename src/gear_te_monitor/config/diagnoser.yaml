@@ -19,3 +19,4 @@
     curves_cache: ''             # depth-curve cache; '' = ~/.cache/gear_te_monitor (read-only)
     build_curves: true           # simulate missing depth curves in the background (read-only)
     history_db: default          # diagnosis history; default = $XDG_STATE_HOME/gear_te_monitor/, '' = off (read-only)
+    publish_unsubscribed: false  # also build /gear/moving_average with no subscriber

@@ -24,3 +24,4 @@
     curves_cache: ''             # depth-curve cache; '' = ~/.cache/gear_te_monitor (read-only)
     build_curves: true           # simulate missing depth curves in the background (read-only)
     history_db: default          # diagnosis history; default = $XDG_STATE_HOME/gear_te_monitor/, '' = off (read-only)
+    publish_unsubscribed: false  # also build /gear/te_speed, /gear/moving_average, /gear/tsa (monitor) with no subscriber

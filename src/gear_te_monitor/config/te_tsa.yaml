@@ -15,3 +15,4 @@
     detect_revolutions: 60       # revolutions of the long detection average; 0 = peak rule
     max_update_hz: 20.0          # at most this many diagnoses a second; 0 = no limit
     stale_timeout_s: 1.0         # encoders silent this long -> STALE [s]
+    publish_unsubscribed: false  # also build /gear/te_speed with no subscriber (/gear/tsa: always)

@@ -3,7 +3,8 @@
 Subscribes ``/gear/tsa`` (gear_msgs/AngleSignal with its ``context``: reliable, transient
 local, so a restarted diagnoser gets the latest TSA at once); publishes
 ``/gear/moving_average``, ``/gear/crack``, the ``DiagnosticArray`` on ``/gear/diagnosis``
-(every KeyValue, each TSA and at least once a second) and its status on ``/diagnostics``.
+(every KeyValue, each TSA and at least once a second) and its status on ``/diagnostics``;
+``/gear/moving_average`` only while someone subscribes (``publish_unsubscribed``: always).
 It owns the depth curves (simulated in the background at the TSA's operating point,
 :class:`gear_te_monitor.operating_point.CurvesFollower`), the calibration (the rig file's)
 and the history (``history_db``, onset and trend survive a restart). All the processing is
@@ -18,14 +19,12 @@ rig is Y" (or lines, teeth, band, TSA length) with no depth for a TSA it cannot 
 """
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import replace
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from gear_msgs.msg import AngleSignal
 from gear_msgs.msg import CrackEstimate as CrackEstimateMsg
-import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -45,7 +44,12 @@ from gear_msgs_py.topics import (
     TSA_QOS,
     TSA_TOPIC,
 )
-from gear_msgs_py.tsa_snapshot import STATUS_OK, STATUS_STALE, tsa_snapshot_from_msg
+from gear_msgs_py.tsa_snapshot import (
+    STATUS_OK,
+    STATUS_STALE,
+    TsaSnapshot,
+    tsa_snapshot_from_msg,
+)
 from gear_rig.rig import RigError, load_rig
 from gear_runtime.node_main import declare_all, run_node
 from gear_te_monitor.analysis import Analysis, MonitorSettings
@@ -63,6 +67,7 @@ from gear_te_monitor.node_parameters import (
     settings_from,
 )
 from gear_te_monitor.operating_point import CurvesFollower, OperatingPoint, resolve_power
+from gear_te_monitor.processing_time import SortedWindow
 from gear_te_monitor.update_policy import HEARTBEAT_S, ErrorBoundary
 
 WAITING = 'waiting for gear/tsa'
@@ -106,7 +111,8 @@ class DiagnoserNode(Node):
         self._last_tsa_s: float | None = None
         self._last_published_s = -float('inf')
         self._last_status = None
-        self._proc_ms: deque = deque(maxlen=200)
+        self._proc_ms = SortedWindow()  # [ms] per diagnosis, the last KEEP
+        self.publish_unsubscribed = bool(self.get_parameter('publish_unsubscribed').value)
         self._follow()
         self.history = HistoryRecorder(self.get_parameter('history_db').value, self.rig,
                                        self._log)
@@ -133,6 +139,8 @@ class DiagnoserNode(Node):
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
+        if 'publish_unsubscribed' in {p.name for p in params}:
+            self.publish_unsubscribed = bool(self.get_parameter('publish_unsubscribed').value)
         if {p.name for p in params} & set(DIAGNOSER_SETTINGS):
             new = self._settings_from({})
             n1 = self.stage.n_teeth
@@ -168,11 +176,24 @@ class DiagnoserNode(Node):
 
     def on_tsa(self, msg: AngleSignal) -> None:
         """Diagnose one ``gear/tsa`` message; nothing in it may stop the node."""
+        self._receive(msg, None)
+
+    def on_snapshot(self, snap: TsaSnapshot) -> None:
+        """Diagnose one TSA update handed over in this process (the composed monitor).
+
+        The snapshot the ``gear/tsa`` message would carry, without encoding and decoding
+        it: the same diagnosis (``tsa_snapshot_from_msg`` gives back every field the
+        diagnosis reads exactly; test_monitor_handoff). ``snap`` is not modified.
+        """
+        self._receive(None, snap)
+
+    def _receive(self, msg: AngleSignal | None, snap: TsaSnapshot | None) -> None:
+        """Diagnose ``snap``, or the snapshot ``msg`` carries; nothing may stop the node."""
         self._last_tsa_s = time.monotonic()
         now = self._now_s()
         try:
             t0 = time.perf_counter()
-            self._diagnose(msg, now)
+            self._diagnose(tsa_snapshot_from_msg(msg) if snap is None else snap, now)
             self._proc_ms.append((time.perf_counter() - t0) * 1e3)
             self.errors.succeeded()
         except Exception as exc:  # noqa: BLE001 - the diagnoser must outlive its own bugs
@@ -183,8 +204,7 @@ class DiagnoserNode(Node):
             self._publish_analysis(self.stage.fault_analysis(f'internal error: {reason}', now),
                                    now)
 
-    def _diagnose(self, msg: AngleSignal, now: float) -> None:
-        snap = tsa_snapshot_from_msg(msg)
+    def _diagnose(self, snap: TsaSnapshot | None, now: float) -> None:
         if snap is None:
             self._publish_analysis(self.stage.fault_analysis(
                 'gear/tsa without context (a te_tsa of an earlier release?)', now), now)
@@ -201,7 +221,8 @@ class DiagnoserNode(Node):
         self._follow()
         self.history.record_snapshot_analysis(a, snap.last_revolution_end_s,
                                               snap.last_revolution, snap.recent_pulse_loss)
-        if a.tsa is not None and snap.status == STATUS_OK:
+        if a.tsa is not None and snap.status == STATUS_OK and (
+                self.publish_unsubscribed or self.pub_ma.get_subscription_count() > 0):
             step = 360.0 / self.stage.lines
             self.pub_ma.publish(angle_signal_msg(
                 'moving_average', 'mm/s', a.localiser.moving_average * MM_PER_M,
@@ -223,8 +244,8 @@ class DiagnoserNode(Node):
                 extra.update(self._analysis.metrics)
                 extra.update(moving_average_levels(self._analysis.localiser, self.settings))
             if self._proc_ms:  # its own time per TSA (processing_ms_*: the te_tsa's)
-                extra['diagnosis_ms_median'] = float(np.median(self._proc_ms))
-                extra['diagnosis_ms_p95'] = float(np.percentile(self._proc_ms, 95))
+                extra['diagnosis_ms_median'] = self._proc_ms.quantile(0.5)
+                extra['diagnosis_ms_p95'] = self._proc_ms.quantile(0.95)
             extra['curves_ready'] = int(self.stage.depth_curves()[0] is not None)
             op = self.stage.curves_op
             extra['curves_speed_rpm'] = op.pinion_speed_rpm if op is not None else float('nan')

@@ -145,7 +145,8 @@ def fit_growth_rate(times_s: np.ndarray, depths: np.ndarray,
         sigmas: Each depth's spread (:func:`row_sigma`); None leaves the curves' part out.
         curve_seeds: Noise seeds behind the curve means (``IndicatorCurves.n_seeds``).
     """
-    from scipy.stats import t as student_t
+    from scipy.special import stdtrit  # scipy.stats.t.ppf's own kernel, without the
+    # argument handling that costs 50 us per call (each live diagnosis fits once)
 
     t = np.asarray(times_s, dtype=float)
     d = np.asarray(depths, dtype=float)
@@ -170,7 +171,7 @@ def fit_growth_rate(times_s: np.ndarray, depths: np.ndarray,
     if curve_seeds > 0 and fine.sum() >= 2:
         var_curves = curves_slope_variance(tc / sxx, d.mean() + b * tc, sg, fine, curve_seeds)
     s_b = math.sqrt(var_noise + var_curves)
-    half = float(student_t.ppf(0.95, m - 2)) * s_b
+    half = float(stdtrit(m - 2, 0.95)) * s_b  # Student t 95 % quantile, m - 2 dof
     return GrowthRate(3600.0 * b, 3600.0 * (b - half), 3600.0 * (b + half), m,
                       float(t[0]), float(t[-1]), 3600.0 * math.sqrt(var_noise),
                       3600.0 * math.sqrt(var_curves))

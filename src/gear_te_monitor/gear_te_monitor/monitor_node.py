@@ -10,9 +10,13 @@ name then ends in ``(/rig_a)``.
 
 Composed (issue 14): the monitor is the two nodes of the two-process layout in one process
 and one executor: a ``te_tsa`` node named ``monitor`` (encoders in, ``/gear/te_speed`` and
-``/gear/tsa`` out: :mod:`gear_te_monitor.te_tsa_node`) that hands each ``gear/tsa`` message
-to a ``diagnoser`` node named ``monitor_diagnoser`` (:mod:`gear_te_monitor.diagnoser_node`)
-in the same callback, so the output is the two-process pipeline's. ``monitor`` declares
+``/gear/tsa`` out: :mod:`gear_te_monitor.te_tsa_node`) that hands each update's TSA snapshot
+(what the ``gear/tsa`` message carries, without encoding and decoding it) to a ``diagnoser``
+node named ``monitor_diagnoser`` (:mod:`gear_te_monitor.diagnoser_node`) in the same
+callback, so the output is the two-process pipeline's. ``/gear/te_speed``, ``/gear/tsa`` and
+``/gear/moving_average`` are built and published only while someone subscribes (each
+revolution / update then; parameter ``publish_unsubscribed``: always), as nobody reads them
+otherwise and they are a fair part of a revolution's cost (issue 10). ``monitor`` declares
 today's whole parameter table (``-p``, ``--params-file`` with a ``monitor:`` or ``/**``
 section) and routes each diagnoser parameter to ``monitor_diagnoser``, at start and when
 set at run time (``ros2 param set /monitor detect_sigma 8``); ``/monitor/reset`` restarts the
@@ -85,7 +89,7 @@ class MonitorNode(TeTsaNode):
             parameter_overrides=[Parameter(n, value=self.get_parameter(n).value)
                                  for n in DIAGNOSER_PARAMETERS], **extra)
         self.companions = (self.diagnoser,)
-        self.sink = self.diagnoser.on_tsa
+        self.sink = self.diagnoser.on_snapshot
         self.add_on_set_parameters_callback(self._check_routed)
         self.add_post_set_parameters_callback(self._route)
 

@@ -24,12 +24,14 @@ TE_TSA_SETTINGS = ('revolutions', 'update_every', 'indicator_max_order', 'max_pu
 """The chain settings the TSA stage owns."""
 TE_TSA_POLICY = ('max_update_hz', 'stale_timeout_s')
 """When the te_tsa publishes (:class:`gear_te_monitor.update_policy.UpdatePolicy`)."""
-TE_TSA_PARAMETERS = ('rig', *TE_TSA_SETTINGS, *TE_TSA_POLICY)
+SIGNALS = ('publish_unsubscribed',)
+"""Both nodes: whether the big signals are built without a subscriber (each its own)."""
+TE_TSA_PARAMETERS = ('rig', *TE_TSA_SETTINGS, *TE_TSA_POLICY, *SIGNALS)
 DIAGNOSER_SETTINGS = ('revolutions', 'indicator_max_order', 'detect_sigma', 'detect_rel',
                       'thresh_sigma', 'thresh_rel', 'power_w', 'detect_false_alarm')
 """The chain settings the diagnoser uses (``revolutions`` and the band: its curves')."""
 DIAGNOSER_PARAMETERS = ('rig', *DIAGNOSER_SETTINGS, 'stale_timeout_s', 'curves_cache',
-                        'build_curves', 'history_db')
+                        'build_curves', 'history_db', *SIGNALS)
 
 
 def _float(desc: str, lo: float, hi: float, read_only: bool = False) -> ParameterDescriptor:
@@ -93,6 +95,11 @@ def monitor_parameters() -> Parameters:
             description="SQLite diagnosis history (onset and trend survive a restart); "
                         "'default' = $XDG_STATE_HOME (~/.local/state)/gear_te_monitor/"
                         "history.sqlite, '' = off", read_only=True)),
+        'publish_unsubscribed': (False, ParameterDescriptor(
+            description='build and publish /gear/te_speed, /gear/moving_average and (monitor) '
+                        '/gear/tsa also while nobody subscribes; false = only for a '
+                        'subscriber, every revolution / update (a late joiner of the latched '
+                        'topics may first get the last one published for a subscriber)')),
     }
 
 

@@ -26,6 +26,7 @@ such. Times are passed in [s] and reported in ms.
 """
 from __future__ import annotations
 
+from bisect import bisect_left, insort
 from collections import deque
 import gc
 import time
@@ -42,10 +43,10 @@ class RevolutionCost:
     """
 
     def __init__(self, keep: int = KEEP) -> None:
-        self._wall: deque = deque(maxlen=keep)  # per revolution: feed + diagnosis [s]
-        self._cpu: deque = deque(maxlen=keep)
-        self._feed: deque = deque(maxlen=keep)  # per revolution: feed only [s]
-        self._diag: deque = deque(maxlen=keep)  # per diagnosis [s]
+        self._wall = SortedWindow(keep)  # per revolution: feed + diagnosis [s]
+        self._cpu = SortedWindow(keep)
+        self._feed = SortedWindow(keep)  # per revolution: feed only [s]
+        self._diag = SortedWindow(keep)  # per diagnosis [s]
         self._pending = [0.0, 0.0]  # feed (wall, cpu) of batches since the last revolution
         # The revolutions completed last, not yet final: their count, shared feed
         # (wall, cpu) and the diagnosis time (wall, cpu) since.
@@ -93,10 +94,9 @@ class RevolutionCost:
         if not self._wall:
             return {}
 
-        def ms(values: deque) -> tuple[float, float]:
-            """(median, p95) [ms]: one sort, linear interpolation (np.percentile's rule)."""
-            a = sorted(values)
-            return _quantile(a, 0.5) * 1e3, _quantile(a, 0.95) * 1e3
+        def ms(values: SortedWindow) -> tuple[float, float]:
+            """(median, p95) [ms]: linear interpolation (np.percentile's rule)."""
+            return values.quantile(0.5) * 1e3, values.quantile(0.95) * 1e3
 
         wall, feed, cpu = ms(self._wall), ms(self._feed), ms(self._cpu)
         out = {'processing_ms_median': wall[0], 'processing_ms_p95': wall[1],
@@ -106,6 +106,38 @@ class RevolutionCost:
             diag = ms(self._diag)
             out['diagnosis_ms_median'], out['diagnosis_ms_p95'] = diag
         return out
+
+
+class SortedWindow:
+    """The last ``keep`` values, also kept sorted, so that a quantile costs no sort.
+
+    Each update reads the figures; sorting 4 x 200 values each time took about 0.1 ms.
+
+    Args:
+        keep: Values kept (the oldest leaves first).
+    """
+
+    def __init__(self, keep: int = KEEP) -> None:
+        self._order: deque = deque()
+        self._sorted: list[float] = []
+        self._keep = int(keep)
+
+    def append(self, value: float) -> None:
+        """Add ``value``; the oldest leaves once ``keep`` are held."""
+        if len(self._order) >= self._keep:
+            del self._sorted[bisect_left(self._sorted, self._order.popleft())]
+        self._order.append(value)
+        insort(self._sorted, value)
+
+    def __len__(self) -> int:
+        return len(self._order)
+
+    def __bool__(self) -> bool:
+        return bool(self._order)
+
+    def quantile(self, q: float) -> float:
+        """Quantile ``q`` of the values held (:func:`_quantile`); NaN when empty."""
+        return _quantile(self._sorted, q) if self._sorted else float('nan')
 
 
 def _quantile(ordered: list[float], q: float) -> float:

@@ -7,7 +7,8 @@ Subscribes ``/gear/encoder/pinion`` and ``/gear/encoder/gear``; publishes ``/gea
 input state and counters, rig identity). While COLLECTING, FAULT (lines, speed ratio,
 pulse loss, one encoder silent) or STALE (both silent) the message carries that state and
 its reason and no values, so the ``diagnoser`` knows the TSA is unusable. Its own status
-goes to ``/diagnostics`` once a second. All the processing is
+goes to ``/diagnostics`` once a second. ``/gear/te_speed`` is built and published only while
+someone subscribes (parameter ``publish_unsubscribed``: always). All the processing is
 :class:`gear_te_monitor.te_tsa_stage.TeTsaStage`, when to publish
 :class:`gear_te_monitor.update_policy.UpdatePolicy` (both ROS-free).
 """
@@ -71,14 +72,16 @@ class TeTsaNode(Node):
         name: Node name (``te_tsa``).
         parameters: The table to declare (default :func:`te_tsa_parameters`; the composed
             monitor declares today's whole table and routes the diagnoser's rows).
-        sink: Called with every ``gear/tsa`` message published (the composed monitor's
-            diagnoser, in the same process and executor).
+        sink: Called with every update's :class:`TsaSnapshot` (the composed monitor's
+            diagnoser, in the same process and executor): the snapshot itself, which the
+            ``gear/tsa`` message would carry (no encode and decode in between); ``gear/tsa``
+            is then published only for a subscriber (:meth:`signal_wanted`).
         diagnostics: Publish the TSA stage's own status on ``/diagnostics``.
         node_kwargs: To ``rclpy.node.Node`` (a test's context and parameter overrides).
     """
 
     def __init__(self, name: str = 'te_tsa', parameters: Parameters | None = None,
-                 sink: Callable[[AngleSignal], None] | None = None, diagnostics: bool = True,
+                 sink: Callable[[TsaSnapshot], None] | None = None, diagnostics: bool = True,
                  **node_kwargs: object) -> None:
         super().__init__(name, **node_kwargs)
         declare_all(self, parameters if parameters is not None else te_tsa_parameters())
@@ -87,6 +90,7 @@ class TeTsaNode(Node):
         self.settings = self._settings_from({})
         self.stage = TeTsaStage(self.rig, self.settings)
         self.policy = UpdatePolicy(**{n: self.get_parameter(n).value for n in TE_TSA_POLICY})
+        self.publish_unsubscribed = bool(self.get_parameter('publish_unsubscribed').value)
         self.errors = ErrorBoundary()
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -130,6 +134,8 @@ class TeTsaNode(Node):
 
     def _apply_parameters(self, params: list[Parameter]) -> None:
         names = {p.name for p in params}
+        if 'publish_unsubscribed' in names:
+            self.publish_unsubscribed = bool(self.get_parameter('publish_unsubscribed').value)
         for name in names & set(TE_TSA_POLICY):
             setattr(self.policy, name, self.get_parameter(name).value)
         if names & set(TE_TSA_SETTINGS):
@@ -169,15 +175,29 @@ class TeTsaNode(Node):
         self.policy.rig_time(topic_encoder, batch.stamp_s + float(np.nansum(batch.intervals)))
         revs = self.stage.feed(batch)
         now = self._now_s()
-        step = 360.0 / self.stage.lines
-        for rev in revs:
-            self.pub_te.publish(angle_signal_msg('te_speed', 'mm/s', rev.te_speed * MM_PER_M,
-                                                 0.5 * step, step, 1, now, allow_nan=True))
+        if revs and self.signal_wanted(self.pub_te):
+            self._publish_te_speed(revs, now)
         self._cost.batch(time.perf_counter() - t0, time.thread_time() - c0, len(revs))
         if self.policy.update_after_batch(time.monotonic(), len(revs), self.stage.update_due,
                                           bool(self.stage.health.lines_mismatch)):
             self._update(now)
         self.feedback.taken(msg.encoder_id, msg.first_pulse_index + len(msg.intervals))
+
+    def signal_wanted(self, publisher: object) -> bool:
+        """Build and publish a big signal on ``publisher`` now? (a subscriber, or always).
+
+        ``/gear/te_speed`` (and, in the composed monitor, ``/gear/tsa``) are built only while
+        a subscriber is matched, unless ``publish_unsubscribed``: nobody reads them
+        otherwise, and building them is a fair part of a revolution's cost (issue 10).
+        """
+        return self.publish_unsubscribed or publisher.get_subscription_count() > 0
+
+    def _publish_te_speed(self, revs: list, now: float) -> None:
+        """One ``/gear/te_speed`` message [mm/s] per completed revolution."""
+        step = 360.0 / self.stage.lines
+        for rev in revs:
+            self.pub_te.publish(angle_signal_msg('te_speed', 'mm/s', rev.te_speed * MM_PER_M,
+                                                 0.5 * step, step, 1, now, allow_nan=True))
 
     def _update(self, now: float) -> None:
         """Publish the update now; an exception becomes a FAULT update, logged once."""
@@ -223,11 +243,14 @@ class TeTsaNode(Node):
         self._last = snap
         if snap.status == STATUS_OK:
             self._last_usable = snap
-        msg = tsa_signal_msg(snap)
-        self.pub_tsa.publish(msg)
+        # The two-process te_tsa always publishes (its diagnoser may join at any time and
+        # gets the latest at once: transient local); the composed monitor hands the
+        # snapshot over and publishes for a subscriber only.
+        if self.sink is None or self.signal_wanted(self.pub_tsa):
+            self.pub_tsa.publish(tsa_signal_msg(snap))
         self.policy.published(time.monotonic())
         if self.sink is not None:
-            self.sink(msg)
+            self.sink(snap)
 
     def _on_timer(self) -> None:
         """Every 50 ms: what the policy says (update, FAULT, STALE or heartbeat)."""

@@ -71,3 +71,13 @@ def test_json_carries_both_parts():
     d = fit_growth_rate(T, Q, sigmas=SIGMA).to_json_dict()
     assert {'per_hour', 'low', 'high', 'noise_sigma', 'curves_sigma'} <= set(d)
     assert d['curves_sigma'] > 0 and d['low'] < RATE_H < d['high']
+
+
+def test_the_interval_quantile_is_scipys_student_t_bit_for_bit():
+    # fit_growth_rate calls scipy.stats.t.ppf's kernel (special.stdtrit) directly, once per
+    # live diagnosis: the same quantile for every degrees of freedom a fit can have.
+    from scipy.special import stdtrit
+    from scipy.stats import t as student_t
+
+    for dof in range(1, 3000):
+        assert float(stdtrit(dof, 0.95)) == float(student_t.ppf(0.95, dof)), dof

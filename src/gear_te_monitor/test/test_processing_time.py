@@ -90,3 +90,22 @@ def test_figures_follow_numpys_percentile_rule() -> None:
     f = c.figures()
     assert f['processing_ms_median'] == pytest.approx(np.percentile(final, 50), rel=1e-12)
     assert f['processing_ms_p95'] == pytest.approx(np.percentile(final, 95), rel=1e-12)
+
+
+def test_the_sorted_window_gives_numpys_quantiles_of_the_last_values() -> None:
+    # The figures read the kept values' quantiles each update without sorting them
+    # (SortedWindow): the same numbers as np.percentile over the last `keep` values.
+    import numpy as np
+
+    from gear_te_monitor.processing_time import SortedWindow
+
+    rng = np.random.default_rng(4)
+    values = np.concatenate([rng.exponential(1e-3, 500), np.full(30, 2e-3)])  # ties too
+    w = SortedWindow(keep=200)
+    for i, v in enumerate(values):
+        w.append(float(v))
+        last = values[max(0, i - 199): i + 1]
+        assert len(w) == last.size
+        for q in (0.5, 0.95):
+            assert w.quantile(q) == pytest.approx(np.percentile(last, 100 * q), rel=1e-12)
+    assert SortedWindow().quantile(0.5) != SortedWindow().quantile(0.5)  # NaN when empty
