@@ -59,10 +59,12 @@ def pipeline_throughput():
     print(f'  (last diagnosis: {a.message})')
 
 
-def node_latency(seconds=20.0):
+def node_latency(seconds=20.0, dashboard=False):
     from diagnostic_msgs.msg import DiagnosticArray
+    from gear_msgs.msg import AngleSignal
     import rclpy
 
+    from gear_msgs_py import topics
     from gear_msgs_py.diagnosis import parse_status
     from gear_msgs_py.topics import DIAGNOSIS_QOS, DIAGNOSIS_TOPIC
 
@@ -82,6 +84,15 @@ def node_latency(seconds=20.0):
     last = {}
     node.create_subscription(DiagnosticArray, DIAGNOSIS_TOPIC,
                              lambda m: last.update(parse_status(m.status[0])), DIAGNOSIS_QOS)
+    signals = {}
+    if dashboard:  # as a dashboard: the big signals are then built and published too
+        for topic, qos in ((topics.TE_SPEED_TOPIC, topics.TE_SPEED_QOS),
+                           (topics.TSA_TOPIC, topics.TSA_QOS),
+                           (topics.MOVING_AVERAGE_TOPIC, topics.MOVING_AVERAGE_QOS)):
+            signals[topic] = 0
+            node.create_subscription(
+                AngleSignal, topic, lambda _m, t=topic: signals.__setitem__(t, signals[t] + 1),
+                qos)
     t_end = time.monotonic() + seconds
     try:
         while time.monotonic() < t_end:
@@ -114,9 +125,22 @@ def node_latency(seconds=20.0):
               f'of the last 200: max {v.get("gc_ms_max", float("nan")):.2f} ms, p95 '
               f'{v.get("gc_ms_p95", float("nan")):.2f} ms, '
               f'{v.get("gc_gen2_pauses", 0):.0f} full (gen 2)')
+    if dashboard:
+        print('  subscribed as a dashboard, received: '
+              + ', '.join(f'{t} {n}' for t, n in signals.items()))
+    else:
+        print('  no subscriber on /gear/te_speed, /gear/tsa, /gear/moving_average (not built)')
     print(f'  load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores')
 
 
 if __name__ == '__main__':
-    pipeline_throughput()
-    node_latency()
+    import argparse
+
+    p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    p.add_argument('--dashboard', action='store_true',
+                   help='also subscribe /gear/te_speed, /gear/tsa, /gear/moving_average')
+    p.add_argument('--node-only', action='store_true', help='skip the pipeline throughput')
+    args = p.parse_args()
+    if not args.node_only:
+        pipeline_throughput()
+    node_latency(dashboard=args.dashboard)

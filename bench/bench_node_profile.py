@@ -24,6 +24,7 @@ import argparse
 from collections import defaultdict
 import cProfile
 import functools
+import gc
 import importlib
 import os
 from pathlib import Path
@@ -80,6 +81,7 @@ class Sections:
         self.sums: dict[str, float] = defaultdict(float)
         self.cpu: dict[str, float] = defaultdict(float)
         self.counts: dict[str, int] = defaultdict(int)
+        self.calls_cpu: dict[str, list[float]] = defaultdict(list)
         self.active = False
 
     def wrap(self, fn, label: str):
@@ -94,6 +96,7 @@ class Sections:
             finally:
                 self.sums[label] += time.perf_counter() - t0
                 self.cpu[label] += time.thread_time() - c0
+                self.calls_cpu[label].append(time.thread_time() - c0)
                 self.counts[label] += 1
         return timed
 
@@ -128,6 +131,8 @@ def main() -> int:
                    help='subscribe every output topic in this process (a dashboard)')
     p.add_argument('--cprofile', type=int, default=0, metavar='N',
                    help='also profile the timed revolutions (cProfile) and print the top N')
+    p.add_argument('--gc-freeze', action='store_true',
+                   help='gc.freeze() once warmed up (start-up objects out of the collections)')
     args = p.parse_args()
 
     from diagnostic_msgs.msg import DiagnosticArray
@@ -201,6 +206,9 @@ def main() -> int:
                     - (time.monotonic() - t_wall0)
         before = node.stage.te.counters.revolutions_emitted
         if revs == warm and not sections.active:
+            if args.gc_freeze:
+                gc.collect()
+                gc.freeze()
             sections.active = True
             gc_pauses = GcPauses()
             if args.cprofile:
@@ -220,13 +228,15 @@ def main() -> int:
           f'{"a subscriber on every output" if args.subscribe else "no subscriber"}), '
           f'state: {node.diagnoser._message}')
     print(f'{"section":44s} {"ms/revolution":>13s} {"CPU ms/rev":>10s} {"calls":>6s} '
-          f'{"ms/call":>8s}')
+          f'{"ms/call":>8s} {"CPU p50/p95 per call":>20s}')
     for label, depth in order:
         if label not in sections.sums:
             continue
         s, c = sections.sums[label], sections.counts[label]
+        p50, p95 = np.percentile(sections.calls_cpu[label], [50, 95]) * 1e3
         print(f'{"  " * depth + label:44s} {s / timed * 1e3:13.3f} '
-              f'{sections.cpu[label] / timed * 1e3:10.3f} {c:6d} {s / c * 1e3:8.3f}')
+              f'{sections.cpu[label] / timed * 1e3:10.3f} {c:6d} {s / c * 1e3:8.3f} '
+              f'{p50:11.3f} /{p95:7.3f}')
     data = serialize_message(one)
     t0 = time.perf_counter()
     for _ in range(200):
