@@ -6,12 +6,15 @@ The node reports what one revolution costs it (issue 10: p95 <= 5 ms; a revoluti
 * its **feed**: the node's processing of every batch callback since the previous revolution
   completed, up to and including the batch that completed it (decoding, the chain's
   :meth:`~gear_te_monitor.pipeline.MonitorPipeline.feed`, the ``/gear/te_speed``
-  publication); a batch that completes k revolutions shares its time equally among them;
+  publication when someone subscribes); a batch that completes k revolutions shares its time
+  equally among them;
 * plus its **diagnosis**: every diagnosis made after it completed and before the next
   revolution completed, with all its publishing, wherever it was triggered (the batch
   callback or the node's 50 ms timer: :class:`gear_te_monitor.update_policy.UpdatePolicy`
   holds an update back when the rate limit says so), shared equally among the revolutions
-  completed by the same batch.
+  completed by the same batch. In the composed ``monitor`` the update is the TSA snapshot,
+  its hand-over to the diagnoser and the whole diagnosis with every publication and the
+  history row, all in the same call (nothing of it runs in another thread).
 
 A revolution's figure is final once the next revolution completes (until then a diagnosis
 may still be due). :meth:`RevolutionCost.figures` gives the KeyValues: the median and p95 of
