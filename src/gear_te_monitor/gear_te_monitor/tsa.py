@@ -299,14 +299,21 @@ def residual(
         The residual signal (M,), same unit as x.
     """
     arr = _revolution(x)
-    spec = np.fft.rfft(arr)
-    spec[mesh_orders(arr.size, n_teeth, n_harmonics)] = 0.0
+    return _residual_of(np.fft.rfft(arr), arr.size, n_teeth, n_harmonics, remove_dc,
+                        shaft_harmonics)
+
+
+def _residual_of(spec: NDArray[np.complex128], n: int, n_teeth: int, n_harmonics: int,
+                 remove_dc: bool = False, shaft_harmonics: int = 0) -> NDArray[np.float64]:
+    """:func:`residual` from the revolution's rfft ``spec`` of ``n`` samples (not modified)."""
+    spec = spec.copy()
+    spec[mesh_orders(n, n_teeth, n_harmonics)] = 0.0
     if remove_dc:
         spec[0] = 0.0
     if shaft_harmonics < 0:
         raise ValueError("shaft_harmonics must be >= 0")
     spec[1 : shaft_harmonics + 1] = 0.0
-    return np.fft.irfft(spec, n=arr.size)
+    return np.fft.irfft(spec, n=n)
 
 
 def regular_signal(
@@ -334,11 +341,18 @@ def regular_signal(
         The regular signal (M,), same unit as x.
     """
     arr = _revolution(x)
-    spec = np.fft.rfft(arr)
+    return _regular_of(np.fft.rfft(arr), arr.size, n_teeth, n_harmonics, n_sidebands,
+                       shaft_harmonics)
+
+
+def _regular_of(spec: NDArray[np.complex128], n: int, n_teeth: int, n_harmonics: int,
+                n_sidebands: int, shaft_harmonics: int) -> NDArray[np.float64]:
+    """:func:`regular_signal` from the rfft ``spec`` of ``n`` samples (not modified)."""
+    spec = spec.copy()
     kept = np.zeros(spec.size, dtype=bool)
-    kept[_regular_orders(arr.size, n_teeth, n_harmonics, n_sidebands, shaft_harmonics)] = True
+    kept[_regular_orders(n, n_teeth, n_harmonics, n_sidebands, shaft_harmonics)] = True
     spec[~kept] = 0.0
-    return np.fft.irfft(spec, n=arr.size)
+    return np.fft.irfft(spec, n=n)
 
 
 def difference_signal(
@@ -381,8 +395,13 @@ def order_amplitudes(x: ArrayLike, orders: ArrayLike) -> NDArray[np.float64]:
     k = np.asarray(orders, dtype=np.int64)
     if np.any(k < 0) or np.any(k > arr.size // 2):
         raise ValueError("orders must lie in 0..M/2")
-    spec = np.fft.rfft(arr)
-    scale = np.where((k == 0) | (2 * k == arr.size), 1.0, 2.0) / arr.size
+    return _amplitudes_of(np.fft.rfft(arr), arr.size, k)
+
+
+def _amplitudes_of(spec: NDArray[np.complex128], n: int, k: NDArray[np.int64]
+                   ) -> NDArray[np.float64]:
+    """:func:`order_amplitudes` at orders ``k`` from the rfft ``spec`` of ``n`` samples."""
+    scale = np.where((k == 0) | (2 * k == n), 1.0, 2.0) / n
     return np.abs(spec[k]) * scale
 
 
@@ -442,7 +461,13 @@ def fm0(x: ArrayLike, n_teeth: int, n_harmonics: int = 40) -> float:
         FM0, dimensionless.
     """
     arr = _revolution(x)
-    amps = order_amplitudes(arr, mesh_orders(arr.size, n_teeth, n_harmonics))
+    return _fm0_of(arr, np.fft.rfft(arr), n_teeth, n_harmonics)
+
+
+def _fm0_of(arr: NDArray[np.float64], spec: NDArray[np.complex128], n_teeth: int,
+            n_harmonics: int) -> float:
+    """:func:`fm0` of the revolution ``arr`` with its rfft ``spec``."""
+    amps = _amplitudes_of(spec, arr.size, mesh_orders(arr.size, n_teeth, n_harmonics))
     total = float(np.sum(amps))
     # Below the FFT round-off floor (~eps * M * max|x|) there is no mesh content at all.
     if not total > np.finfo(float).eps * arr.size * float(np.max(np.abs(arr))):
@@ -554,10 +579,11 @@ def condition_metrics(
         dimensionless.
     """
     arr = _revolution(x)
-    d = difference_signal(arr, n_teeth, n_harmonics, n_sidebands, shaft_harmonics)
-    r = residual(arr, n_teeth, n_harmonics)
+    spec = np.fft.rfft(arr)  # once: the regular signal, the residual and FM0 share it
+    d = arr - _regular_of(spec, arr.size, n_teeth, n_harmonics, n_sidebands, shaft_harmonics)
+    r = _residual_of(spec, arr.size, n_teeth, n_harmonics)
     return {
-        "fm0": fm0(arr, n_teeth, n_harmonics),
+        "fm0": _fm0_of(arr, spec, n_teeth, n_harmonics),
         "fm4": fm4(d),
         "na4": na4(r, previous_residual_variances),
         "m6a": m6a(d),

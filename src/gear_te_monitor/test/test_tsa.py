@@ -311,3 +311,21 @@ def test_condition_metrics_keys_and_consistency() -> None:
     # A localised bump on top of the mesh signal raises FM4 well above the Gaussian 3.
     bump = np.where(np.abs(THETA - 2.0) < 0.02, 1.0, 0.0)
     assert T.condition_metrics(x + bump, N1)["fm4"] > 10.0
+
+
+@pytest.mark.parametrize('seed', [0, 1, 2])
+def test_condition_metrics_share_one_spectrum_and_equal_the_metrics_one_by_one(seed) -> None:
+    # condition_metrics transforms the TSA once for the regular signal, the residual and
+    # FM0: bit for bit the public functions, each of which transforms it itself.
+    rng = np.random.default_rng(seed)
+    x = _mesh_signal() + 0.05 * rng.normal(size=M) + np.where(
+        np.abs(THETA - rng.uniform(0, 6)) < 0.03, 0.3, 0.0)
+    history = rng.uniform(0.5, 2.0, 5) * float(np.var(T.residual(x, N1)))
+    for kw in ({}, {'n_harmonics': 20, 'n_sidebands': 2, 'shaft_harmonics': 3}):
+        m = T.condition_metrics(x, N1, history, **kw)
+        h = kw.get('n_harmonics', 40)
+        d = T.difference_signal(x, N1, h, kw.get('n_sidebands', 1), kw.get('shaft_harmonics', 1))
+        want = {'fm0': T.fm0(x, N1, h), 'fm4': T.fm4(d),
+                'na4': T.na4(T.residual(x, N1, h), history), 'm6a': T.m6a(d),
+                'm8a': T.m8a(d), 'kurtosis': T.kurtosis(x), 'rms': T.rms(x)}
+        assert m == want
