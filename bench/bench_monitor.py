@@ -11,9 +11,19 @@
    its publishing alone, and the p95 in CPU time of the node's thread (a wall-time tail far
    above it is waiting for a core, not work). Target p95 <= 5 ms (the revolution period
    is 60 ms). The nodes run at the bench's own priority: under ``nice`` they wait for the
-   other processes' time slices and the tail measures the machine, not the node.
+   other processes' time slices and the tail measures the machine, not the node. The
+   monitor builds ``/gear/te_speed``, ``/gear/tsa`` and ``/gear/moving_average`` only for a
+   subscriber; by default only ``/gear/diagnosis`` is subscribed here, ``--dashboard`` also
+   subscribes those three as a dashboard would (about 0.9 ms CPU more per revolution).
 
-Run: ``source scripts/env.sh && python bench/bench_monitor.py`` (or ``make bench``).
+Figures of the p95 round (shared 2-core machine, load average 3.1-6.1, never quiet; the
+lead's quiet run is the reference): CPU time per revolution median 5.3-7.9 ms, p95
+7.6-9.5 ms (the version before, alternating with it: 5.9-9.5 / 9.4-11.1 ms); wall median
+8.3-17.6, p95 17.1-35.0 ms. Target p95 5 ms: not met here. Where the time goes:
+``bench/bench_node_profile.py --pace``.
+
+Run: ``source scripts/env.sh && python bench/bench_monitor.py [--dashboard] [--node-only]``
+(or ``make bench``).
 """
 import os
 from pathlib import Path

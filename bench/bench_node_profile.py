@@ -123,6 +123,27 @@ def install(sections: Sections, node: object = None) -> list[tuple[str, int]]:
     return order
 
 
+def tail_report(sections: Sections, order: list[tuple[str, int]]) -> None:
+    """Where the slowest 5 % of updates (CPU) spend more than a median update does.
+
+    Sections called once per update are lined up with the updates; the excess is the mean
+    over the slowest updates of (CPU of the section - its median CPU) [ms].
+    """
+    total = np.asarray(sections.calls_cpu.get('update (all)', []))
+    if total.size < 20:
+        return
+    slow = total >= np.percentile(total, 95)
+    print(f'slowest 5 % of updates ({int(slow.sum())}): CPU {total[slow].mean() * 1e3:.2f} ms '
+          f'vs median {np.median(total) * 1e3:.2f} ms; excess by section [ms]:')
+    for label, depth in order:
+        calls = np.asarray(sections.calls_cpu.get(label, []))
+        if label == 'update (all)' or calls.size != total.size:
+            continue
+        excess = (calls[slow] - np.median(calls)).mean() * 1e3
+        if abs(excess) >= 0.05:
+            print(f'  {"  " * depth + label:44s} {excess:+.2f}')
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     p.add_argument('--revolutions', type=int, default=150, help='revolutions timed')
@@ -237,6 +258,7 @@ def main() -> int:
         print(f'{"  " * depth + label:44s} {s / timed * 1e3:13.3f} '
               f'{sections.cpu[label] / timed * 1e3:10.3f} {c:6d} {s / c * 1e3:8.3f} '
               f'{p50:11.3f} /{p95:7.3f}')
+    tail_report(sections, order)
     data = serialize_message(one)
     t0 = time.perf_counter()
     for _ in range(200):
