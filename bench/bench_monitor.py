@@ -14,7 +14,8 @@
    other processes' time slices and the tail measures the machine, not the node. The
    monitor builds ``/gear/te_speed``, ``/gear/tsa`` and ``/gear/moving_average`` only for a
    subscriber; by default only ``/gear/diagnosis`` is subscribed here, ``--dashboard`` also
-   subscribes those three as a dashboard would (about 0.9 ms CPU more per revolution).
+   subscribes those three as a dashboard would (0.9-1.9 ms CPU more per revolution in two
+   runs).
 
 Figures of the p95 round (shared 2-core machine, load average 3.1-6.1, never quiet; the
 lead's quiet run is the reference): CPU time per revolution median 5.3-7.9 ms, p95
