@@ -19,7 +19,7 @@
 
 Figures of the p95 round (shared 2-core machine, load average 3.1-6.1, never quiet; the
 lead's quiet run is the reference): CPU time per revolution median 5.3-7.9 ms, p95
-7.6-9.5 ms (the version before, alternating with it: 5.9-9.5 / 9.4-11.1 ms); wall median
+7.5-9.5 ms (the version before, alternating with it: 5.9-9.5 / 9.4-11.1 ms); wall median
 8.3-17.6, p95 17.1-35.0 ms. Target p95 5 ms: not met here. Where the time goes:
 ``bench/bench_node_profile.py --pace``.
 
