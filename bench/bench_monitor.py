@@ -11,9 +11,20 @@
    its publishing alone, and the p95 in CPU time of the node's thread (a wall-time tail far
    above it is waiting for a core, not work). Target p95 <= 5 ms (the revolution period
    is 60 ms). The nodes run at the bench's own priority: under ``nice`` they wait for the
-   other processes' time slices and the tail measures the machine, not the node.
+   other processes' time slices and the tail measures the machine, not the node. The
+   monitor builds ``/gear/te_speed``, ``/gear/tsa`` and ``/gear/moving_average`` only for a
+   subscriber; by default only ``/gear/diagnosis`` is subscribed here, ``--dashboard`` also
+   subscribes those three as a dashboard would (0.9-1.9 ms CPU more per revolution in two
+   runs).
 
-Run: ``source scripts/env.sh && python bench/bench_monitor.py`` (or ``make bench``).
+Figures of the p95 round (shared 2-core machine, load average 3.1-6.1, never quiet; the
+lead's quiet run is the reference): CPU time per revolution median 5.3-7.9 ms, p95
+7.5-9.5 ms (the version before, alternating with it: 5.9-9.5 / 9.4-11.1 ms); wall median
+8.3-17.6, p95 17.1-35.0 ms. Target p95 5 ms: not met here. Where the time goes:
+``bench/bench_node_profile.py --pace``.
+
+Run: ``source scripts/env.sh && python bench/bench_monitor.py [--dashboard] [--node-only]``
+(or ``make bench``).
 """
 import os
 from pathlib import Path
@@ -59,10 +70,12 @@ def pipeline_throughput():
     print(f'  (last diagnosis: {a.message})')
 
 
-def node_latency(seconds=20.0):
+def node_latency(seconds=20.0, dashboard=False):
     from diagnostic_msgs.msg import DiagnosticArray
+    from gear_msgs.msg import AngleSignal
     import rclpy
 
+    from gear_msgs_py import topics
     from gear_msgs_py.diagnosis import parse_status
     from gear_msgs_py.topics import DIAGNOSIS_QOS, DIAGNOSIS_TOPIC
 
@@ -82,6 +95,15 @@ def node_latency(seconds=20.0):
     last = {}
     node.create_subscription(DiagnosticArray, DIAGNOSIS_TOPIC,
                              lambda m: last.update(parse_status(m.status[0])), DIAGNOSIS_QOS)
+    signals = {}
+    if dashboard:  # as a dashboard: the big signals are then built and published too
+        for topic, qos in ((topics.TE_SPEED_TOPIC, topics.TE_SPEED_QOS),
+                           (topics.TSA_TOPIC, topics.TSA_QOS),
+                           (topics.MOVING_AVERAGE_TOPIC, topics.MOVING_AVERAGE_QOS)):
+            signals[topic] = 0
+            node.create_subscription(
+                AngleSignal, topic, lambda _m, t=topic: signals.__setitem__(t, signals[t] + 1),
+                qos)
     t_end = time.monotonic() + seconds
     try:
         while time.monotonic() < t_end:
@@ -114,9 +136,22 @@ def node_latency(seconds=20.0):
               f'of the last 200: max {v.get("gc_ms_max", float("nan")):.2f} ms, p95 '
               f'{v.get("gc_ms_p95", float("nan")):.2f} ms, '
               f'{v.get("gc_gen2_pauses", 0):.0f} full (gen 2)')
+    if dashboard:
+        print('  subscribed as a dashboard, received: '
+              + ', '.join(f'{t} {n}' for t, n in signals.items()))
+    else:
+        print('  no subscriber on /gear/te_speed, /gear/tsa, /gear/moving_average (not built)')
     print(f'  load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores')
 
 
 if __name__ == '__main__':
-    pipeline_throughput()
-    node_latency()
+    import argparse
+
+    p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    p.add_argument('--dashboard', action='store_true',
+                   help='also subscribe /gear/te_speed, /gear/tsa, /gear/moving_average')
+    p.add_argument('--node-only', action='store_true', help='skip the pipeline throughput')
+    args = p.parse_args()
+    if not args.node_only:
+        pipeline_throughput()
+    node_latency(dashboard=args.dashboard)
