@@ -160,9 +160,13 @@ def test_two_rigs_on_one_domain_each_under_its_namespace(processes, ros_node, cu
     """rig_a (tooth 15 cracked, 0.8) and rig_b (healthy), one domain, one /diagnostics."""
     rigs = {'/rig_a': ('15', '0.8'), '/rig_b': ('15', '0.0')}
     seen = RigListener(ros_node, list(rigs))
-    for ns, (tooth, depth) in rigs.items():
+    for ns in rigs:
         processes.node('gear_te_monitor', 'monitor', '--ros-args', '-r', f'__ns:={ns}',
                        '-p', f'curves_cache:={curves_cache_dir}')
+    # The encoders start once this node hears each monitor (it publishes at least once a
+    # second): the collecting phase lasts 0.6 s, less than discovery takes on a loaded machine.
+    assert ros_node.spin_until(lambda: all(seen.diagnosis[ns] for ns in rigs), timeout=60)
+    for ns, (tooth, depth) in rigs.items():
         processes.node('gear_sim', 'sim', '--ros-args', '-r', f'__ns:={ns}',
                        '-p', f'crack_tooth:={tooth}', '-p', f'crack_depth:={depth}',
                        '-p', f'seed:={len(ns) + ord(ns[-1])}')
