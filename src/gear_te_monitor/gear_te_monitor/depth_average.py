@@ -4,21 +4,30 @@ The paper averages 10 revolutions at 1000 rpm (Fig. 6), and the monitor publishe
 (``/gear/tsa``) and localises on it. The depth needs more at higher speeds, for a reason of
 physics rather than tuning:
 
-* the counter's quantisation noise of one TE-speed sample is
+* the counter's noise of one TE-speed sample is
   ``sigma_TE ~ R_p Omega / (sqrt(6) f_c) sqrt(dt_1^-2 + dt_2^-2)`` (model.md 5) with pulse
   intervals ``dt ~ 1 / Omega``: it grows as ``Omega^2`` (a fixed clock tick on a shorter
-  interval);
+  interval). More precisely, an interval is the difference of two edge counts, each off by
+  the tick's quantisation (uniform, variance ``1 / (12 f_c^2)``) and the edge jitter
+  (variance ``sigma_j^2``), so its timing error has the variance
+  ``tau^2 = 1 / (6 f_c^2) + 2 sigma_j^2`` (:func:`timing_noise`), and a speed
+  ``dtheta / dt`` is off by ``Omega^2 tau / dtheta``: ``sigma_TE ~ Omega^2 tau``;
 * the crack's signature in TE speed (the time derivative of the TE, eq. 18) grows as
   ``Omega``.
 
 The TSA of N revolutions divides the noise by ``sqrt(N)``, so the same signal-to-noise ratio
-as N_tsa revolutions at the reference speed needs
+as N_tsa revolutions at the reference speed and counter needs
 
-    N_depth = ceil(N_tsa (n / n_ref)^2),   N_depth >= N_tsa,
+    N_depth = ceil(N_tsa (n / n_ref)^2 (tau / tau_ref)^2),   N_depth >= N_tsa,
 
 with ``n_ref`` = :data:`DEPTH_REFERENCE_RPM` (the paper's 1000 rpm, where its 10
-revolutions resolve the depth; ``bench/bench_operating_point.py``): 10 up to 1000 rpm, 23
-at 1500 rpm, 40 at 2000 rpm. It is limited by what the stream holds: the long detection
+revolutions resolve the depth; ``bench/bench_operating_point.py``) and ``tau_ref`` the
+timing noise of the counter that was measured on (:data:`REFERENCE_CLOCK_HZ`,
+:data:`REFERENCE_JITTER_S`, model.md 5's defaults): with that counter 10 up to 1000 rpm, 23
+at 1500 rpm, 40 at 2000 rpm; a 10 MHz counter (tau^2 60 times larger: the tick dominates,
+the 1 ns jitter adds 7 % at 80 MHz) asks 60 times the revolutions, an ideal one
+(``clock_hz`` 0, jitter 0) N_tsa. The rig file's ``encoder.clock_hz`` and ``jitter_s``
+give tau (:func:`rig_timing_noise`). It is limited by what the stream holds: the long detection
 average (:class:`gear_te_monitor.detection.OrderAccumulator`) keeps the order coefficients
 0..max_order of its last revolutions, which rebuild the band-limited TSA of any length up to
 its count exactly (the indicators are computed on the band-limited TSA anyway,
@@ -64,6 +73,34 @@ if TYPE_CHECKING:
 
 DEPTH_REFERENCE_RPM = 1000.0
 """Speed at which the monitor's TSA length resolves the depth (the paper's 1000 rpm) [rpm]."""
+REFERENCE_CLOCK_HZ = 80.0e6
+"""Counter clock of the rig on which N_tsa was found to resolve the depth at
+:data:`DEPTH_REFERENCE_RPM` (model.md 5's default counter) [Hz]."""
+REFERENCE_JITTER_S = 1.0e-9
+"""Edge jitter of that counter (model.md 5's default) [s]."""
+
+
+def timing_noise(clock_hz: float, jitter_s: float) -> float:
+    """rms timing error of one pulse interval: sqrt(1 / (6 f_c^2) + 2 sigma_j^2) [s].
+
+    Both edges of an interval carry the tick's quantisation (variance 1 / (12 f_c^2)) and
+    their jitter sigma_j (module docstring). ``clock_hz`` 0 (or inf): ideal timing, no
+    quantisation.
+    """
+    f, j = float(clock_hz), float(jitter_s)
+    if not (math.isfinite(j) and j >= 0) or not f >= 0:
+        raise ValueError(f'timing noise needs a clock >= 0 and a jitter >= 0, not {f!r}, {j!r}')
+    quant = 0.0 if f == 0 or math.isinf(f) else 1.0 / (6.0 * f * f)
+    return math.sqrt(quant + 2.0 * j * j)
+
+
+REFERENCE_TIMING_NOISE_S = timing_noise(REFERENCE_CLOCK_HZ, REFERENCE_JITTER_S)
+"""tau_ref: the reference counter's :func:`timing_noise` [s]."""
+
+
+def rig_timing_noise(rig: Rig) -> float:
+    """The rig's counter :func:`timing_noise` (``encoder.clock_hz``, ``jitter_s``) [s]."""
+    return timing_noise(rig.encoder.clock_hz, rig.encoder.jitter_s)
 
 TSA, LONG, CORRECTED = 'tsa', 'long', 'corrected'
 """Where the depth's TSA comes from: the monitor's TSA, the long average's last N
@@ -71,19 +108,24 @@ revolutions, or the long average corrected by the healthy baseline."""
 
 
 def rule_revolutions(speed_rpm: float, tsa_revolutions: int,
-                     reference_rpm: float = DEPTH_REFERENCE_RPM) -> int:
-    """Revolutions the depth needs at ``speed_rpm``: ceil(N_tsa (n / n_ref)^2), >= N_tsa.
+                     reference_rpm: float = DEPTH_REFERENCE_RPM,
+                     timing_noise_s: float = REFERENCE_TIMING_NOISE_S) -> int:
+    """Revolutions the depth needs: ceil(N_tsa (n / n_ref)^2 (tau / tau_ref)^2), >= N_tsa.
 
     Args:
         speed_rpm: Measured pinion speed [rpm] (NaN: N_tsa).
         tsa_revolutions: The monitor's TSA length N_tsa.
-        reference_rpm: The speed where N_tsa suffices.
+        reference_rpm: The speed where N_tsa suffices with the reference counter.
+        timing_noise_s: The rig's counter timing noise tau (:func:`rig_timing_noise`) [s];
+            default the reference counter's.
     """
     n = int(tsa_revolutions)
     s = float(speed_rpm)
-    if not (math.isfinite(s) and s > reference_rpm):
+    tau = float(timing_noise_s)
+    if not (math.isfinite(s) and s > 0 and math.isfinite(tau) and tau >= 0):
         return n
-    return max(n, math.ceil(n * (s / reference_rpm) ** 2 - 1e-9))
+    factor = (s / reference_rpm) ** 2 * (tau / REFERENCE_TIMING_NOISE_S) ** 2
+    return max(n, math.ceil(n * factor - 1e-9))
 
 
 @dataclass(frozen=True)
@@ -115,17 +157,20 @@ class DepthAverage:
 
 
 def long_revolutions(speed_rpm: float, tsa_revolutions: int, held: int, max_order: int,
-                     n_samples: int) -> int:
+                     n_samples: int,
+                     timing_noise_s: float = REFERENCE_TIMING_NOISE_S) -> int:
     """Revolutions of the long average the depth reads without a baseline (module doc).
 
     ``max(N_tsa, min(rule, held))``; N_tsa (the monitor's TSA) when the band cannot be
     rebuilt from the stored orders (``max_order`` 0 or >= M/2: the raw TSA). The TSA
-    stage averages that window (:func:`window_mean`) for the diagnoser.
+    stage averages that window (:func:`window_mean`) for the diagnoser. ``timing_noise_s``:
+    the rig's counter (:func:`rig_timing_noise`).
     """
     n_tsa = int(tsa_revolutions)
     if not 0 < max_order < n_samples // 2:
         return n_tsa
-    return max(n_tsa, min(rule_revolutions(speed_rpm, n_tsa), int(held)))
+    return max(n_tsa, min(rule_revolutions(speed_rpm, n_tsa, timing_noise_s=timing_noise_s),
+                          int(held)))
 
 
 def window_mean(accumulator: OrderAccumulator, revolutions: int) -> NDArray[np.complex128]:
@@ -148,7 +193,8 @@ def depth_average(rig: Rig, speed_rpm: float, tsa_revolutions: int, held: int,
         n_samples: Samples per revolution M.
     """
     n_tsa = int(tsa_revolutions)
-    wanted = rule_revolutions(speed_rpm, n_tsa)
+    tau = rig_timing_noise(rig)
+    wanted = rule_revolutions(speed_rpm, n_tsa, timing_noise_s=tau)
     keep = DepthAverage(TSA, n_tsa, n_tsa, wanted)
     held = int(held)
     if held <= 0 or not 0 < max_order < n_samples // 2:
@@ -160,7 +206,7 @@ def depth_average(rig: Rig, speed_rpm: float, tsa_revolutions: int, held: int,
         window = (held // period) * period
         n_eff = max(1, round(1.0 / (1.0 / window + 1.0 / n_base)))
         return DepthAverage(CORRECTED, window, n_eff, wanted)
-    n = long_revolutions(speed_rpm, n_tsa, held, max_order, n_samples)
+    n = long_revolutions(speed_rpm, n_tsa, held, max_order, n_samples, tau)
     if n == n_tsa:
         return keep
     return DepthAverage(LONG, n, n, wanted)

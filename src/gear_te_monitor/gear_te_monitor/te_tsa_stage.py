@@ -26,7 +26,7 @@ from gear_msgs_py.tsa_snapshot import (
     TsaSnapshot,
 )
 from gear_te_monitor.analysis import MonitorSettings
-from gear_te_monitor.depth_average import long_revolutions, window_mean
+from gear_te_monitor.depth_average import long_revolutions, rig_timing_noise, window_mean
 from gear_te_monitor.detection import (
     OrderAccumulator,
     long_average_revolutions,
@@ -335,7 +335,8 @@ class TeTsaStage:
                                          self.settings.max_order(self.n_teeth), self.lines)
         snap.held_revolutions = self.held_revolutions
         n_long = long_revolutions(snap.speed_rpm, n, snap.held_revolutions,
-                                  self.settings.max_order(self.n_teeth), self.lines)
+                                  self.settings.max_order(self.n_teeth), self.lines,
+                                  rig_timing_noise(self.rig))
         if n_long > n:  # the depth's rule wants more than the TSA (depth_average)
             snap.depth_revolutions = n_long
             snap.depth_window = window_mean(self.detector, n_long)

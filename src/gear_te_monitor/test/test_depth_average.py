@@ -12,7 +12,10 @@ from gear_te_monitor.depth_average import (
     depth_average,
     depth_tsa,
     graduation_free,
+    REFERENCE_TIMING_NOISE_S,
+    rig_timing_noise,
     rule_revolutions,
+    timing_noise,
     window_mean,
 )
 from gear_te_monitor.detection import OrderAccumulator
@@ -30,6 +33,27 @@ def test_the_rule_keeps_the_snr_of_10_revolutions_at_1000_rpm():
     assert rule_revolutions(1500.0, 10) == 23  # 22.5 up
     assert rule_revolutions(2000.0, 10) == 40
     assert rule_revolutions(math.nan, 10) == 10
+
+
+def test_the_rule_follows_the_counter_noise_it_compensates():
+    # tau^2 = 1/(6 f^2) + 2 sigma_j^2: the default rig is the reference counter
+    assert rig_timing_noise(RIG) == pytest.approx(REFERENCE_TIMING_NOISE_S, rel=1e-12)
+    ten = timing_noise(10e6, 1e-9)
+    ratio = (ten / REFERENCE_TIMING_NOISE_S) ** 2
+    # the tick dominates: 64 x without jitter, the 1 ns jitter (7 % at 80 MHz) makes it 60 x
+    assert ratio == pytest.approx((1 / 6e14 + 2e-18) / (1 / 6 / 6.4e15 + 2e-18), rel=1e-12)
+    assert 59 < ratio < 61
+    assert rule_revolutions(1000.0, 10, timing_noise_s=ten) == math.ceil(10 * ratio)
+    assert rule_revolutions(1500.0, 10, timing_noise_s=ten) == math.ceil(22.5 * ratio)
+    assert rule_revolutions(1500.0, 10, timing_noise_s=0.0) == 10  # ideal counter
+    slow = RIG.with_values({'encoder.clock_hz': 10e6})
+    rng = np.random.default_rng(3)
+    acc, _ = accumulator(40, rng)
+    got = depth_average(slow, 1000.0, 10, acc.count, ORDER, M)  # every held revolution
+    assert (got.method, got.revolutions, got.wanted) == (LONG, 40, math.ceil(10 * ratio))
+    assert depth_average(RIG, 1000.0, 10, acc.count, ORDER, M).method == TSA
+    with pytest.raises(ValueError):
+        timing_noise(-1.0, 1e-9)
 
 
 def accumulator(n, rng, pattern=None):
