@@ -81,7 +81,7 @@ REFERENCE_JITTER_S = 1.0e-9
 
 
 def timing_noise(clock_hz: float, jitter_s: float) -> float:
-    """rms timing error of one pulse interval: sqrt(1 / (6 f_c^2) + 2 sigma_j^2) [s].
+    """Rms timing error of one pulse interval: sqrt(1 / (6 f_c^2) + 2 sigma_j^2) [s].
 
     Both edges of an interval carry the tick's quantisation (variance 1 / (12 f_c^2)) and
     their jitter sigma_j (module docstring). ``clock_hz`` 0 (or inf): ideal timing, no

@@ -8,11 +8,11 @@ from gear_rig.rig import load_rig
 from gear_te_monitor.depth_average import (
     CORRECTED,
     LONG,
+    REFERENCE_TIMING_NOISE_S,
     TSA,
     depth_average,
     depth_tsa,
     graduation_free,
-    REFERENCE_TIMING_NOISE_S,
     rig_timing_noise,
     rule_revolutions,
     timing_noise,
