@@ -254,20 +254,22 @@ def _family(keys: tuple[str, ...], inv: Mapping[str, Inversion]) -> FamilyEstima
 
 
 def family_correlation(curves: IndicatorCurves, families: list[FamilyEstimate],
-                       directions: Mapping[str, int]) -> NDArray[np.float64]:
+                       directions: Mapping[str, int],
+                       floor: float = FAMILY_CORRELATION_FLOOR) -> NDArray[np.float64]:
     """Correlation of the families' depth errors from the curves' residual correlation.
 
     A depth error is the value error divided by the slope, so the indicators' residual
     correlation carries over with the sign of the slopes; between two families it is the
-    mean over their member pairs, and at least :data:`FAMILY_CORRELATION_FLOOR` (also
-    when the curves carry no correlation).
+    mean over their member pairs, and at least ``floor`` (also when the curves carry no
+    correlation): :data:`FAMILY_CORRELATION_FLOOR` for the combination, 0 for the
+    consistency test (:func:`consistent_families`), at most 0.99.
     """
     n = len(families)
     out = np.eye(n)
     index = {k: i for i, k in enumerate(INDICATOR_KEYS)}
     for a in range(n):
         for b in range(a + 1, n):
-            r = FAMILY_CORRELATION_FLOOR
+            r = float(floor)
             if curves.correlation is not None:
                 r = max(r, float(np.mean([
                     curves.correlation[index[i], index[j]] * directions[i] * directions[j]
@@ -289,7 +291,18 @@ def consistent_families(curves: IndicatorCurves, families: Sequence[FamilyEstima
     reference family ``ref`` (the best-resolving one) lies within the two-sided
     ``1 - CONSISTENCY_FALSE_REJECT`` quantile of its spread,
     sqrt(sigma_f^2 + sigma_ref^2 - 2 r sigma_f sigma_ref) with r from
-    :func:`family_correlation`; one that agrees is thus dropped with probability 1e-3.
+    :func:`family_correlation` *without* the combination's floor (the curves' own pooled
+    residual correlation, at least 0); one that agrees is thus dropped with probability
+    about 1e-3.
+
+    Why no floor here: the floor (0.5) is a conservative choice for the *combination*
+    (it keeps weakly sloped families from pulling the estimate), but in a difference a
+    correlation assumed too high shrinks the spread and rejects families that agree. On
+    10-revolution windows at 1000 rpm the CF / S_r and CF / S_alpha depth errors correlate
+    at 0.04-0.35 (the curves carry 0.15 / 0.19), and with r = 0.5 the test's z scatters
+    1.4 times wider than assumed for S_alpha at q = 0.8 (4 of 119 windows left out, 30
+    times the nominal rate; ``bench/bench_depth_censoring.py``). A correlation assumed
+    too low only widens the test (make_bag recordings correlate more, 0.49 / 0.65).
 
     Args:
         curves: The curves (their residual correlation).
@@ -309,7 +322,7 @@ def consistent_families(curves: IndicatorCurves, families: Sequence[FamilyEstima
     for i in good:
         b = families[i]
         if i != ref:
-            r = float(family_correlation(curves, [a, b], directions)[0, 1])
+            r = float(family_correlation(curves, [a, b], directions, floor=0.0)[0, 1])
             var = a.sigma_q ** 2 + b.sigma_q ** 2 - 2.0 * r * a.sigma_q * b.sigma_q
             if abs(b.q - a.q) > z * math.sqrt(max(var, 0.0)):
                 continue

@@ -190,12 +190,13 @@ def test_inconsistent_family_left_out() -> None:
     Near a flat curve's resolution a noise draw reads a deep crack with a small spread (the
     endurance case's S_r: 0.75 +- 0.04 beside CF's 0.375); the GLS would move the depth by
     a third of that. The threshold is z(1 - 5e-4) of the difference's spread at the
-    correlation floor, so 3.2 spreads stay in and 3.4 go out.
+    curves' own correlation (0 here; not the combination's floor), so 3.2 spreads stay in
+    and 3.4 go out.
     """
     corr = np.eye(len(INDICATOR_KEYS))
     curves = linear_curves(sa_slope=0.8, correlation=corr)
     s1, s2 = delta_sigma(0.02, 1.0), delta_sigma(0.02, 0.8)
-    rho = FAMILY_CORRELATION_FLOOR
+    rho = 0.0
     s_diff = math.sqrt(s1**2 + s2**2 - 2 * rho * s1 * s2)
     z = norm.ppf(1 - CONSISTENCY_FALSE_REJECT / 2)
     for k, joins in ((0.97, True), (1.03, False)):
