@@ -36,6 +36,30 @@ depth curves are simulated for that N (their seed spread must be that of the TSA
 compared with), and :func:`depth_average` is the one place the choice is made, for the live
 monitor and ``diagnose`` alike.
 
+**Over whole hunting periods, once the operating point is steady** (:data:`PERIOD`). The
+rule's N keeps the signal-to-noise ratio of the paper's 10 revolutions, and the depth it
+gives is noise-limited near the curves' resolution: with 10 revolutions at 1000 rpm the
+crest-factor family's curve is flat below q = 0.2 and rises out of its noise only at about
+q = 0.31 (numbers from 0.38), so between the detection limit (q = 0.1, detected over the
+long average's 60 revolutions) and 0.32 most windows can only say "depth below 0.38", and
+the ones that give a number are the upper tail of the noise (issue 13: true 0.2-0.25 read
+0.31-0.35). Once the long detection average holds a whole hunting period H of the pair
+(59 revolutions for 44/59 teeth: 3.5 s at 1000 rpm), the depth inverts the TSA of its last
+whole periods, ``N = (held // H) H`` (the snapshot's detection window), on curves simulated
+for that N: the noise falls by sqrt(N / N_rule) and the gear's window-dependent pattern,
+which a shorter window keeps (model.md 7: S_r scatters 40 % more over revolutions 10-19
+than over 1-10), cancels over the whole period (as in the curves: each seed's window is a
+whole period too). On simulated windows at 1000 rpm (``bench/bench_depth_censoring.py``)
+the resolution falls from 0.38 to 0.21 and every window from q = 0.2 up gives a number
+within 0.07 (sd 0.012-0.019), where the 10-revolution TSA gave one in 1-30 % of them,
+0.03-0.12 high. The crack grows by 0.003 over those 59 revolutions on the 20-minute
+endurance case (model.md 7.1), well inside the depth's spread. Curves for N cost about
+N / 10 times the first ones (``bench/bench_curves.py``): the first curves (the rule's N)
+are built first, and the diagnoser keeps inverting those, on their window, until the
+whole-period curves are ready; the ``depth_average`` of the diagnosis says which it used.
+Speed changes restart the long average, so the whole-period depth only exists at a steady
+operating point.
+
 **Behind a graduation error** (model.md 6, "Graduation errors with a healthy baseline").
 A calibrated rig whose healthy baseline was measured at this speed carries the encoders'
 pinion-synchronous pattern; with at least one hunting period H of revolutions held (the gear
@@ -102,9 +126,10 @@ def rig_timing_noise(rig: Rig) -> float:
     """The rig's counter :func:`timing_noise` (``encoder.clock_hz``, ``jitter_s``) [s]."""
     return timing_noise(rig.encoder.clock_hz, rig.encoder.jitter_s)
 
-TSA, LONG, CORRECTED = 'tsa', 'long', 'corrected'
+TSA, LONG, PERIOD, CORRECTED = 'tsa', 'long', 'period', 'corrected'
 """Where the depth's TSA comes from: the monitor's TSA, the long average's last N
-revolutions, or the long average corrected by the healthy baseline."""
+revolutions, the long average's whole hunting periods, or the long average corrected by
+the healthy baseline."""
 
 
 def rule_revolutions(speed_rpm: float, tsa_revolutions: int,
@@ -146,6 +171,11 @@ class DepthAverage:
     wanted: int
 
     @property
+    def from_detection_window(self) -> bool:
+        """The TSA of the long detection average's whole periods (PERIOD or CORRECTED)."""
+        return self.method in (PERIOD, CORRECTED)
+
+    @property
     def corrected(self) -> bool:
         """The graduation-corrected TSA (curves of the model without the baseline)."""
         return self.method == CORRECTED
@@ -179,8 +209,12 @@ def window_mean(accumulator: OrderAccumulator, revolutions: int) -> NDArray[np.c
 
 
 def depth_average(rig: Rig, speed_rpm: float, tsa_revolutions: int, held: int,
-                  max_order: int, n_samples: int) -> DepthAverage:
+                  max_order: int, n_samples: int,
+                  whole_periods: bool = True) -> DepthAverage:
     """The depth's average at ``speed_rpm`` given what the long average holds (module doc).
+
+    :data:`CORRECTED` behind a baseline at this speed, else :data:`PERIOD` once a whole
+    hunting period is held, else the rule's :data:`LONG` (or the monitor's :data:`TSA`).
 
     Args:
         rig: The rig (teeth; its calibration baseline, if any).
@@ -191,6 +225,8 @@ def depth_average(rig: Rig, speed_rpm: float, tsa_revolutions: int, held: int,
         max_order: The chain's band limit; 0 or >= M/2 (the raw TSA) keeps the TSA, which
             the stored orders cannot rebuild.
         n_samples: Samples per revolution M.
+        whole_periods: Allow :data:`PERIOD` (False: the short average the diagnoser uses
+            while the whole-period curves are not ready, or without a detection window).
     """
     n_tsa = int(tsa_revolutions)
     tau = rig_timing_noise(rig)
@@ -206,6 +242,9 @@ def depth_average(rig: Rig, speed_rpm: float, tsa_revolutions: int, held: int,
         window = (held // period) * period
         n_eff = max(1, round(1.0 / (1.0 / window + 1.0 / n_base)))
         return DepthAverage(CORRECTED, window, n_eff, wanted)
+    if whole_periods and held >= period:
+        window = (held // period) * period
+        return DepthAverage(PERIOD, window, window, wanted)
     n = long_revolutions(speed_rpm, n_tsa, held, max_order, n_samples, tau)
     if n == n_tsa:
         return keep
@@ -226,7 +265,8 @@ def depth_tsa(average: DepthAverage, mean: NDArray, rig: Rig, n_samples: int,
 
     ``mean``: the mean order coefficients (orders 0..max_order) of the window
     ``average`` names (:func:`window_mean`; the TSA stage's snapshot carries it).
-    :data:`LONG`: the band-limited TSA of the last ``average.revolutions`` revolutions held.
+    :data:`LONG`: the band-limited TSA of the last ``average.revolutions`` revolutions held;
+    :data:`PERIOD`: that of the detection window's whole hunting periods.
     :data:`CORRECTED`: ``model(0) + (x_long - x_baseline)`` band-limited, x_long over the
     last whole hunting periods, ``model_healthy`` model(0) (:func:`healthy_model_tsa`).
     """

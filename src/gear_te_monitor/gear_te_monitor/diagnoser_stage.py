@@ -26,6 +26,7 @@ from gear_msgs_py.tsa_snapshot import (
 )
 from gear_te_monitor.analysis import Analysis, MonitorSettings, analyse, with_calibration
 from gear_te_monitor.depth_average import (
+    PERIOD,
     TSA,
     DepthAverage,
     depth_average,
@@ -47,6 +48,11 @@ if TYPE_CHECKING:
     from gear_rig.rig import Rig
     from gear_te_monitor.estimator import IndicatorCurves
     from gear_te_monitor.tooth_scores import SignatureTemplate
+
+
+KEPT_CURVES = 3
+"""Curve sets of one speed bin and load a stage keeps (its depth's averages: the short one,
+the whole-period one, one more while a setting changes)."""
 
 
 class DiagnoserStage:
@@ -85,6 +91,10 @@ class DiagnoserStage:
         # One attribute, replaced whole: a loader thread's set_curves never pairs the
         # curves of one operating point with another's.
         self._curves: tuple[IndicatorCurves | None, OperatingPoint | None] = (curves, curves_op)
+        # The newest sets handed over, newest first (also replaced whole): the short
+        # average's curves stay usable while the whole-period ones are built.
+        self._kept: tuple[tuple[IndicatorCurves, OperatingPoint], ...] = (
+            ((curves, curves_op),) if curves is not None and curves_op is not None else ())
         self.speed_rpm = math.nan
         """Speed of the last snapshot diagnosed [rpm] (NaN before any)."""
         self.last: TsaSnapshot | None = None
@@ -133,7 +143,31 @@ class DiagnoserStage:
         if held is None:
             held = self.last.held_revolutions if self.last is not None else 0
         return depth_average(self.rig, speed, self.settings.revolutions, held,
-                             self.settings.max_order(self.n_teeth), self.lines)
+                             self.settings.max_order(self.n_teeth), self.lines,
+                             whole_periods=self._detection_window_held(held))
+
+    def _detection_window_held(self, held: int) -> bool:
+        """The long average holds the whole hunting period a whole-period depth needs.
+
+        Only for a long average of one period (the default 60 revolutions): one that holds
+        two or more (a calibrated rig's 118, model.md 6) would step the depth's curves from
+        one period to two as it fills, each set costing its N / 10 times the first.
+        """
+        from gear_te_monitor.detection import hunting_period, long_average_revolutions
+
+        period = hunting_period(self.rig.geometry.N1, self.rig.geometry.N2)
+        capacity = long_average_revolutions(self.settings.detect_revolutions, self.rig)
+        return capacity // period == 1 and int(held) >= period
+
+    def short_average(self, speed_rpm: float | None = None,
+                      held: int | None = None) -> DepthAverage:
+        """The average the depth uses while the whole-period curves are not ready."""
+        speed = self.speed_rpm if speed_rpm is None else speed_rpm
+        if held is None:
+            held = self.last.held_revolutions if self.last is not None else 0
+        return depth_average(self.rig, speed, self.settings.revolutions, held,
+                             self.settings.max_order(self.n_teeth), self.lines,
+                             whole_periods=False)
 
     def _curves_average(self, speed_rpm: float | None = None,
                         held: int | None = None) -> tuple[int, bool]:
@@ -152,8 +186,58 @@ class DiagnoserStage:
         return self._curves[1]
 
     def set_curves(self, curves: IndicatorCurves | None, op: OperatingPoint | None) -> None:
-        """Use ``curves``, simulated at ``op``, from the next diagnosis on (thread-safe)."""
+        """Use ``curves``, simulated at ``op``, from the next diagnosis on (thread-safe).
+
+        The sets handed over before at the same speed bin and load stay available for the
+        other averages of the depth (:data:`KEPT_CURVES` at most): the short average's
+        curves while the whole-period ones are built. None forgets them all.
+        """
+        if curves is None or op is None:
+            self._kept = ()
+        else:
+            older = tuple((c, o) for c, o in self._kept
+                          if o != op and o.pinion_speed_rpm == op.pinion_speed_rpm
+                          and o.power_w == op.power_w)
+            self._kept = ((curves, op),) + older[:KEPT_CURVES - 1]
         self._curves = (curves, op)
+
+    def _curves_for(self, avg: DepthAverage, speed: float
+                    ) -> tuple[IndicatorCurves | None, OperatingPoint | None]:
+        """Curves handed over that serve ``speed`` with the average ``avg`` (newest first)."""
+        want = (0 if avg.method == TSA else avg.curves_revolutions), avg.corrected
+        for curves, op in self._kept:
+            if keeps_curves(op, speed, self.power_w) and op.average == want:
+                return curves, op
+        return None, None
+
+    def depth_choice(self, speed_rpm: float | None = None, held: int | None = None,
+                     snap: TsaSnapshot | None = None
+                     ) -> tuple[IndicatorCurves | None, OperatingPoint | None, DepthAverage, str]:
+        """The curves, their operating point and the average the depth uses, or why none.
+
+        The depth's average (:meth:`depth_average`) when its curves are here; a
+        whole-period average (:data:`~gear_te_monitor.depth_average.PERIOD`) whose curves
+        are still being built, or that ``snap`` cannot carry (no detection window of that
+        length: a TSA recording of an earlier release), falls back to the short average
+        (:meth:`short_average`). The note is the message's ``depth:`` text when there are
+        no curves.
+        """
+        speed = self.speed_rpm if speed_rpm is None else speed_rpm
+        avg = self.depth_average(speed, held)
+        if avg.method == PERIOD and snap is not None and (
+                snap.detection is None or snap.detection.revolutions != avg.revolutions):
+            avg = self.short_average(speed, held)
+            curves, curves_op = self._curves_for(avg, speed)
+            if curves is not None:
+                return curves, curves_op, avg, ''
+            return None, None, avg, self.depth_curves(speed, held)[2]
+        curves, curves_op, note = self.depth_curves(speed, held)
+        if curves is None and avg.method == PERIOD and math.isfinite(speed):
+            short = self.short_average(speed, held)
+            got, got_op = self._curves_for(short, speed)
+            if got is not None:
+                return got, got_op, short, ''
+        return curves, curves_op, avg, note
 
     def depth_curves(self, speed_rpm: float | None = None, held: int | None = None
                      ) -> tuple[IndicatorCurves | None, OperatingPoint | None, str]:
@@ -164,10 +248,10 @@ class DiagnoserStage:
         ``depth:`` text ("curves for 1500 rpm not ready yet").
         """
         speed = self.speed_rpm if speed_rpm is None else speed_rpm
-        curves, curves_op = self._curves
-        if curves is not None and keeps_curves(curves_op, speed, self.power_w) \
-                and curves_op.average == self._curves_average(speed, held):
-            return curves, curves_op, ''
+        if math.isfinite(speed):
+            curves, curves_op = self._curves_for(self.depth_average(speed, held), speed)
+            if curves is not None:
+                return curves, curves_op, ''
         if not math.isfinite(speed):
             return None, None, 'curves not ready yet'
         op = self.operating_point(speed_rpm=speed, held=held)
@@ -251,7 +335,8 @@ class DiagnoserStage:
         reuse = None
         if self._metrics is not None and self._metrics_age < s.metrics_every - 1:
             reuse, self._metrics_age = self._metrics, self._metrics_age + 1
-        curves, curves_op, note = self.depth_curves(snap.speed_rpm, snap.held_revolutions)
+        curves, curves_op, avg, note = self.depth_choice(snap.speed_rpm, snap.held_revolutions,
+                                                         snap)
         power = curves_op.power_w if curves_op is not None else self.power_w
         template = self.tooth_template(snap.speed_rpm)
         noise = None
@@ -260,7 +345,6 @@ class DiagnoserStage:
         detection, long_tsa = long_decision(snap.detection, self.rig, template,
                                             s.max_order(self.n_teeth), self.lines,
                                             s.detect_false_alarm)
-        avg = self.depth_average(snap.speed_rpm, snap.held_revolutions)
         depth_x = None
         if avg.method != TSA and curves is not None:
             depth_x = self._depth_tsa(avg, snap, curves_op)
@@ -278,20 +362,22 @@ class DiagnoserStage:
         """The TSA the depth inverts for ``avg`` from the snapshot's windows (depth_average).
 
         :data:`~gear_te_monitor.depth_average.LONG`: the snapshot's depth window;
-        :data:`~gear_te_monitor.depth_average.CORRECTED`: the long detection window (whole
-        hunting periods) less the baseline, plus the model's healthy TSA.
+        :data:`~gear_te_monitor.depth_average.PERIOD`: the long detection window (whole
+        hunting periods);
+        :data:`~gear_te_monitor.depth_average.CORRECTED`: that window less the baseline,
+        plus the model's healthy TSA.
 
         Raises:
             ValueError: The snapshot does not hold the window ``avg`` names (a TSA stage
                 of other settings); the update path makes that a FAULT.
         """
-        if avg.corrected:
+        if avg.from_detection_window:
             det = snap.detection
             if det is None or det.revolutions != avg.revolutions:
                 raise ValueError(f'the TSA carries no {avg.revolutions}-revolution long window '
-                                 'for the corrected depth')
+                                 f'for the {avg.method} depth')
             return depth_tsa(avg, det.window_mean, self.rig, self.lines,
-                             healthy_model_tsa(self.rig, curves_op))
+                             healthy_model_tsa(self.rig, curves_op) if avg.corrected else None)
         if snap.depth_revolutions != avg.revolutions or snap.depth_window.size == 0:
             raise ValueError(f'the TSA carries a {snap.depth_revolutions}-revolution depth '
                              f'window, the depth needs {avg.revolutions}')
