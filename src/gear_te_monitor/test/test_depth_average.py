@@ -8,6 +8,7 @@ from gear_rig.rig import load_rig
 from gear_te_monitor.depth_average import (
     CORRECTED,
     LONG,
+    PERIOD,
     REFERENCE_TIMING_NOISE_S,
     TSA,
     depth_average,
@@ -76,6 +77,27 @@ def test_the_depth_averages_what_the_stream_holds_up_to_the_rule():
     assert depth_average(RIG, 1000.0, 10, acc.count, ORDER, M).method == TSA
     assert depth_average(RIG, 1500.0, 10, 0, ORDER, M).method == TSA  # no long average
     assert depth_average(RIG, 1500.0, 10, acc.count, 0, M).method == TSA  # raw TSA: not rebuilt
+
+
+def test_a_whole_hunting_period_held_gives_the_whole_period_depth():
+    # 44/59 teeth: the period is 59 revolutions; the depth then reads all of them, at
+    # every speed (more than the rule's 10 or 23), on curves of 59 revolutions
+    rng = np.random.default_rng(4)
+    acc, revs = accumulator(60, rng)
+    for speed, rule in ((1000.0, 10), (1500.0, 23)):
+        got = depth_average(RIG, speed, 10, acc.count, ORDER, M)
+        assert (got.method, got.revolutions, got.curves_revolutions, got.wanted) == (
+            PERIOD, 59, 59, rule)
+        assert got.from_detection_window and not got.corrected
+    # the short average the diagnoser falls back on while those curves are built
+    assert depth_average(RIG, 1000.0, 10, acc.count, ORDER, M, whole_periods=False).method == TSA
+    short = depth_average(RIG, 1500.0, 10, acc.count, ORDER, M, whole_periods=False)
+    assert (short.method, short.revolutions) == (LONG, 23)
+    acc58, _ = accumulator(58, rng)  # one short of a period: the rule's average
+    assert depth_average(RIG, 1000.0, 10, acc58.count, ORDER, M).method == TSA
+    avg = depth_average(RIG, 1000.0, 10, acc.count, ORDER, M)
+    x = depth_tsa(avg, window_mean(acc, avg.revolutions), RIG, M)
+    np.testing.assert_allclose(x, band_limit(tsa(revs[-59:]), ORDER), atol=1e-15)
 
 
 def test_the_long_tsa_is_the_band_limited_tsa_of_the_last_revolutions():

@@ -131,6 +131,52 @@ def test_the_depth_window_travels_with_the_snapshot(rig, default_curves):
         DiagnoserStage(fast, settings, default_curves, op).diagnose(snap, 3.0)
 
 
+def test_whole_period_depth_once_its_curves_are_ready_the_short_one_until_then(
+        rig, default_curves):
+    """61 revolutions held at 1000 rpm: the depth wants the 59-revolution detection window.
+
+    Until curves for that average are handed over, the diagnoser inverts the 10-revolution
+    TSA on the short curves it has (and says so in ``depth_average``); then the detection
+    window on the new ones. The curves stand in (the choice is under test, not the depth).
+    """
+    from gear_te_monitor.depth_average import order_tsa
+
+    pipe = MonitorPipeline(rig, MonitorSettings())
+    for b in EncoderStream(rig, CrackSpec(15, 0.5), batch_size=1800, revolutions=62, seed=6):
+        pipe.feed(b)
+    pipe.finish()
+    snap = pipe.snapshot(1.0)
+    assert snap.held_revolutions == 60 and snap.detection.revolutions == 59
+    stage = DiagnoserStage(rig, MonitorSettings())
+    op = stage.operating_point(speed_rpm=snap.speed_rpm, held=snap.held_revolutions)
+    assert op.average == (59, False)
+    short_op = op.with_average()
+    stage.set_curves(default_curves, short_op)
+    a = stage.diagnose(snap, 1.0)
+    assert (a.depth_average.method, a.depth_average.revolutions) == ('tsa', 10)
+    assert a.estimate.state == CRACK and 'not ready' not in a.message, a.message
+    assert stage.operating_point() == op  # still asks for the whole-period curves
+    stage.set_curves(default_curves, op)
+    b = stage.diagnose(snap, 2.0)
+    assert (b.depth_average.method, b.depth_average.revolutions) == ('period', 59)
+    assert b.depth_average.curves_revolutions == 59
+    # the TSA it inverted is the detection window's
+    from gear_te_monitor.indicators import indicators
+    from gear_te_monitor.tsa import band_limit
+
+    order = MonitorSettings().max_order(rig.pinion.teeth)
+    ind = indicators(band_limit(order_tsa(snap.detection.window_mean, rig.encoder.lines), order))
+    assert b.estimate.crest_factor == pytest.approx(ind['crest_factor'], rel=1e-12)
+    # another speed bin forgets both sets
+    stage.set_curves(default_curves, short_op.__class__(1500.0, short_op.power_w))
+    assert stage.depth_curves(snap.speed_rpm, snap.held_revolutions)[0] is None
+    # a snapshot without that window (an earlier release's): the short average, no fault
+    stage.set_curves(default_curves, short_op)
+    old = replace(snap, detection=None)
+    c = stage.diagnose(old, 3.0)
+    assert c.depth_average.method == 'tsa' and c.estimate.state != FAULT, c.message
+
+
 def test_the_tsa_stage_says_collecting_then_gives_the_tsa_and_its_statistics(rig):
     stage = TeTsaStage(rig, MonitorSettings())
     snaps = []
