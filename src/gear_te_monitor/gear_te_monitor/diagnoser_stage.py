@@ -230,8 +230,8 @@ class DiagnoserStage:
             curves, curves_op = self._curves_for(avg, speed)
             if curves is not None:
                 return curves, curves_op, avg, ''
-            return None, None, avg, self.depth_curves(speed, held)[2]
-        curves, curves_op, note = self.depth_curves(speed, held)
+            return None, None, avg, self._own_curves(speed, held)[2]
+        curves, curves_op, note = self._own_curves(speed, held)
         if curves is None and avg.method == PERIOD and math.isfinite(speed):
             short = self.short_average(speed, held)
             got, got_op = self._curves_for(short, speed)
@@ -241,12 +241,19 @@ class DiagnoserStage:
 
     def depth_curves(self, speed_rpm: float | None = None, held: int | None = None
                      ) -> tuple[IndicatorCurves | None, OperatingPoint | None, str]:
-        """The curves to invert at ``speed_rpm`` (None: the last snapshot's), or why none.
+        """The curves the depth inverts at ``speed_rpm`` (None: the last snapshot's), or why none.
 
-        Never curves of another operating point, or of another average than the depth's
-        (:meth:`depth_average`), than the measured one. The note is the message's
-        ``depth:`` text ("curves for 1500 rpm not ready yet").
+        :meth:`depth_choice` without the average: the depth's own curves, or the short
+        average's while the whole-period ones are built. Never curves of another operating
+        point, or of another average than the TSA inverted on them. The note is the
+        message's ``depth:`` text ("curves for 1500 rpm not ready yet").
         """
+        curves, curves_op, _, note = self.depth_choice(speed_rpm, held)
+        return curves, curves_op, note
+
+    def _own_curves(self, speed_rpm: float | None = None, held: int | None = None
+                    ) -> tuple[IndicatorCurves | None, OperatingPoint | None, str]:
+        """The curves of the depth's own average (:meth:`depth_average`), or why none."""
         speed = self.speed_rpm if speed_rpm is None else speed_rpm
         if math.isfinite(speed):
             curves, curves_op = self._curves_for(self.depth_average(speed, held), speed)

@@ -156,6 +156,7 @@ def test_whole_period_depth_once_its_curves_are_ready_the_short_one_until_then(
     assert (a.depth_average.method, a.depth_average.revolutions) == ('tsa', 10)
     assert a.estimate.state == CRACK and 'not ready' not in a.message, a.message
     assert stage.operating_point() == op  # still asks for the whole-period curves
+    assert stage.depth_curves()[1] == short_op  # the curves in use say so
     stage.set_curves(default_curves, op)
     b = stage.diagnose(snap, 2.0)
     assert (b.depth_average.method, b.depth_average.revolutions) == ('period', 59)
