@@ -15,6 +15,11 @@ operating point and average (``cli.curves_for``, cached under ``--cache``). Per 
 * the consistency test (estimator step 3): how many windows that have an S_r or S_alpha
   estimate leave it out as inconsistent with CF/IF/CLF.
 
+``--revolutions 59`` is the whole-period depth the monitor reads once its long average holds
+a hunting period (``depth_average.PERIOD``); 10 the paper's TSA, 19 what a 20-revolution
+recording holds at 1500 rpm. Figures: package README, "How many revolutions the depth
+averages".
+
 Usage: ``python bench/bench_depth_censoring.py [--speed-rpm 1000] [--revolutions 10]
 [--windows 100] [--depths Q ...] [--cache DIR]``.
 """
@@ -43,7 +48,7 @@ def run(speed: float, revolutions: int, windows: int, depths: tuple, cache: Path
     from gear_rig.rig import load_rig
     from gear_te_monitor.cli import curves_for
     from gear_te_monitor.curves_build import simulated_tsa
-    from gear_te_monitor.estimator import FAMILIES, consistent_families, estimate_depth
+    from gear_te_monitor.estimator import consistent_families, estimate_depth, fitted_curves
     from gear_te_monitor.indicators import indicators
     from gear_te_monitor.operating_point import OperatingPoint, rig_at
     from gear_te_monitor.pipeline import MonitorSettings
@@ -81,8 +86,6 @@ def run(speed: float, revolutions: int, windows: int, depths: tuple, cache: Path
             good = [i for i, f in enumerate(fams) if f.status == 'estimate'
                     and math.isfinite(f.sigma_q) and f.sigma_q > 0]
             if est.status == 'estimate' and 0 in good and len(good) > 1:
-                from gear_te_monitor.estimator import fitted_curves
-
                 dirs = {k: c.direction for k, c in fitted_curves(curves).items()}
                 kept = consistent_families(curves, fams, good, 0, dirs)
                 n_fam += len(good) - 1
@@ -95,7 +98,6 @@ def run(speed: float, revolutions: int, windows: int, depths: tuple, cache: Path
         rej = f'{n_rej}/{n_fam}' if n_fam else ''
         print(f'{q:5.2f} {n:4d} {below:5d} {rmed} {bias} {sd} {num_ok:4d}/{n:<3d} '
               f'{within:3d}/{windows:<3d} {cover:3d}/{windows:<3d} {rej:>7}')
-        _ = FAMILIES
 
 
 def main() -> None:
