@@ -56,12 +56,14 @@ def trial(j: int) -> dict:
     built: dict = {}
 
     def curves_at(op: object) -> tuple:
-        if 'c' not in built:
+        # one set per average the depth asks for (the short one, then the whole period)
+        n_avg = op.depth_revolutions or settings.revolutions  # type: ignore[attr-defined]
+        if n_avg not in built:
             seeds = [50_000 + 100 * j + s for s in range(10)]
-            built['c'] = build_curves(rig_at_or_fail(rig, op),
-                                      settings.max_order(rig.pinion.teeth),
-                                      n_avg=settings.revolutions, seeds=seeds)
-        return built['c'], None
+            built[n_avg] = build_curves(rig_at_or_fail(rig, op),
+                                        settings.max_order(rig.pinion.teeth),
+                                        n_avg=n_avg, seeds=seeds)
+        return built[n_avg], None
 
     runner = TimelineRunner(rig, settings, parse_step('10'), curves_at)
     for batch in EncoderStream(rig, revolutions=REVS, seed=100 + j, batch_size=1800,

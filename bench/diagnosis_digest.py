@@ -97,8 +97,14 @@ def digest(cache_dir: str) -> dict:
         out[name] = rows
         print(f'{name}: {len(rows)} diagnoses', file=sys.stderr)
         if name == 'crack15_q0.8_1000rpm':
+            def curves_at(op, c=curves, r=rig):  # noqa: ANN001, ANN202 - the op's average
+                if not op.depth_revolutions:
+                    return c, None
+                return load_or_build_curves(r, settings.max_order(r.pinion.teeth), cache_dir,
+                                            n_avg=op.depth_revolutions), None
+
             tl = run_timeline(iter(batches), rig, settings, parse_step('10'),
-                              curves_at=lambda op, c=curves: (c, None))
+                              curves_at=curves_at)
             out['timeline_' + name] = exact(tl.rows)
     return out
 
