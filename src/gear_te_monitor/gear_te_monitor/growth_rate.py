@@ -15,6 +15,20 @@ Its 90 % interval is b +- t_{0.95, m-2} s_b with two parts in s_b (model.md 7.1)
   than a window, such as the 44/59 pair's hunting period of 59 pinion revolutions, about 6
   windows, survive a 10-revolution TSA): on the acceptance case the residuals correlate by
   up to about 0.1 over the first lags.
+* **Windows that share revolutions.** A depth over a whole hunting period (59 revolutions,
+  :data:`gear_te_monitor.depth_average.PERIOD`) diagnosed every 10 revolutions shares
+  revolutions with its 5 neighbours each side (lag-1 correlation about 0.8); over the few
+  windows of a short record the Newey-West estimate then falls to about 0.6 of the slope's
+  spread (66 % coverage for a stated 90 %: its residual autocovariances are biased low).
+  With each depth's window known (``TimelineRow.depth_window_s``, ending at its time) the
+  correlation the overlap makes is known too: two means of white per-revolution noise over
+  windows that overlap by o correlate at R_ij = o / sqrt(w_i w_j). The slope's variance is
+  then s^2 a'Ra (a the least-squares weights, s^2 = r'r / (m - tr(HR)) the noise variance
+  from the residuals r, unbiased under R, H the hat matrix), with the Student factor for
+  m_eff - 2 dof, m_eff = m^2 / sum R (:func:`overlap_variance`); the larger of it and
+  Newey-West's is used. On simulated moving-average windows (6 sharing, 50 / 150 / 800
+  points) that covers 91 / 90 / 90 % (Newey-West alone 66 / 81 / 88 %). Windows that
+  share nothing (10 revolutions every 10) keep Newey-West alone, as before.
 * **The curves' error**, which every window at one depth shares and no number of windows
   averages away. Each depth of the curves is the mean of ``n_seeds`` noise seeds, so its
   error in depth units has the spread sigma(q) / sqrt(n_seeds), sigma(q) one window's depth
@@ -93,6 +107,48 @@ def row_sigma(depth_low: float, depth_high: float) -> float:
     return (depth_high - depth_low) / (2.0 * Z95)
 
 
+OVERLAP_MIN = 0.01
+"""Overlap (fraction of the windows) under which two depth windows count as apart."""
+
+
+def overlap_variance(t: np.ndarray, w: np.ndarray, resid: np.ndarray, tc: np.ndarray,
+                     sxx: float) -> tuple[float, float] | None:
+    """Slope variance and effective points m_eff for windows that share revolutions.
+
+    Point i's depth is a mean over (t_i - w_i, t_i]; R_ij = overlap / sqrt(w_i w_j) (module
+    docstring). None when no two windows overlap (or a window is unknown). Banded: only the
+    lags at which some pair overlaps are summed (about 6 for whole periods every 10).
+    """
+    m = t.size
+    if m < 3 or not np.all(np.isfinite(w)) or np.any(w <= 0):
+        return None
+    a = tc / sxx
+    # sums over the band of R: sum R, a'Ra and X'RX (X = [1, tc]) for the hat matrix trace
+    sum_r, ara = float(m), float(a @ a)
+    xrx = np.array([[m, tc.sum()], [tc.sum(), tc @ tc]], dtype=float)
+    overlapping = False
+    for lag in range(1, m):
+        lo, hi = t[:-lag], t[lag:]  # pairs (i, i + lag), t increasing
+        start_hi = hi - w[lag:]
+        o = np.clip(np.minimum(lo, hi) - np.maximum(lo - w[:-lag], start_hi), 0.0, None)
+        r = o / np.sqrt(w[:-lag] * w[lag:])
+        r[r < OVERLAP_MIN] = 0.0  # windows that abut (stamps and speeds a rounding apart)
+        if not np.any(r > 0):
+            break
+        overlapping = True
+        sum_r += 2.0 * float(r.sum())
+        ara += 2.0 * float((a[:-lag] * a[lag:]) @ r)
+        c0, c1 = tc[:-lag], tc[lag:]
+        xrx += np.array([[2.0 * r.sum(), (r * (c0 + c1)).sum()],
+                         [(r * (c0 + c1)).sum(), 2.0 * (r * c0 * c1).sum()]])
+    if not overlapping:
+        return None
+    xtx = np.array([[m, tc.sum()], [tc.sum(), sxx]], dtype=float)
+    tr_hr = float(np.trace(np.linalg.solve(xtx, xrx)))
+    s2 = float(resid @ resid) / max(m - tr_hr, 1.0)
+    return s2 * ara, m * m / sum_r
+
+
 def newey_west_lags(m: int) -> int:
     """The Newey-West bandwidth floor(4 (m/100)^(2/9)) for ``m`` points (at least 1)."""
     return max(1, int(4.0 * (m / 100.0) ** (2.0 / 9.0)))
@@ -135,7 +191,8 @@ def curves_slope_variance(weights: np.ndarray, depth: np.ndarray, sigmas: np.nda
 
 def fit_growth_rate(times_s: np.ndarray, depths: np.ndarray,
                     min_points: int = MIN_POINTS, sigmas: np.ndarray | None = None,
-                    curve_seeds: int = CURVE_SEEDS) -> GrowthRate | None:
+                    curve_seeds: int = CURVE_SEEDS,
+                    windows_s: np.ndarray | None = None) -> GrowthRate | None:
     """Least-squares slope of depth over time with its 90 % interval; None if too few points.
 
     Args:
@@ -144,14 +201,17 @@ def fit_growth_rate(times_s: np.ndarray, depths: np.ndarray,
         min_points: Fewest finite points to fit (>= 3).
         sigmas: Each depth's spread (:func:`row_sigma`); None leaves the curves' part out.
         curve_seeds: Noise seeds behind the curve means (``IndicatorCurves.n_seeds``).
+        windows_s: Each depth's window [s], ending at its time (:func:`overlap_variance`);
+            None or any NaN: Newey-West alone.
     """
     from scipy.stats import t as student_t
 
     t = np.asarray(times_s, dtype=float)
     d = np.asarray(depths, dtype=float)
     sg = np.full(t.shape, np.nan) if sigmas is None else np.asarray(sigmas, dtype=float)
+    ws = np.full(t.shape, np.nan) if windows_s is None else np.asarray(windows_s, dtype=float)
     ok = np.isfinite(t) & np.isfinite(d)
-    t, d, sg = t[ok], d[ok], sg[ok]
+    t, d, sg, ws = t[ok], d[ok], sg[ok], ws[ok]
     m = t.size
     if m < max(min_points, 3) or float(np.ptp(t)) <= 0.0:
         return None
@@ -165,12 +225,17 @@ def fit_growth_rate(times_s: np.ndarray, depths: np.ndarray,
     for lag in range(1, min(lags, m - 1) + 1):
         s_u += 2.0 * (1.0 - lag / (lags + 1.0)) * float(u[:-lag] @ u[lag:])
     var_noise = max(s_u, 0.0) * m / (m - 2) / sxx ** 2
+    dof = m - 2.0
+    shared = overlap_variance(t, ws, resid, tc, sxx)
+    if shared is not None:
+        var_noise = max(var_noise, shared[0])
+        dof = max(min(dof, shared[1] - 2.0), 1.0)
     fine = np.isfinite(sg)
     var_curves = 0.0
     if curve_seeds > 0 and fine.sum() >= 2:
         var_curves = curves_slope_variance(tc / sxx, d.mean() + b * tc, sg, fine, curve_seeds)
     s_b = math.sqrt(var_noise + var_curves)
-    half = float(student_t.ppf(0.95, m - 2)) * s_b
+    half = float(student_t.ppf(0.95, dof)) * s_b
     return GrowthRate(3600.0 * b, 3600.0 * (b - half), 3600.0 * (b + half), m,
                       float(t[0]), float(t[-1]), 3600.0 * math.sqrt(var_noise),
                       3600.0 * math.sqrt(var_curves))
@@ -191,17 +256,19 @@ def timeline_growth_rate(rows: Sequence[TimelineRow], tooth_id: int,
     """
     if not 0.0 < fraction <= 1.0:
         raise ValueError(f'fraction {fraction!r} must be in (0, 1]')
-    pts = [(r.time_s, r.depth_ratio, row_sigma(r.depth_low, r.depth_high)) for r in rows
+    pts = [(r.time_s, r.depth_ratio, row_sigma(r.depth_low, r.depth_high), r.depth_window_s)
+           for r in rows
            if r.state == 'crack' and r.tooth_id == tooth_id and math.isfinite(r.depth_ratio)]
     return points_growth_rate([p[0] for p in pts], [p[1] for p in pts], fraction, min_points,
-                              [p[2] for p in pts], curve_seeds)
+                              [p[2] for p in pts], curve_seeds, [p[3] for p in pts])
 
 
 def points_growth_rate(times_s: Sequence[float], depths: Sequence[float],
                        fraction: float = DEFAULT_FRACTION,
                        min_points: int = MIN_POINTS,
                        sigmas: Sequence[float] | None = None,
-                       curve_seeds: int = CURVE_SEEDS) -> GrowthRate | None:
+                       curve_seeds: int = CURVE_SEEDS,
+                       windows_s: Sequence[float] | None = None) -> GrowthRate | None:
     """:func:`timeline_growth_rate` of the onset tooth's finite crack depths, oldest first.
 
     The live monitor (:class:`gear_te_monitor.history.LiveTrend`) keeps these points
@@ -214,6 +281,7 @@ def points_growth_rate(times_s: Sequence[float], depths: Sequence[float],
         min_points: Fewest estimates to fit.
         sigmas: Their spreads (:func:`row_sigma`); None leaves the curves' part out.
         curve_seeds: Noise seeds behind the curve means.
+        windows_s: Their depth windows [s] (:func:`overlap_variance`); None: unknown.
     """
     if not 0.0 < fraction <= 1.0:
         raise ValueError(f'fraction {fraction!r} must be in (0, 1]')
@@ -224,4 +292,5 @@ def points_growth_rate(times_s: Sequence[float], depths: Sequence[float],
     start = t[-1] - fraction * (t[-1] - t[0])
     sel = t >= start
     sg = None if sigmas is None else np.asarray(sigmas, dtype=float)[sel]
-    return fit_growth_rate(t[sel], d[sel], min_points, sg, curve_seeds)
+    ws = None if windows_s is None else np.asarray(windows_s, dtype=float)[sel]
+    return fit_growth_rate(t[sel], d[sel], min_points, sg, curve_seeds, ws)

@@ -256,22 +256,23 @@ def iter_rows(con: sqlite3.Connection) -> Iterator[TimelineRow]:
 
 
 class _Points:
-    """(time, depth, sigma) points in growing float arrays: each fit reads views, copies none."""
+    """(time, depth, sigma, window) points in growing float arrays: fits read views."""
 
     def __init__(self) -> None:
-        self._a = np.empty((3, 64))
+        self._a = np.empty((4, 64))
         self.size = 0
 
-    def append(self, time_s: float, depth: float, sigma: float) -> None:
+    def append(self, time_s: float, depth: float, sigma: float,
+               window_s: float = math.nan) -> None:
         if self.size == self._a.shape[1]:  # doubling: amortised O(1) per point
             self._a = np.concatenate([self._a, np.empty_like(self._a)], axis=1)
-        self._a[:, self.size] = time_s, depth, sigma
+        self._a[:, self.size] = time_s, depth, sigma, window_s
         self.size += 1
 
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Times [s], depths and their spreads so far, oldest first (views)."""
-        t, d, sg = self._a[:, :self.size]
-        return t, d, sg
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Times [s], depths, their spreads and depth windows [s], oldest first (views)."""
+        t, d, sg, w = self._a[:, :self.size]
+        return t, d, sg, w
 
 
 class LiveTrend:
@@ -310,11 +311,13 @@ class LiveTrend:
             self.tracker.update(self._recent)
         if row.state == 'crack' and math.isfinite(row.depth_ratio):
             self._points.setdefault(row.tooth_id, _Points()).append(
-                row.time_s, row.depth_ratio, row_sigma(row.depth_low, row.depth_high))
+                row.time_s, row.depth_ratio, row_sigma(row.depth_low, row.depth_high),
+                row.depth_window_s)
         onset = self.tracker.onset
         if onset is not None:
-            t, d, sg = self._points.get(onset.tooth_id, _Points()).arrays()
-            self.growth = points_growth_rate(t, d, self.fraction, self.min_points, sg)
+            t, d, sg, w = self._points.get(onset.tooth_id, _Points()).arrays()
+            self.growth = points_growth_rate(t, d, self.fraction, self.min_points, sg,
+                                             windows_s=w)
         return True
 
     @property

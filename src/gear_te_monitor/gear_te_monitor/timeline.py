@@ -113,6 +113,9 @@ class TimelineRow:
         speed_rpm: Mean pinion speed over the average [rpm].
         pulse_loss: Fraction of pulses lost over the recent batches [-].
         message: The diagnosis's one-line message.
+        depth_window_s: Rig time the depth's TSA spans [s]: its revolutions
+            (``Analysis.depth_average``) at the row's speed; NaN when unknown (not a CSV
+            column: the growth fit's thinning, :func:`gear_te_monitor.growth_rate.apart`).
     """
 
     time_s: float
@@ -126,16 +129,21 @@ class TimelineRow:
     speed_rpm: float
     pulse_loss: float
     message: str = ''
+    depth_window_s: float = math.nan
 
     @classmethod
     def from_analysis(cls, a: Analysis, time_s: float, revolution: int,
                       pulse_loss: float) -> TimelineRow:
         """The row of one pipeline diagnosis."""
         e = a.estimate
+        avg = getattr(a, 'depth_average', None)
+        speed = float(e.pinion_speed_rpm)
+        window = (avg.revolutions * 60.0 / speed
+                  if avg is not None and math.isfinite(speed) and speed > 0 else math.nan)
         return cls(float(time_s), int(revolution), e.state_name, int(e.tooth_id),
                    float(e.depth_ratio), float(e.depth_low), float(e.depth_high),
                    {k: float(getattr(e, k)) for k in INDICATOR_KEYS},
-                   float(e.pinion_speed_rpm), float(pulse_loss), a.message)
+                   speed, float(pulse_loss), a.message, window)
 
     def flat(self) -> dict[str, object]:
         """The row as one flat mapping (the CSV columns; indicators by their key)."""

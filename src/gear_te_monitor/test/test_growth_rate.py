@@ -38,6 +38,27 @@ def test_interval_holds_the_truth_under_correlated_window_noise():
     assert covered(fits) >= 160  # about 86 % expected with 6 lags; binomial sd 2.5 %
 
 
+def test_interval_holds_the_truth_when_windows_share_revolutions():
+    """Whole-period depths (59 revolutions) every 10 share revolutions with 5 neighbours.
+
+    Means over 6 windows of white noise, 50 points (the compressed endurance schedule's last
+    half): Newey-West alone covered about 66 %; with the overlap's known correlation the
+    interval covers about 90 %. Windows that only abut change nothing.
+    """
+    rng = np.random.default_rng(9)
+    t = np.arange(50) * 0.6
+    q = 0.45 + 40.5 / 3600.0 * t
+    inside = 0
+    for _ in range(400):
+        w = rng.normal(0.0, 0.01, t.size + 5)
+        e = np.convolve(w, np.ones(6) / math.sqrt(6), mode='valid')  # 6 windows share
+        g = fit_growth_rate(t, q + e, windows_s=np.full(t.size, 6 * 0.6))
+        inside += g.low <= 40.5 <= g.high
+        assert fit_growth_rate(t, q + e, windows_s=np.full(t.size, 0.6)) == \
+            fit_growth_rate(t, q + e)
+    assert inside >= 0.85 * 400, inside  # stated 90 %; binomial sd 1.5 %
+
+
 def test_interval_holds_the_curves_shared_error():
     """Every trial draws its own curves: grid means of 10 seeds, smoothed as the fit does.
 
