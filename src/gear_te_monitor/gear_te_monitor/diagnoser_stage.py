@@ -151,7 +151,7 @@ class DiagnoserStage:
 
         Only for a long average of one period (the default 60 revolutions): one that holds
         two or more (a calibrated rig's 118, model.md 6) would step the depth's curves from
-        one period to two as it fills, each set costing its N / 10 times the first.
+        one period to two as it fills, each set costing more (59 revolutions: 3.4 times the first).
         """
         from gear_te_monitor.detection import hunting_period, long_average_revolutions
 
