@@ -52,8 +52,9 @@ than over 1-10), cancels over the whole period (as in the curves: each seed's wi
 whole period too). On simulated windows at 1000 rpm (``bench/bench_depth_censoring.py``)
 the resolution falls from 0.38 to 0.21: at q = 0.2 51 of 60 windows give a number, from
 0.25 on all, every one within 0.07 (sd 0.015-0.019 at 0.2-0.3), where the 10-revolution
-TSA gave one in 1-30 % of the windows at 0.2-0.3, 0.03-0.13 high. The crack grows by 0.003 over those 59 revolutions on the 20-minute
-endurance case (model.md 7.1), well inside the depth's spread. Curves for 59 revolutions
+TSA gave one in 1-30 % of the windows at 0.2-0.3, 0.03-0.13 high. The crack grows by
+0.003 over those 59 revolutions on the 20-minute endurance case (model.md 7.1), well
+inside the depth's spread. Curves for 59 revolutions
 cost about 3.4 times the first ones (8.6 s of CPU against 2.5 s; the steady states are
 shared, the seeds' streams grow with N): the first curves (the rule's N) are built
 first, and the diagnoser keeps inverting those, on their window, until the whole-period
