@@ -60,7 +60,12 @@ __all__ = [
     "CounterSettings",
     "EdgeTables",
     "EncoderStream",
+    "Recording",
     "SpeedDrift",
+    "counter_counts",
+    "graduation_errors",
+    "record",
+    "response_tables",
     "solve_edge_times",
 ]
 
@@ -159,6 +164,165 @@ class SpeedDrift:
             if float(np.max(np.abs(step))) <= 1e-16 * scale:
                 break
         return t0, x
+
+
+# --------------------------------------------------------------------------------------
+# Counter, noise and edge tables (shared by the stream and by whole recordings)
+# --------------------------------------------------------------------------------------
+
+
+def counter_counts(x: np.ndarray, t_start: np.ndarray | float, phase: float,
+                   f_true: float) -> np.ndarray:
+    """Counts c_k = floor((t_start + x_k + phi) f_c (1 + delta_ppm)) of the module docstring.
+
+    Evaluated as base + floor((x0 - base) + x_k f), x0 = (t_start + phi) f, base = floor(x0),
+    so that a count late in a long recording keeps the precision of a local time: x holds
+    the edges' times within their revolution plus their jitter, t_start the revolution's
+    rig time. The same IEEE operations whatever the shape, so a revolution counted alone or
+    with others gives the same counts.
+
+    Args:
+        x: Local edge times plus jitter [s]; overwritten (it is the work buffer).
+        t_start: Rig time of each edge's revolution start [s], broadcastable to ``x``.
+        phase: Counter phase phi [s].
+        f_true: Actual counter frequency f_c (1 + delta_ppm 1e-6) [Hz].
+
+    Returns:
+        int64 counts, shape of ``x``.
+    """
+    x0 = (np.asarray(t_start, dtype=np.float64) + phase) * f_true
+    base = np.floor(x0)
+    x *= f_true
+    x += x0 - base
+    np.floor(x, out=x)
+    counts = x.astype(np.int64)
+    counts += base.astype(np.int64)
+    return counts
+
+
+def noise_source(seed: int | None, counter: CounterSettings) -> tuple[np.random.Generator, float]:
+    """The jitter Generator and the counter phase phi [s] of noise seed ``seed``.
+
+    The seed's SeedSequence spawns three children: the first draws phi ~ U(0, 1/f_c), the
+    third the jitter (one standard normal per edge, revolution by revolution, pinion edges
+    before gear edges); the second is unused.
+    """
+    s_phase, _, s_noise = np.random.SeedSequence(seed).spawn(3)
+    fc = counter.clock_hz
+    phase = float(np.random.default_rng(s_phase).uniform(0.0, 1.0 / fc)) if fc else 0.0
+    return np.random.default_rng(s_noise), phase
+
+
+def graduation_errors(counter: CounterSettings, lines: int
+                      ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The fixed line errors eps_k [rad] of the pinion and gear encoders (None without).
+
+    Drawn from ``counter.graduation_seed``, not from a run's noise seed (the encoders' own).
+    """
+    sigma = counter.graduation_error
+    if not sigma > 0:
+        return None, None
+    s_grad = np.random.SeedSequence([int(counter.graduation_seed), 0x67726164])
+    grad = np.random.default_rng(s_grad).standard_normal((2, lines)) * sigma
+    return grad[0], grad[1]
+
+
+def response_tables(response: Response, te_mode: str, lines: int,
+                    counter: CounterSettings) -> EdgeTables:
+    """Noise-free edge tables of a steady state, with the counter's graduation errors."""
+    p = response.params
+    return EdgeTables.build(response.encoder_angles(te_mode), lines, p.n1, p.n2,
+                            *graduation_errors(counter, lines))
+
+
+@dataclass(frozen=True)
+class Recording:
+    """A finite recording of both encoders as whole interval arrays (:func:`record`).
+
+    What a finite :class:`EncoderStream` emits, each encoder's batches joined end to end.
+
+    Attributes:
+        pinion_intervals: Consecutive pinion intervals [s] (counts / f_c).
+        gear_intervals: Consecutive gear intervals [s].
+        pinion_first_index: Pulse index of the first pinion edge.
+        gear_first_index: Pulse index of the first gear edge.
+        pinion_stamp_s: Time of the first pinion edge from the first edge emitted [s].
+        gear_stamp_s: Time of the first gear edge, on the same base [s].
+    """
+
+    pinion_intervals: np.ndarray
+    gear_intervals: np.ndarray
+    pinion_first_index: int
+    gear_first_index: int
+    pinion_stamp_s: float
+    gear_stamp_s: float
+
+
+def record(tables: EdgeTables, revolutions: int, seed: int | None,
+           counter: CounterSettings, first_revolution: int = 0) -> Recording:
+    """The whole of a finite stream at one operating point, computed revolution-vectorised.
+
+    Bit-identical to joining the batches of ``EncoderStream(rig, crack, revolutions=
+    revolutions, seed=seed, counter=counter, first_revolution=first_revolution)`` whose
+    steady state gave ``tables`` (:func:`response_tables`): the same noise draws in the same
+    order (:func:`noise_source`), the same revolution start times (summed revolution by
+    revolution), the same counts (:func:`counter_counts`) and stamps. Only the pinion's and
+    the gear's first edge of the revolution after the window are counted (they close the
+    last intervals), where the stream synthesises that revolution whole. No speed drift,
+    crack growth or operating-point change (the stream's job).
+
+    Args:
+        tables: Noise-free edge tables of the steady state.
+        revolutions: Pinion revolutions R (>= 1), first_revolution .. first_revolution + R - 1.
+        seed: Noise seed (clock phase, jitter).
+        counter: Counter settings (``tables`` carry its graduation errors).
+        first_revolution: Pinion revolution the recording starts at (>= 0).
+    """
+    if revolutions < 1 or first_revolution < 0:
+        raise ValueError("record needs revolutions >= 1 and first_revolution >= 0")
+    lines, first = tables.lines, int(first_revolution)
+    revs = range(first, first + revolutions + 1)  # + the revolution that closes the last
+    starts, u = [], first * tables.period
+    for _ in revs:  # the stream's u1 = u0 + T, revolution by revolution
+        starts.append(u)
+        u = u + tables.period
+    gear_local = [tables.gear_local(r) for r in revs[:-1]] + [tables.gear_local(revs[-1])[:1]]
+    sizes = np.array([g.shape[0] for g in gear_local])
+    x_p = np.empty((revolutions + 1, lines))
+    x_g = np.empty(int(sizes.sum()))
+    rng, phase = noise_source(seed, counter)
+    sj = counter.jitter_s
+    if sj > 0:  # one draw per edge, pinion before gear, revolution by revolution
+        ends = np.cumsum(sizes)
+        for i in range(revolutions + 1):
+            rng.standard_normal(out=x_p[i])
+            rng.standard_normal(out=x_g[ends[i] - sizes[i]:ends[i]])
+        x_p *= sj
+        x_g *= sj
+    else:
+        x_p[:] = 0.0
+        x_g[:] = 0.0
+    x_p += tables.pinion
+    x_g += np.concatenate(gear_local)
+    t_p = np.array(starts)
+    t_g = np.repeat(t_p, sizes)
+    fc = counter.clock_hz
+    if fc is not None:
+        f_true = fc * (1.0 + 1e-6 * counter.clock_ppm)
+        v_p = counter_counts(x_p, t_p[:, None], phase, f_true).ravel()[:revolutions * lines + 1]
+        v_g = counter_counts(x_g, t_g, phase, f_true)
+        ref = min(v_p[0], v_g[0])
+        d_p, d_g = (np.diff(v).astype(np.uint32) / fc for v in (v_p, v_g))
+        s_p, s_g = (v_p[0] - ref) / fc, (v_g[0] - ref) / fc
+    else:
+        x_p += t_p[:, None]
+        x_g += t_g
+        v_p, v_g = x_p.ravel()[:revolutions * lines + 1], x_g
+        ref = min(v_p[0], v_g[0])
+        d_p, d_g = np.diff(v_p), np.diff(v_g)
+        s_p, s_g = float(v_p[0] - ref), float(v_g[0] - ref)
+    return Recording(d_p, d_g, first * lines, tables.gear_first_edge(first), float(s_p),
+                     float(s_g))
 
 
 # --------------------------------------------------------------------------------------
@@ -271,17 +435,11 @@ class EncoderStream:
             return steady_state(r, c, store_every=store_every)
 
         self._response_fn = response_fn or default_response
-        seq = np.random.SeedSequence(seed)
-        s_phase, _, s_noise = seq.spawn(3)
-        s_grad = np.random.SeedSequence([int(self.counter.graduation_seed), 0x67726164])
-        self._rng = np.random.default_rng(s_noise)
-        sigma = self.counter.graduation_error
-        grad = np.random.default_rng(s_grad).standard_normal((2, self.lines)) * sigma
-        self._grad = (grad[0], grad[1]) if sigma > 0 else (None, None)
+        self._rng, self._phase = noise_source(seed, self.counter)
+        self._grad = graduation_errors(self.counter, self.lines)
         fc = self.counter.clock_hz
         self._quantised = fc is not None
         self._f_true = fc * (1.0 + 1e-6 * self.counter.clock_ppm) if fc else 0.0
-        self._phase = float(np.random.default_rng(s_phase).uniform(0.0, 1.0 / fc)) if fc else 0.0
         self._cache: dict = {}
         self._shared_tables = tables_cache if self._grad[0] is None else None
         self.growth = growth
@@ -316,9 +474,7 @@ class EncoderStream:
             if self._speed != rig.operation.pinion_speed_rpm:
                 rig = rig.with_values({"operation.pinion_speed_rpm": self._speed})
             resp = self._response_fn(rig, self._crack)
-            angles = resp.encoder_angles(self.te_mode)
-            p = resp.params
-            self._cache[key] = EdgeTables.build(angles, self.lines, p.n1, p.n2, *self._grad)
+            self._cache[key] = response_tables(resp, self.te_mode, self.lines, self.counter)
             if shared is not None:
                 shared[key] = self._cache[key]
             while len(self._cache) > 8:
@@ -405,8 +561,8 @@ class EncoderStream:
     def _measure(self, t_start: float, local: np.ndarray) -> np.ndarray:
         """Counts (or ideal times) of edges at rig time t_start + local.
 
-        count = base + floor((x0 - base) + (local + jitter) f), x0 = (t_start + phase) f,
-        evaluated in place in one buffer (the same IEEE operations, so the same counts).
+        Jitter added in place, then :func:`counter_counts` (the same IEEE operations as
+        :func:`record`, so the same counts).
         """
         sj = self.counter.jitter_s
         if sj > 0:
@@ -418,14 +574,7 @@ class EncoderStream:
         if not self._quantised:
             x += t_start
             return x
-        x0 = (t_start + self._phase) * self._f_true
-        base = math.floor(x0)
-        x *= self._f_true
-        x += x0 - base
-        np.floor(x, out=x)
-        counts = x.astype(np.int64)
-        counts += base
-        return counts
+        return counter_counts(x, t_start, self._phase, self._f_true)
 
     def _synthesise(self) -> None:
         """Synthesise revolution ``self._next_rev`` for both encoders."""

@@ -18,12 +18,12 @@ from numpy.typing import NDArray
 
 from gear_te_monitor.estimator import IndicatorCurves
 from gear_te_monitor.indicators import INDICATOR_KEYS, indicators
-from gear_te_monitor.te import te_speed_revolutions
+from gear_te_monitor.te import te_speed_from_intervals
 from gear_te_monitor.tsa import band_limit, tsa
 
 if TYPE_CHECKING:
     from gear_rig.rig import Rig
-    from gear_sim.dynamics import Response
+    from gear_sim.edges import EdgeTables
     from gear_sim.encoder import CounterSettings
 
 SEED_SKIP = 2
@@ -50,18 +50,46 @@ CHAIN_VERSION = 'chain-3'
 # window (the same windows, other counter-noise draws; build 1.6x faster at n_avg 10)
 """Bump when the simulation chain changes, so cached curves are rebuilt (in :func:`curves_key`)."""
 
-BATCH_REVOLUTIONS = 4
-"""Pinion revolutions per simulated batch: the per-batch work of stream and TE (about 15 %
-of a build at one revolution per batch) shrinks fourfold; the TSA is bit-identical."""
-
 Progress = Callable[[int, int], None]
 """``progress(done, total)``: called after each simulation of a build."""
+
+
+def _edge_tables(rig: Rig, depth: float, tooth: int, counter: CounterSettings,
+                 cache: dict) -> EdgeTables:
+    """Noise-free edge tables of ``rig`` with a ``depth`` crack on ``tooth``, cached.
+
+    ``cache`` holds the steady state per (rig, crack) and the tables per (crack, graduation
+    errors) under ``('edge_tables', rig.fingerprint())``, so each depth is solved once and
+    its gear edges are solved once for all the seeds' windows.
+    """
+    from gear_sim.dynamics import steady_state
+    from gear_sim.encoder import response_tables
+    from gear_sim.stiffness import CrackSpec
+
+    crack = CrackSpec(tooth, float(depth)) if depth > 0 else None
+    key = (rig.fingerprint(), repr(crack))
+    if key not in cache:
+        cache[key] = steady_state(rig, crack)
+    tables = cache.setdefault(('edge_tables', rig.fingerprint()), {})
+    grad = ((counter.graduation_error, counter.graduation_seed)
+            if counter.graduation_error > 0 else None)
+    if (repr(crack), grad) not in tables:
+        tables[repr(crack), grad] = response_tables(cache[key], rig.model.te_mode,
+                                                    rig.encoder.lines, counter)
+    return tables[repr(crack), grad]
 
 
 def simulated_tsa(rig: Rig, depth: float, n_avg: int, seed: int, tooth: int = DEFAULT_TOOTH,
                   counter: CounterSettings | None = None,
                   response_cache: dict | None = None, skip: int = 0) -> np.ndarray:
     """TSA [m/s] of ``n_avg`` revolutions of simulated encoder data for a crack ``depth``.
+
+    The encoders are those of a finite ``gear_sim.encoder.EncoderStream`` over revolutions
+    ``skip`` .. ``skip + n_avg`` (one extra revolution: the stream starts between index
+    pulses of the gear encoder), computed whole (``gear_sim.encoder.record``, bit-identical
+    to the stream's batches) and passed through the live TE speed (eq. 20,
+    :func:`gear_te_monitor.te.te_speed_from_intervals`, bit-identical to feeding the
+    batches) and TSA; the TSA is that of the last ``n_avg`` revolutions.
 
     Args:
         rig: Rig description (model preset, te_mode, counter settings).
@@ -73,39 +101,21 @@ def simulated_tsa(rig: Rig, depth: float, n_avg: int, seed: int, tooth: int = DE
         response_cache: Dict reused across calls so each depth is solved once (it also
             holds the noise-free edge tables, which the seeds of one depth share).
         skip: Revolutions before the averaged ones (beyond the one every stream needs),
-            so that the TSA covers another window of revolutions: the stream starts at
-            revolution ``skip`` (``EncoderStream(first_revolution=skip)``) and replays only
-            the ``n_avg + 1`` of its window.
+            so that the TSA covers another window of revolutions: the recording starts at
+            revolution ``skip`` and holds only the ``n_avg + 1`` of its window.
     """
-    from gear_sim.dynamics import steady_state
-    from gear_sim.encoder import EncoderStream
-    from gear_sim.stiffness import CrackSpec
+    from gear_sim.encoder import CounterSettings, record
 
-    crack = CrackSpec(tooth, float(depth)) if depth > 0 else None
+    counter = counter if counter is not None else CounterSettings.from_rig(rig)
     cache = response_cache if response_cache is not None else {}
-
-    def response(r: Rig, c: CrackSpec | None) -> Response:
-        key = (r.fingerprint(), repr(c))
-        if key not in cache:
-            cache[key] = steady_state(r, c)
-        return cache[key]
-
-    # One extra revolution: the stream starts between index pulses of the gear encoder.
-    tables = cache.setdefault(('edge_tables', rig.fingerprint()), {})
-    # Batches of BATCH_REVOLUTIONS revolutions: the TE speed does not depend on how the
-    # intervals are batched, only the per-batch cost does.
-    stream = EncoderStream(rig, crack, batch_size=BATCH_REVOLUTIONS * rig.encoder.lines,
-                           revolutions=n_avg + 1,
-                           seed=seed, counter=counter, response_fn=response,
-                           tables_cache=tables, first_revolution=int(skip))
-    batches = {'pinion': [], 'gear': []}
-    for b in stream:
-        # The stamps matter: they put both encoders on one time base (a few microseconds of
-        # misalignment visibly distort the TE speed at the mesh frequency).
-        batches[b.encoder_id].append(b)
-    geom = rig.geometry
-    res = te_speed_revolutions(batches['pinion'], batches['gear'], geom.rb1, geom.rb2,
-                               lines_pinion=rig.encoder.lines, lines_gear=rig.encoder.lines)
+    tables = _edge_tables(rig, depth, tooth, counter, cache)
+    rec = record(tables, n_avg + 1, seed, counter, first_revolution=int(skip))
+    geom, lines = rig.geometry, rig.encoder.lines
+    # The stamps matter: they put both encoders on one time base (a few microseconds of
+    # misalignment visibly distort the TE speed at the mesh frequency).
+    res = te_speed_from_intervals(rec.pinion_intervals, rec.gear_intervals, geom.rb1,
+                                  geom.rb2, rec.pinion_first_index, rec.gear_first_index,
+                                  rec.pinion_stamp_s, rec.gear_stamp_s, lines, lines)
     if res.te_speed.shape[0] < n_avg:
         raise RuntimeError(f'simulation gave {res.te_speed.shape[0]} of {n_avg} revolutions')
     return tsa(res.te_speed[-n_avg:])

@@ -11,7 +11,7 @@ import pytest
 from gear_rig.rig import load_rig
 from gear_sim.encoder import CounterSettings, EncoderStream
 from gear_sim.stiffness import CrackSpec
-from gear_te_monitor.curves_build import BATCH_REVOLUTIONS, SEED_SKIP, simulated_tsa
+from gear_te_monitor.curves_build import SEED_SKIP, simulated_tsa
 from gear_te_monitor.indicators import INDICATOR_KEYS, indicators
 from gear_te_monitor.pipeline import MonitorSettings
 from gear_te_monitor.te import te_speed_revolutions
@@ -90,10 +90,24 @@ def test_noisy_indicators_agree_with_the_former_chain_within_their_spread(rig):
     assert np.all((ratio > 0.33) & (ratio < 3.0)), dict(zip(INDICATOR_KEYS, ratio))
 
 
-def test_batching_leaves_the_tsa_bit_identical(rig):
-    """BATCH_REVOLUTIONS revolutions per batch give exactly the TSA of one per batch."""
-    assert BATCH_REVOLUTIONS > 1
+@pytest.mark.parametrize('counter', [
+    None,
+    CounterSettings.ideal(),
+    CounterSettings(graduation_error=2e-5, graduation_seed=3),
+    CounterSettings(clock_hz=None, clock_ppm=0.0, jitter_s=1e-9),
+], ids=['rig', 'ideal', 'graduation', 'unquantised'])
+def test_whole_recording_gives_the_streams_tsa_bit_identical(rig, counter):
+    """gear_sim.encoder.record + te_speed_from_intervals = the batch stream, bit for bit.
+
+    The reference is the live chain: an EncoderStream starting at the seed's window, one
+    revolution per batch, fed batch by batch to te_speed_revolutions. Same noise draws in
+    the same order, same counts, same stamps, same TE speed: the TSA is bit-identical, for
+    the rig's counter, ideal encoders, graduation errors and an unquantised counter.
+    """
+    cache: dict = {}
     for seed, skip in ((5, 0), (6, 6)):
-        new = simulated_tsa(rig, DEPTH, 5, seed, TOOTH, skip=skip)
+        new = simulated_tsa(rig, DEPTH, 5, seed, TOOTH, counter=counter, skip=skip,
+                            response_cache=cache)
         np.testing.assert_array_equal(
-            new, tsa_from_revolution_zero(rig, DEPTH, 5, seed, skip, first=skip))
+            new, tsa_from_revolution_zero(rig, DEPTH, 5, seed, skip, counter=counter,
+                                          first=skip))
