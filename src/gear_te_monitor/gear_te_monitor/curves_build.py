@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from gear_te_monitor.blas_threads import one_blas_thread
 from gear_te_monitor.estimator import IndicatorCurves
 from gear_te_monitor.indicators import INDICATOR_KEYS, indicators
 from gear_te_monitor.te import te_speed_from_intervals
@@ -121,6 +122,7 @@ def simulated_tsa(rig: Rig, depth: float, n_avg: int, seed: int, tooth: int = DE
     return tsa(res.te_speed[-n_avg:])
 
 
+@one_blas_thread()
 def build_curves(rig: Rig, max_order: int, depths: Sequence[float] = DEFAULT_DEPTHS,
                  n_avg: int = DEFAULT_AVERAGED, seeds: Sequence[int] = DEFAULT_SEEDS,
                  tooth: int = DEFAULT_TOOTH,

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from gear_te_monitor.blas_threads import one_blas_thread
 from gear_te_monitor.curves_build import (
     DEFAULT_AVERAGED,
     DEFAULT_DEPTHS,
@@ -132,6 +133,7 @@ measured baseline as it is (0.1 % of 1000 rpm moves the mesh response far less t
 healthy TSA's noise floor)."""
 
 
+@one_blas_thread()
 def build_calibrated_curves(rig: Rig, max_order: int, depths: Sequence[float] = DEFAULT_DEPTHS,
                             n_avg: int = DEFAULT_AVERAGED, seeds: Sequence[int] = DEFAULT_SEEDS,
                             tooth: int = DEFAULT_TOOTH, progress: Progress | None = None,
