@@ -178,6 +178,8 @@ class CalibrationResult:
         candidates: Residual of every (te_mode, coupling) tried.
         warning: Why the fit is poor ('' when ok).
         evaluations: Model evaluations of the fit.
+        profile: The profile likelihood along the weak direction behind the sigmas (None
+            when not run).
     """
 
     rig: Rig
@@ -192,6 +194,7 @@ class CalibrationResult:
     candidates: dict[str, float]
     warning: str = ''
     evaluations: int = 0
+    profile: WeakProfile | None = None
 
 
 def _linear_error_start(meas: NDArray[np.complex128], p: ModelParameters,
@@ -236,7 +239,7 @@ def _fit_one(meas: NDArray[np.complex128], p0: ModelParameters, km: NDArray[np.f
              base: dict[str, float], start: dict[str, float],
              correction: NDArray[np.complex128] | None, max_nfev: int = 100
              ) -> tuple[dict[str, float], NDArray[np.float64], NDArray[np.float64],
-                        NDArray[np.float64], int]:
+                        NDArray[np.float64], int, _Problem]:
     """Weighted least squares of one model (module docstring, "Noise weights").
 
     ``correction`` None starts from the damping grid (first fit of a candidate); an array
@@ -245,7 +248,7 @@ def _fit_one(meas: NDArray[np.complex128], p0: ModelParameters, km: NDArray[np.f
     Returns:
         (values, data residual relative to ||X_meas|| (unweighted), the same weighted by
         the orders' noise, Jacobian of the weighted residual with the prior rows,
-        evaluations).
+        evaluations, the least-squares problem at its optimum).
     """
     from scipy.optimize import least_squares
 
@@ -315,7 +318,133 @@ def _fit_one(meas: NDArray[np.complex128], p0: ModelParameters, km: NDArray[np.f
                         ftol=1e-8, max_nfev=max_nfev)
     evals = int(sol.nfev) + int(sol.njev or 0) * len(params)
     r_w = sol.fun[:-len(params)]
-    return to_values(sol.x), r_w / w_data, r_w, sol.jac, evals
+    return (to_values(sol.x), r_w / w_data, r_w, sol.jac, evals,
+            _Problem(resid, sol.x, to_values, lo, hi))
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """The weighted least-squares problem of one fit at its optimum (for the profile).
+
+    Attributes:
+        resid: Weighted residual (data and prior rows) of fit coordinates u.
+        u: The optimum.
+        to_values: Fit coordinates to values (fit units).
+        lower: Lower bounds of u.
+        upper: Upper bounds of u.
+    """
+
+    resid: Callable[[NDArray[np.float64]], NDArray[np.float64]]
+    u: NDArray[np.float64]
+    to_values: Callable[[NDArray[np.float64]], dict[str, float]]
+    lower: NDArray[np.float64]
+    upper: NDArray[np.float64]
+
+
+Z90 = 1.6448536269514722
+"""Standard normal quantile of the two-sided 90 % interval (Delta chi^2 = Z90^2 = 2.706)."""
+PROFILE_STEPS = 3
+"""Profile fits per side of the weak direction (secant steps to Delta chi^2 = Z90^2)."""
+PROFILE_NFEV = 15
+"""Function evaluations of one profile fit (it starts next to its optimum)."""
+
+
+@dataclass(frozen=True)
+class WeakProfile:
+    """The profile likelihood along the fit's weakest direction (module doc, "Uncertainty").
+
+    Attributes:
+        direction: Unit vector v of the largest variance of the Gauss-Newton covariance, in
+            fit coordinates.
+        sigma: Its Gauss-Newton standard deviation [fit units].
+        t: Profile points t (in ``sigma``) tried, both sides.
+        chi2: Their profiled Delta chi^2 (in units of the residual variance s^2); a
+            quadratic likelihood gives t^2.
+        ends: (u at -t90, u at +t90): the profiled path where Delta chi^2 = Z90^2 (or the
+            last point tried).
+        widening: Per fit coordinate, the profile's 90 % half width (the path's excursion)
+            with the other directions' Gauss-Newton variance, over the Gauss-Newton sigma.
+    """
+
+    direction: NDArray[np.float64]
+    sigma: float
+    t: tuple[float, ...]
+    chi2: tuple[float, ...]
+    ends: tuple[NDArray[np.float64], NDArray[np.float64]]
+    widening: NDArray[np.float64]
+
+
+def weak_profile(problem: _Problem, jac: NDArray[np.float64], s2: float,
+                 steps: int = PROFILE_STEPS) -> WeakProfile:
+    """Profile likelihood of the weighted fit along its weakest direction.
+
+    The Gauss-Newton covariance cov = s^2 (J^T J)^+ describes the fit by a quadratic bowl;
+    along its weakest direction v the fit is not quadratic (the valley of equally good fits
+    curves: a straight slice along v leaves it within 0.1 sigma). The profile follows the
+    valley: at u_opt + t sigma_v v the other coordinates are refitted (in the complement of
+    v), and Delta chi^2(t) = (||r||^2 - ||r_opt||^2) / s^2. Its 90 % points, where
+    Delta chi^2 = Z90^2, are found per side by secant steps on sqrt(Delta chi^2) (linear
+    in t for a quadratic likelihood), starting at t = Z90. The widening per coordinate i is
+    sqrt(var_i - lambda_v v_i^2 + (h_i / Z90)^2) / sqrt(var_i), h_i the mean excursion of
+    the path's ends from the optimum: the Gaussian part along v replaced by the profile's.
+
+    Args:
+        problem: The fit's least-squares problem at its optimum.
+        jac: Its Jacobian at the optimum (prior rows included).
+        s2: Residual variance of the data rows (the covariance's s^2).
+        steps: Profile fits per side.
+    """
+    from scipy.optimize import least_squares
+
+    cov = s2 * np.linalg.pinv(jac.T @ jac, rcond=1e-12)
+    lam, vec = np.linalg.eigh(cov)
+    v, lam_v = vec[:, -1], float(max(lam[-1], 0.0))
+    sv = math.sqrt(lam_v)
+    n = v.size
+    basis = np.linalg.qr(np.column_stack([v, np.eye(n)]))[0][:, 1:n]
+    r0 = problem.resid(problem.u)
+    chi0 = float(r0 @ r0)
+    ts: list[float] = []
+    chis: list[float] = []
+    ends = []
+    for sign in (-1.0, 1.0):
+        w = np.zeros(n - 1)
+        # Largest step inside the bounds along v.
+        room = np.where(sign * v > 0, (problem.upper - problem.u) / np.maximum(sign * v, 1e-300),
+                        np.where(sign * v < 0, (problem.lower - problem.u)
+                                 / np.minimum(sign * v, -1e-300), np.inf))
+        t_max = 0.999 * float(np.min(room)) / sv if sv > 0 else 0.0
+        pts = [(0.0, 0.0)]
+        t = min(Z90, t_max)
+        u_end = problem.u
+        for _ in range(steps):
+            if not t > 0:
+                break
+
+            def along(wc: NDArray[np.float64], st: float = sign * t) -> NDArray[np.float64]:
+                return problem.resid(problem.u + st * sv * v + basis @ wc)
+
+            sol = least_squares(along, w, diff_step=1e-4, xtol=1e-5, ftol=1e-7,
+                                max_nfev=PROFILE_NFEV)
+            w = sol.x
+            d = max((float(sol.fun @ sol.fun) - chi0) / s2, 0.0)
+            ts.append(sign * t)
+            chis.append(d)
+            u_end = problem.u + sign * t * sv * v + basis @ w
+            pts.append((t, math.sqrt(d)))
+            if abs(math.sqrt(d) - Z90) < 0.02 * Z90:
+                break
+            (ta, qa), (tb, qb) = pts[-2], pts[-1]
+            slope = (qb - qa) / (tb - ta) if tb != ta else 0.0
+            t_next = tb + (Z90 - qb) / slope if slope > 0 else 2.0 * tb
+            t = float(min(max(t_next, 0.25 * tb), 4.0 * tb, t_max))
+        ends.append(u_end)
+    var = np.diag(cov)
+    h = 0.5 * (np.abs(ends[0] - problem.u) + np.abs(ends[1] - problem.u))
+    new_var = np.maximum(var - lam_v * v ** 2, 0.0) + (h / Z90) ** 2
+    widening = np.sqrt(new_var / np.where(var > 0, var, np.inf))
+    widening = np.where(var > 0, widening, 1.0)
+    return WeakProfile(v, sv, tuple(ts), tuple(chis), (ends[0], ends[1]), widening)
 
 
 NOISE_HALF_WIDTH = 0.5
@@ -396,7 +525,8 @@ def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
             params: Sequence[FitParameter] = FIT_PARAMETERS,
             models: Sequence[tuple[str, str]] = CANDIDATE_MODELS,
             progress: Callable[[str], None] | None = None,
-            noise_draws: int | None = None) -> CalibrationResult:
+            noise_draws: int | None = None,
+            profile_steps: int = PROFILE_STEPS) -> CalibrationResult:
     """Fit the model's unknowns to a healthy TSA (see the module docstring).
 
     Args:
@@ -409,6 +539,8 @@ def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
         noise_draws: Simulated counter-noise draws behind the uncertainties (module
             docstring, "Uncertainty"); None = all of :data:`COVARIANCE_SEEDS`, 0 = the
             Gauss-Newton covariance alone.
+        profile_steps: Profile fits per side of the weak direction (:func:`weak_profile`);
+            0 = no profile (the Gaussian sigma).
 
     Returns:
         The :class:`CalibrationResult`.
@@ -432,16 +564,16 @@ def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
     # those within SCREEN_RATIO of the best (a wrong TE model stays far off: 0.11 vs 0.016).
     for te_mode, coupling in models:
         p0 = replace(ModelParameters.from_rig(at_speed), coupling=coupling)
-        values, r, _, _, n = _fit_one(meas, p0, km, order, te_mode, lines, params, base,
-                                      base, None, max_nfev=SCREEN_NFEV)
+        values, r, _, _, n, _ = _fit_one(meas, p0, km, order, te_mode, lines, params,
+                                         base, base, None, max_nfev=SCREEN_NFEV)
         evals += n
         fits[(te_mode, coupling)] = (values, float(np.linalg.norm(r)))
     best = min(res for _, res in fits.values())
     for (te_mode, coupling), (values, res) in list(fits.items()):
         if res <= SCREEN_RATIO * best:
             p0 = replace(ModelParameters.from_rig(at_speed), coupling=coupling)
-            values, r, _, _, n = _fit_one(meas, p0, km, order, te_mode, lines, params,
-                                          base, values, np.zeros_like(meas))
+            values, r, _, _, n, _ = _fit_one(meas, p0, km, order, te_mode, lines, params,
+                                             base, values, np.zeros_like(meas))
             evals += n
             fits[(te_mode, coupling)] = (values, float(np.linalg.norm(r)))
         if progress:
@@ -459,8 +591,8 @@ def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
         exact = orders(simulated_tsa(fitted, 0.0, 1, 0, counter=CounterSettings.ideal()),
                        order)
         corr = exact - model_tsa(apply_values(p0, values), km, order, te_mode, lines)
-        values, r, r_w, jac, n = _fit_one(meas, p0, km, order, te_mode, lines, params,
-                                          base, values, corr)
+        values, r, r_w, jac, n, problem = _fit_one(meas, p0, km, order, te_mode, lines,
+                                                   params, base, values, corr)
         evals += n
     assert r is not None and r_w is not None and jac is not None
     fitted = at_speed.with_values({**rig_values(values), 'model.te_mode': te_mode,
@@ -488,6 +620,12 @@ def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
                                                 response_cache=cache, skip=j) - exact, order)
                   for j, seed in enumerate(draws)]
         sig = np.maximum(sig, _simulated_spread(noises, meas, n1, jac))
+    profile = None
+    if profile_steps > 0:  # the non-Gaussian weak direction (module doc, "Uncertainty")
+        m, n_par = r_w.size, jac.shape[1]
+        profile = weak_profile(problem, jac, float(r_w @ r_w) / max(m - n_par, 1),
+                               profile_steps)
+        sig = sig * profile.widening
     shown = rig_values(values)
     unc: dict[str, float] = {}
     for fp, s in zip(params, sig):
@@ -505,7 +643,7 @@ def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
         residual=residual, noise_floor=noise, threshold=threshold, status=status,
         te_mode=te_mode, coupling=coupling,
         candidates={f'{m}/{c}': res for (m, c), (_, res) in fits.items()},
-        warning=warning, evaluations=evals)
+        warning=warning, evaluations=evals, profile=profile)
 
 
 def _what_did_not_fit(r: NDArray[np.float64], meas: NDArray[np.complex128], n1: int,

@@ -291,3 +291,33 @@ def test_simulated_spread_is_the_least_squares_response_to_the_noise():
     got = _simulated_spread(draws, meas, n1, jac)
     np.testing.assert_allclose(got, np.sqrt(np.mean(np.square(want), axis=0)), rtol=1e-9)
 
+
+
+@pytest.mark.parametrize('alpha', [0.0, -0.04, 0.1])
+def test_weak_profile_finds_the_90_percent_points_of_a_known_likelihood(alpha):
+    """weak_profile on a two-parameter problem whose profile is known in closed form.
+
+    r(u) = [g(u0) - y, u1 / 0.1] with g(u) = u + alpha u^3 and y = 0: u0 is the weak
+    direction (sigma 1 against 0.1), u1 refits to 0 at every u0, so Delta chi^2(u0) =
+    g(u0)^2 and the 90 % points solve g(u0) = +-Z90. alpha = 0 is a quadratic likelihood
+    (widening 1); alpha < 0 flattens the tail (wider), alpha > 0 steepens it (narrower).
+    The secant stops within 2 % of Z90 on sqrt(Delta chi^2), so the ends agree to 3 %.
+    """
+    from scipy.optimize import brentq
+
+    from gear_te_monitor.calibration import Z90, _Problem, weak_profile
+
+    def resid(u):
+        return np.array([u[0] + alpha * u[0] ** 3, u[1] / 0.1])
+
+    u_opt = np.zeros(2)
+    jac = np.array([[1.0, 0.0], [0.0, 10.0]])
+    problem = _Problem(resid, u_opt, lambda u: {}, np.full(2, -10.0), np.full(2, 10.0))
+    prof = weak_profile(problem, jac, 1.0)
+    assert abs(prof.direction[0]) == pytest.approx(1.0)
+    assert prof.sigma == pytest.approx(1.0)
+    end = brentq(lambda x: x + alpha * x ** 3 - Z90, 0.0, 2.8)
+    assert abs(prof.ends[0][0]) == pytest.approx(end, rel=0.03)
+    assert abs(prof.ends[1][0]) == pytest.approx(end, rel=0.03)
+    assert prof.widening[0] == pytest.approx(end / Z90, rel=0.03)
+    assert prof.widening[1] == pytest.approx(1.0, abs=1e-6)
