@@ -9,8 +9,8 @@ sigma and the share of seeds with |z| <= 1 (68 % if the uncertainty is honest) a
 above sd / sigma means a bias (the value sits off the truth by more than it scatters).
 
 Run: ``source scripts/env.sh && nice -n 10 python bench/bench_calibration_coverage.py
-[--seeds N] [--first-seed S] [--rigs NAME ...] [--noise-draws K]`` (about 15-40 s per fit
-on this machine).
+[--seeds N] [--first-seed S] [--rigs NAME ...] [--noise-draws K] [--profile-steps P]``
+(about 10-40 s per fit on this machine, depending on its load).
 """
 import argparse
 import math
@@ -45,6 +45,9 @@ def main() -> None:
     ap.add_argument('--first-seed', type=int, default=200)
     ap.add_argument('--noise-draws', type=int, default=None,
                     help='fit_rig noise_draws (0: the Gauss-Newton covariance alone)')
+    ap.add_argument('--profile-steps', type=int, default=None,
+                    help='fit_rig profile_steps (0: no profile along the weak direction; '
+                         'default: fit_rig\'s)')
     args = ap.parse_args()
     base = load_rig()
     for name in args.rigs:
@@ -54,8 +57,9 @@ def main() -> None:
         for k in range(args.seeds):
             seed = args.first_seed + k
             stream = EncoderStream(true_rig, None, batch_size=1800, revolutions=20, seed=seed)
+            extra = {} if args.profile_steps is None else {'profile_steps': args.profile_steps}
             res = fit_rig(healthy_baseline(list(stream), base, 10), base,
-                          noise_draws=args.noise_draws)
+                          noise_draws=args.noise_draws, **extra)
             for key, value in res.values.items():
                 rows.setdefault(key, []).append((value, res.uncertainties[key]))
         print(f'{name}: {args.seeds} healthy seeds, {time.perf_counter() - t0:.0f} s')

@@ -1,12 +1,13 @@
 """One BLAS thread while a simulation runs (curve builds, calibration fits).
 
-The steady-state solve (``gear_sim.dynamics.steady_state``) makes one matrix product of
-(RK4 steps x words) by (words x states^2) per depth, large enough for OpenBLAS to start its
-worker threads. Those threads then spin-wait between products, which doubles the CPU time
-of a curve build on this two-core machine and, with other jobs running, stretches its wall
-time (bench/bench_curves.py: 1000 rpm 0.8 s with one thread, 0.9-2.3 s with two at a load
-average of 2). The products are far too small to gain from a second thread, and one thread
-gives the same bits (the curves are bit-identical either way).
+The steady-state solve (``gear_sim.dynamics.steady_state``, and the fit's fast model) makes
+one matrix product of (RK4 steps x words) by (words x states^2) per solve, large enough for
+OpenBLAS to start its worker threads. Those threads then spin-wait between products, which
+doubles the CPU time on this two-core machine and, with other jobs running, stretches the
+wall time: a curve build at 1000 rpm took 0.8 s with one thread, 0.9-2.3 s with two at a
+load average of 2 (bench/bench_curves.py); a calibration fit 8-9 s CPU with one thread,
+16-24 s with two. The products are far too small to gain from a second thread, and one
+thread gives the same bits (the curves are bit-identical either way).
 
 :func:`one_blas_thread` sets every OpenBLAS loaded in the process to one thread for the
 duration of a ``with`` block and restores the former count when the last such block ends

@@ -105,6 +105,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from gear_te_monitor.blas_threads import one_blas_thread
 from gear_te_monitor.calibration_baseline import (
     SPEED_RANGE_RPM,
     CalibrationError,
@@ -521,6 +522,7 @@ def _simulated_spread(noises: Sequence[NDArray[np.complex128]], meas: NDArray[np
     return np.sqrt(np.mean(du ** 2, axis=0))
 
 
+@one_blas_thread()
 def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
             params: Sequence[FitParameter] = FIT_PARAMETERS,
             models: Sequence[tuple[str, str]] = CANDIDATE_MODELS,
