@@ -3,9 +3,9 @@
 Over 12 healthy seeds the stated sigma matches the fitted values' scatter on average
 (``bench_calibration_coverage.py``), but single seeds land 2.5-3.6 sigma off along the fit's
 weakest direction. For each seed this bench runs the fit as ``calibrate`` does
-(``calibration.fit_rig``), keeps the final least-squares problem (residual function,
-optimum, Jacobian) and prints, in the fit's coordinates u (log of the positive unknowns,
-e(t)'s phase in rad):
+(``calibration.fit_rig``, plus the profile along the weak direction), keeps the final
+least-squares problem (residual function, optimum, Jacobian) and prints, in the fit's
+coordinates u (log of the positive unknowns, e(t)'s phase in rad):
 
 * ``z_weak``: the error u_fit - u_true along the weakest direction of the stated covariance
   (its largest eigenvector, Gauss-Newton), in its sigma;
@@ -34,6 +34,7 @@ import scipy.optimize
 from gear_rig.rig import load_rig
 from gear_sim.encoder import EncoderStream
 from gear_te_monitor import calibration
+from gear_te_monitor.calibration import PROFILE_STEPS
 from gear_te_monitor.calibration_model import FIT_PARAMETERS, base_values
 
 PERTURBED = {
@@ -78,7 +79,7 @@ def main() -> None:
         calls.clear()
         stream = EncoderStream(true_rig, None, batch_size=1800, revolutions=20, seed=seed)
         baseline = calibration.healthy_baseline(list(stream), base_rig, 10)
-        res = calibration.fit_rig(baseline, base_rig)
+        res = calibration.fit_rig(baseline, base_rig, profile_steps=PROFILE_STEPS)
         # The final fit (after the defect correction); the profile's fits come after it.
         fun, sol = [c for c in calls if c[1].x.size == len(FIT_PARAMETERS)][-1]
         at_speed = base_rig.with_values(

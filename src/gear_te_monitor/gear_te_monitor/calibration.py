@@ -78,17 +78,25 @@ sigma is the larger of the two (the Gauss-Newton one keeps what the recording ho
 the counter, e.g. a graduation error's share of the residual). It adds 1-7 % to the sigmas.
 
 What the coverage shows (``bench/bench_calibration_coverage.py``, gear inertia -20 % rig,
-20-revolution healthy recordings): over 12 seeds (206-217) the fitted values scatter 0.88-1.04
-times their stated sigma, rms z 0.86-1.22, 83-100 % of |z| <= 1.645 (90 % nominal): honest.
-The earlier "1.5-2 x too small" came from 4-6 seeds and one kind of seed: the fit has a heavy
-tail along its weakest direction (bearing damping, load, pinion mass and e(t)'s phase move
-together): seed 220 lands 2.2-3.6 sigma off in those four (bearing damping 0.49 for 1.0, load
-3164 W for 2700), and a fit started at the true values (prior there too) ends at the same
-place, so it is the data, not the optimiser. Neither a parametric bootstrap (12 non-linear
-refits to the fitted TSA plus white noise of each order's level) nor the simulated noise
-widens the sigma of such a seed: a Gaussian sigma at the optimum does not describe that
-tail. Open: a profile-likelihood interval along the weak direction, or more data (a longer
-healthy recording: the sigma falls as 1/sqrt(revolutions)).
+20-revolution healthy recordings): over 24 seeds (209-232) 20-22 of 24 fitted values per
+parameter lie within 1.645 stated sigmas of the truth (90 % nominal; one binomial sd is 1.5
+of 24), the values scatter 0.87-1.41 times their stated sigma per half (12 seeds: that
+ratio is itself good to about 20 %): honest within what 24 seeds can tell. The heavy tail
+(single seeds 2-3 sigma off along the fit's weakest direction, where bearing damping, load,
+pinion mass and e(t)'s phase move together; seed 220: bearing damping 0.49 for 1.0, load
+3164 W for 2700) was examined per seed with ``bench/bench_calibration_tail.py``: it is not a
+local minimum (the sum of squares at the true values lies above the optimum's for every
+seed, by 2.2-13.4 residual variances, mean 7.5 for 7 unknowns, as chi^2 with 7 degrees of
+freedom), nor the fit's non-linearity (one Gauss-Newton step from the truth predicts each
+seed's error along the weak direction to 0.90-1.24 of it; the profile likelihood along that
+direction, :func:`weak_profile`, reaches the 90 % level at 1.29-1.83 Gauss-Newton sigmas
+against 1.645). It is the data: along the weak direction the errors over 12 seeds have rms
+1.07 stated sigmas, two of them at 2.0 and 2.1 (0.6 expected beyond 1.96, Poisson
+p = 0.12), and one such event shows in every parameter that direction moves at once, so
+the four are not four confirmations. Rescaling the sigmas by the profile
+(``fit_rig(profile_steps=3)``) changed the coverage by at most one seed of 24, either way,
+so ``calibrate`` leaves it off. Narrower intervals need more data: the sigma falls as
+1/sqrt(revolutions) of the healthy recording.
 
 Uncertainties are converted to the rig file's units (sigma_value = value * sigma_log for
 log coordinates).
@@ -528,7 +536,7 @@ def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
             models: Sequence[tuple[str, str]] = CANDIDATE_MODELS,
             progress: Callable[[str], None] | None = None,
             noise_draws: int | None = None,
-            profile_steps: int = PROFILE_STEPS) -> CalibrationResult:
+            profile_steps: int = 0) -> CalibrationResult:
     """Fit the model's unknowns to a healthy TSA (see the module docstring).
 
     Args:
@@ -541,8 +549,10 @@ def fit_rig(baseline: HealthyBaseline, rig: Rig, max_order: int | None = None,
         noise_draws: Simulated counter-noise draws behind the uncertainties (module
             docstring, "Uncertainty"); None = all of :data:`COVARIANCE_SEEDS`, 0 = the
             Gauss-Newton covariance alone.
-        profile_steps: Profile fits per side of the weak direction (:func:`weak_profile`);
-            0 = no profile (the Gaussian sigma).
+        profile_steps: Profile fits per side of the weak direction (:func:`weak_profile`,
+            e.g. :data:`PROFILE_STEPS`), whose widening then rescales the sigmas; 0 (the
+            default, ``calibrate``'s) = none: over 24 seeds it changed no coverage for the
+            better (module docstring, "What the coverage shows") and costs 3-10 s.
 
     Returns:
         The :class:`CalibrationResult`.

@@ -4,7 +4,12 @@ For each crack depth ratio q on the grid, the gear model (gear_sim) gives the st
 response; synthetic encoders with the rig's counter turn it into interval streams; those
 pass through the same TE speed (eq. 20) and TSA code as live data, and the five indicators
 (eqs. 24-28) of the TSA are taken over several noise seeds, their mean, spread and residual
-correlation stored with the curves (:func:`build_curves`). Calibrated rigs are built by
+correlation stored with the curves (:func:`build_curves`). A seed's streams are computed
+whole (``gear_sim.encoder.record``: the stream's noise draws, counts and stamps,
+vectorised over the revolutions) and go through the TE speed in one call, bit-identical to
+streaming them batch by batch; the steady state and the noise-free edge tables of a depth
+are shared by its seeds. A build runs with one BLAS thread
+(:mod:`gear_te_monitor.blas_threads`). Calibrated rigs are built by
 :mod:`gear_te_monitor.curves_calibrated`; storing and caching is :mod:`gear_te_monitor.curves`.
 Imports no ROS code.
 """
@@ -42,7 +47,8 @@ local quadratic does not average it away and the curve mean carries it as an err
 every diagnosis: with five seeds the fit at q = 0.8 lay 0.7 measurement spreads below the
 recordings' mean (a depth bias of +0.008 and 9/12 of the 90 % intervals over the truth at
 0.8); with ten it lies within 0.1 of a spread (bias +0.001, 12/12 on seeds not tuned on),
-for 0.9 s more build time (then 2.4 s for 21 depths; 1.3 s since chain-3). The spread is
+for 0.9 s more build time (then 2.4 s for 21 depths; 1.3 s since chain-3; 0.8 s since a
+seed's recording is computed whole, with one BLAS thread). The spread is
 then good to about 12 % (9 dof per depth, 45 pooled over five depths)."""
 DEFAULT_AVERAGED = 10
 DEFAULT_TOOTH = 15
