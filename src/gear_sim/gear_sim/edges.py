@@ -26,6 +26,7 @@ SI units: s, rad.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 import math
 
@@ -137,18 +138,44 @@ class EdgeTables:
             self._gear_revs[rp] = done
         return done
 
-    def _solve_gear(self, rp: int) -> np.ndarray:
-        """Gear edges k of super-period revolution ``rp``, target k dtheta - rp 2 pi a/c."""
+    def _gear_targets(self, rp: int) -> np.ndarray:
+        """Angles [rad] of the gear edges k of super-period revolution ``rp``.
+
+        target = k dtheta - rp 2 pi a/c (+ the line's graduation error).
+        """
         g = math.gcd(self.n1, self.n2)
         a, c = self.n1 // g, self.n2 // g
-        lines, ang = self.lines, self.angles
+        lines = self.lines
         k = np.arange(self.gear_offsets[rp], self.gear_offsets[rp + 1])
         # target = k dtheta - r' 2 pi a/c = (k c - r' L a) 2 pi / (L c)
         targets = (k * c - rp * lines * a) * (TWO_PI / (lines * c))
         if self.graduation_g is not None:
             targets = targets + self.graduation_g[k % lines]
+        return targets
+
+    def _solve_gear(self, rp: int) -> np.ndarray:
+        """Gear edge times of super-period revolution ``rp`` [s]."""
+        ang = self.angles
         return solve_edge_times(ang.t, ang.dev_g, ang.rate_dev_g, ang.omega_g, ang.period,
-                                targets)
+                                self._gear_targets(rp))
+
+    def solve_gear_revolutions(self, revs: Iterable[int]) -> None:
+        """Solve the gear edges of the pinion revolutions ``revs`` not solved yet, at once.
+
+        One Newton pass over all their edges instead of one per revolution (a curve build
+        asks for 11-42 revolutions per depth: a third less time); the times are those
+        :meth:`gear_local` gives, since each edge's iterations are its own.
+        """
+        todo = sorted({int(r) % self.super_period for r in revs} - set(self._gear_revs))
+        if not todo:
+            return
+        parts = [self._gear_targets(rp) for rp in todo]
+        ang = self.angles
+        times = solve_edge_times(ang.t, ang.dev_g, ang.rate_dev_g, ang.omega_g, ang.period,
+                                 np.concatenate(parts))
+        ends = np.cumsum([p.shape[0] for p in parts])
+        for rp, chunk in zip(todo, np.split(times, ends[:-1]), strict=True):
+            self._gear_revs[rp] = chunk
 
     @classmethod
     def build(

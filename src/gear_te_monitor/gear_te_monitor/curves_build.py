@@ -86,6 +86,21 @@ def _edge_tables(rig: Rig, depth: float, tooth: int, counter: CounterSettings,
     return tables[repr(crack), grad]
 
 
+def solve_seed_windows(rig: Rig, depth: float, n_avg: int, n_seeds: int, tooth: int,
+                       counter: CounterSettings | None, cache: dict) -> None:
+    """Solve the gear edges of every revolution the seeds of a depth replay, at once.
+
+    Seed j replays revolutions SEED_SKIP j .. SEED_SKIP j + n_avg + 1 (:func:`simulated_tsa`:
+    its window and the revolution that closes it); their union is solved in one Newton pass
+    (``EdgeTables.solve_gear_revolutions``, the same times) before the seeds run.
+    """
+    from gear_sim.encoder import CounterSettings
+
+    counter = counter if counter is not None else CounterSettings.from_rig(rig)
+    last = SEED_SKIP * (max(n_seeds, 1) - 1) + n_avg + 1
+    _edge_tables(rig, depth, tooth, counter, cache).solve_gear_revolutions(range(last + 1))
+
+
 def simulated_tsa(rig: Rig, depth: float, n_avg: int, seed: int, tooth: int = DEFAULT_TOOTH,
                   counter: CounterSettings | None = None,
                   response_cache: dict | None = None, skip: int = 0) -> np.ndarray:
@@ -159,6 +174,7 @@ def build_curves(rig: Rig, max_order: int, depths: Sequence[float] = DEFAULT_DEP
     total, done = depths.size * len(seeds), 0
     for i, q in enumerate(depths):
         cache: dict = {}
+        solve_seed_windows(rig, float(q), n_avg, len(seeds), tooth, counter, cache)
         for j, seed in enumerate(seeds):
             x = simulated_tsa(rig, float(q), n_avg, depth_seed(seed, i), tooth,
                               counter=counter, response_cache=cache, skip=SEED_SKIP * j)

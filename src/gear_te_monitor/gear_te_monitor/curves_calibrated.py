@@ -27,6 +27,7 @@ from gear_te_monitor.curves_build import (
     depth_seed,
     seed_statistics,
     simulated_tsa,
+    solve_seed_windows,
 )
 from gear_te_monitor.estimator import IndicatorCurves
 from gear_te_monitor.indicators import INDICATOR_KEYS, indicators
@@ -190,6 +191,7 @@ def build_calibrated_curves(rig: Rig, max_order: int, depths: Sequence[float] = 
         clean = model0 if q <= 0 else simulated_tsa(rig, float(q), 1, 0, tooth, counter=ideal,
                                                     response_cache=cache)
         x = healthy + (clean - model0)
+        solve_seed_windows(rig, float(q), n_avg, len(seeds), tooth, counter, cache)
         ind = indicators(band_limit(x, max_order))
         for k in INDICATOR_KEYS:
             values[k][i] = ind[k]
