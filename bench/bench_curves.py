@@ -42,8 +42,7 @@ def parts(rig, n_avg: int) -> tuple[float, float]:
         p = resp.params
         tables = EdgeTables.build(resp.encoder_angles(rig.model.te_mode), rig.encoder.lines,
                                   p.n1, p.n2)
-        for rev in range(last + 1):
-            tables.gear_local(rev)
+        tables.solve_gear_revolutions(range(last + 1))
         t_edges += time.perf_counter() - t1
         t_steady += t1 - t0
     return t_steady, t_edges
