@@ -37,6 +37,10 @@ from gear_sim.response import EncoderAngles
 __all__ = ["EdgeTables", "solve_edge_times"]
 
 TWO_PI = 2.0 * math.pi
+SOLVE_CHUNK = 8
+"""Revolutions whose gear edges one Newton pass solves (about 21 000 edges, whose
+temporaries stay in cache): 9-10 ms for 42 revolutions against 13 ms one by one and 14 ms
+all at once on this machine."""
 
 
 def solve_edge_times(
@@ -160,22 +164,22 @@ class EdgeTables:
                                 self._gear_targets(rp))
 
     def solve_gear_revolutions(self, revs: Iterable[int]) -> None:
-        """Solve the gear edges of the pinion revolutions ``revs`` not solved yet, at once.
+        """Solve the gear edges of the pinion revolutions ``revs`` not solved yet, in chunks.
 
-        One Newton pass over all their edges instead of one per revolution (a curve build
-        asks for 11-42 revolutions per depth: a third less time); the times are those
+        One Newton pass per :data:`SOLVE_CHUNK` revolutions instead of one per revolution
+        (a curve build asks for 11-42 revolutions per depth); the times are those
         :meth:`gear_local` gives, since each edge's iterations are its own.
         """
         todo = sorted({int(r) % self.super_period for r in revs} - set(self._gear_revs))
-        if not todo:
-            return
-        parts = [self._gear_targets(rp) for rp in todo]
         ang = self.angles
-        times = solve_edge_times(ang.t, ang.dev_g, ang.rate_dev_g, ang.omega_g, ang.period,
-                                 np.concatenate(parts))
-        ends = np.cumsum([p.shape[0] for p in parts])
-        for rp, chunk in zip(todo, np.split(times, ends[:-1]), strict=True):
-            self._gear_revs[rp] = chunk
+        for i in range(0, len(todo), SOLVE_CHUNK):
+            chunk = todo[i:i + SOLVE_CHUNK]
+            parts = [self._gear_targets(rp) for rp in chunk]
+            times = solve_edge_times(ang.t, ang.dev_g, ang.rate_dev_g, ang.omega_g,
+                                     ang.period, np.concatenate(parts))
+            ends = np.cumsum([p.shape[0] for p in parts])
+            for rp, t in zip(chunk, np.split(times, ends[:-1]), strict=True):
+                self._gear_revs[rp] = t
 
     @classmethod
     def build(

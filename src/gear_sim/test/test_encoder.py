@@ -160,22 +160,23 @@ def test_gear_edges_solved_on_demand_equal_one_solve(rig, cracked):
     np.testing.assert_array_equal(tab.gear, whole)
 
 
-def test_gear_revolutions_solved_at_once_equal_one_by_one(cracked):
-    """solve_gear_revolutions: several revolutions in one Newton pass, the same bits.
+def test_gear_revolutions_solved_in_chunks_equal_one_by_one(cracked):
+    """solve_gear_revolutions: revolutions solved in chunks, the same bits as one by one.
 
     Revolutions already solved are kept, those past the super-period fold onto it, and the
-    rest are solved together; each equals its revolution solved alone (graduation errors
-    included).
+    rest are solved together (more than one chunk of SOLVE_CHUNK here); each equals its
+    revolution solved alone (graduation errors included).
     """
     ang = cracked.encoder_angles("mesh")
     grad = np.random.default_rng(4).standard_normal((2, LINES)) * 2e-5
     alone = EdgeTables.build(ang, LINES, 44, 59, grad[0], grad[1])
     together = EdgeTables.build(ang, LINES, 44, 59, grad[0], grad[1])
     kept = together.gear_local(3)
-    together.solve_gear_revolutions([0, 1, 2, 3, 4, 62, 20])
-    assert sorted(together._gear_revs) == [0, 1, 2, 3, 4, 20]
+    revs = [*range(12), 62, 20]
+    together.solve_gear_revolutions(revs)
+    assert sorted(together._gear_revs) == [*range(12), 20]
     assert together.gear_local(3) is kept
-    for rev in (0, 1, 2, 3, 4, 20, 62):
+    for rev in revs:
         np.testing.assert_array_equal(together.gear_local(rev), alone.gear_local(rev))
 
 

@@ -88,11 +88,11 @@ def _edge_tables(rig: Rig, depth: float, tooth: int, counter: CounterSettings,
 
 def solve_seed_windows(rig: Rig, depth: float, n_avg: int, n_seeds: int, tooth: int,
                        counter: CounterSettings | None, cache: dict) -> None:
-    """Solve the gear edges of every revolution the seeds of a depth replay, at once.
+    """Solve the gear edges of every revolution the seeds of a depth replay, before they run.
 
     Seed j replays revolutions SEED_SKIP j .. SEED_SKIP j + n_avg + 1 (:func:`simulated_tsa`:
-    its window and the revolution that closes it); their union is solved in one Newton pass
-    (``EdgeTables.solve_gear_revolutions``, the same times) before the seeds run.
+    its window and the revolution that closes it); their union is solved in Newton passes of
+    several revolutions (``EdgeTables.solve_gear_revolutions``, the same times) first.
     """
     from gear_sim.encoder import CounterSettings
 
