@@ -26,6 +26,7 @@ SI units: s, rad.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 import math
 
@@ -36,6 +37,10 @@ from gear_sim.response import EncoderAngles
 __all__ = ["EdgeTables", "solve_edge_times"]
 
 TWO_PI = 2.0 * math.pi
+SOLVE_CHUNK = 8
+"""Revolutions whose gear edges one Newton pass solves (about 21 000 edges, whose
+temporaries stay in cache): 9-10 ms for 42 revolutions against 13 ms one by one and 14 ms
+all at once on this machine."""
 
 
 def solve_edge_times(
@@ -137,18 +142,44 @@ class EdgeTables:
             self._gear_revs[rp] = done
         return done
 
-    def _solve_gear(self, rp: int) -> np.ndarray:
-        """Gear edges k of super-period revolution ``rp``, target k dtheta - rp 2 pi a/c."""
+    def _gear_targets(self, rp: int) -> np.ndarray:
+        """Angles [rad] of the gear edges k of super-period revolution ``rp``.
+
+        target = k dtheta - rp 2 pi a/c (+ the line's graduation error).
+        """
         g = math.gcd(self.n1, self.n2)
         a, c = self.n1 // g, self.n2 // g
-        lines, ang = self.lines, self.angles
+        lines = self.lines
         k = np.arange(self.gear_offsets[rp], self.gear_offsets[rp + 1])
         # target = k dtheta - r' 2 pi a/c = (k c - r' L a) 2 pi / (L c)
         targets = (k * c - rp * lines * a) * (TWO_PI / (lines * c))
         if self.graduation_g is not None:
             targets = targets + self.graduation_g[k % lines]
+        return targets
+
+    def _solve_gear(self, rp: int) -> np.ndarray:
+        """Gear edge times of super-period revolution ``rp`` [s]."""
+        ang = self.angles
         return solve_edge_times(ang.t, ang.dev_g, ang.rate_dev_g, ang.omega_g, ang.period,
-                                targets)
+                                self._gear_targets(rp))
+
+    def solve_gear_revolutions(self, revs: Iterable[int]) -> None:
+        """Solve the gear edges of the pinion revolutions ``revs`` not solved yet, in chunks.
+
+        One Newton pass per :data:`SOLVE_CHUNK` revolutions instead of one per revolution
+        (a curve build asks for 11-42 revolutions per depth); the times are those
+        :meth:`gear_local` gives, since each edge's iterations are its own.
+        """
+        todo = sorted({int(r) % self.super_period for r in revs} - set(self._gear_revs))
+        ang = self.angles
+        for i in range(0, len(todo), SOLVE_CHUNK):
+            chunk = todo[i:i + SOLVE_CHUNK]
+            parts = [self._gear_targets(rp) for rp in chunk]
+            times = solve_edge_times(ang.t, ang.dev_g, ang.rate_dev_g, ang.omega_g,
+                                     ang.period, np.concatenate(parts))
+            ends = np.cumsum([p.shape[0] for p in parts])
+            for rp, t in zip(chunk, np.split(times, ends[:-1]), strict=True):
+                self._gear_revs[rp] = t
 
     @classmethod
     def build(

@@ -4,7 +4,12 @@ For each crack depth ratio q on the grid, the gear model (gear_sim) gives the st
 response; synthetic encoders with the rig's counter turn it into interval streams; those
 pass through the same TE speed (eq. 20) and TSA code as live data, and the five indicators
 (eqs. 24-28) of the TSA are taken over several noise seeds, their mean, spread and residual
-correlation stored with the curves (:func:`build_curves`). Calibrated rigs are built by
+correlation stored with the curves (:func:`build_curves`). A seed's streams are computed
+whole (``gear_sim.encoder.record``: the stream's noise draws, counts and stamps,
+vectorised over the revolutions) and go through the TE speed in one call, bit-identical to
+streaming them batch by batch; the steady state and the noise-free edge tables of a depth
+are shared by its seeds. A build runs with one BLAS thread
+(:mod:`gear_te_monitor.blas_threads`). Calibrated rigs are built by
 :mod:`gear_te_monitor.curves_calibrated`; storing and caching is :mod:`gear_te_monitor.curves`.
 Imports no ROS code.
 """
@@ -16,14 +21,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from gear_te_monitor.blas_threads import one_blas_thread
 from gear_te_monitor.estimator import IndicatorCurves
 from gear_te_monitor.indicators import INDICATOR_KEYS, indicators
-from gear_te_monitor.te import te_speed_revolutions
+from gear_te_monitor.te import te_speed_from_intervals
 from gear_te_monitor.tsa import band_limit, tsa
 
 if TYPE_CHECKING:
     from gear_rig.rig import Rig
-    from gear_sim.dynamics import Response
+    from gear_sim.edges import EdgeTables
     from gear_sim.encoder import CounterSettings
 
 SEED_SKIP = 2
@@ -41,7 +47,8 @@ local quadratic does not average it away and the curve mean carries it as an err
 every diagnosis: with five seeds the fit at q = 0.8 lay 0.7 measurement spreads below the
 recordings' mean (a depth bias of +0.008 and 9/12 of the 90 % intervals over the truth at
 0.8); with ten it lies within 0.1 of a spread (bias +0.001, 12/12 on seeds not tuned on),
-for 0.9 s more build time (then 2.4 s for 21 depths; 1.3 s since chain-3). The spread is
+for 0.9 s more build time (then 2.4 s for 21 depths; 1.3 s since chain-3; 0.8 s since a
+seed's recording is computed whole, with one BLAS thread). The spread is
 then good to about 12 % (9 dof per depth, 45 pooled over five depths)."""
 DEFAULT_AVERAGED = 10
 DEFAULT_TOOTH = 15
@@ -50,18 +57,61 @@ CHAIN_VERSION = 'chain-3'
 # window (the same windows, other counter-noise draws; build 1.6x faster at n_avg 10)
 """Bump when the simulation chain changes, so cached curves are rebuilt (in :func:`curves_key`)."""
 
-BATCH_REVOLUTIONS = 4
-"""Pinion revolutions per simulated batch: the per-batch work of stream and TE (about 15 %
-of a build at one revolution per batch) shrinks fourfold; the TSA is bit-identical."""
-
 Progress = Callable[[int, int], None]
 """``progress(done, total)``: called after each simulation of a build."""
+
+
+def _edge_tables(rig: Rig, depth: float, tooth: int, counter: CounterSettings,
+                 cache: dict) -> EdgeTables:
+    """Noise-free edge tables of ``rig`` with a ``depth`` crack on ``tooth``, cached.
+
+    ``cache`` holds the steady state per (rig, crack) and the tables per (crack, graduation
+    errors) under ``('edge_tables', rig.fingerprint())``, so each depth is solved once and
+    its gear edges are solved once for all the seeds' windows.
+    """
+    from gear_sim.dynamics import steady_state
+    from gear_sim.encoder import response_tables
+    from gear_sim.stiffness import CrackSpec
+
+    crack = CrackSpec(tooth, float(depth)) if depth > 0 else None
+    key = (rig.fingerprint(), repr(crack))
+    if key not in cache:
+        cache[key] = steady_state(rig, crack)
+    tables = cache.setdefault(('edge_tables', rig.fingerprint()), {})
+    grad = ((counter.graduation_error, counter.graduation_seed)
+            if counter.graduation_error > 0 else None)
+    if (repr(crack), grad) not in tables:
+        tables[repr(crack), grad] = response_tables(cache[key], rig.model.te_mode,
+                                                    rig.encoder.lines, counter)
+    return tables[repr(crack), grad]
+
+
+def solve_seed_windows(rig: Rig, depth: float, n_avg: int, n_seeds: int, tooth: int,
+                       counter: CounterSettings | None, cache: dict) -> None:
+    """Solve the gear edges of every revolution the seeds of a depth replay, before they run.
+
+    Seed j replays revolutions SEED_SKIP j .. SEED_SKIP j + n_avg + 1 (:func:`simulated_tsa`:
+    its window and the revolution that closes it); their union is solved in Newton passes of
+    several revolutions (``EdgeTables.solve_gear_revolutions``, the same times) first.
+    """
+    from gear_sim.encoder import CounterSettings
+
+    counter = counter if counter is not None else CounterSettings.from_rig(rig)
+    last = SEED_SKIP * (max(n_seeds, 1) - 1) + n_avg + 1
+    _edge_tables(rig, depth, tooth, counter, cache).solve_gear_revolutions(range(last + 1))
 
 
 def simulated_tsa(rig: Rig, depth: float, n_avg: int, seed: int, tooth: int = DEFAULT_TOOTH,
                   counter: CounterSettings | None = None,
                   response_cache: dict | None = None, skip: int = 0) -> np.ndarray:
     """TSA [m/s] of ``n_avg`` revolutions of simulated encoder data for a crack ``depth``.
+
+    The encoders are those of a finite ``gear_sim.encoder.EncoderStream`` over revolutions
+    ``skip`` .. ``skip + n_avg`` (one extra revolution: the stream starts between index
+    pulses of the gear encoder), computed whole (``gear_sim.encoder.record``, bit-identical
+    to the stream's batches) and passed through the live TE speed (eq. 20,
+    :func:`gear_te_monitor.te.te_speed_from_intervals`, bit-identical to feeding the
+    batches) and TSA; the TSA is that of the last ``n_avg`` revolutions.
 
     Args:
         rig: Rig description (model preset, te_mode, counter settings).
@@ -73,44 +123,27 @@ def simulated_tsa(rig: Rig, depth: float, n_avg: int, seed: int, tooth: int = DE
         response_cache: Dict reused across calls so each depth is solved once (it also
             holds the noise-free edge tables, which the seeds of one depth share).
         skip: Revolutions before the averaged ones (beyond the one every stream needs),
-            so that the TSA covers another window of revolutions: the stream starts at
-            revolution ``skip`` (``EncoderStream(first_revolution=skip)``) and replays only
-            the ``n_avg + 1`` of its window.
+            so that the TSA covers another window of revolutions: the recording starts at
+            revolution ``skip`` and holds only the ``n_avg + 1`` of its window.
     """
-    from gear_sim.dynamics import steady_state
-    from gear_sim.encoder import EncoderStream
-    from gear_sim.stiffness import CrackSpec
+    from gear_sim.encoder import CounterSettings, record
 
-    crack = CrackSpec(tooth, float(depth)) if depth > 0 else None
+    counter = counter if counter is not None else CounterSettings.from_rig(rig)
     cache = response_cache if response_cache is not None else {}
-
-    def response(r: Rig, c: CrackSpec | None) -> Response:
-        key = (r.fingerprint(), repr(c))
-        if key not in cache:
-            cache[key] = steady_state(r, c)
-        return cache[key]
-
-    # One extra revolution: the stream starts between index pulses of the gear encoder.
-    tables = cache.setdefault(('edge_tables', rig.fingerprint()), {})
-    # Batches of BATCH_REVOLUTIONS revolutions: the TE speed does not depend on how the
-    # intervals are batched, only the per-batch cost does.
-    stream = EncoderStream(rig, crack, batch_size=BATCH_REVOLUTIONS * rig.encoder.lines,
-                           revolutions=n_avg + 1,
-                           seed=seed, counter=counter, response_fn=response,
-                           tables_cache=tables, first_revolution=int(skip))
-    batches = {'pinion': [], 'gear': []}
-    for b in stream:
-        # The stamps matter: they put both encoders on one time base (a few microseconds of
-        # misalignment visibly distort the TE speed at the mesh frequency).
-        batches[b.encoder_id].append(b)
-    geom = rig.geometry
-    res = te_speed_revolutions(batches['pinion'], batches['gear'], geom.rb1, geom.rb2,
-                               lines_pinion=rig.encoder.lines, lines_gear=rig.encoder.lines)
+    tables = _edge_tables(rig, depth, tooth, counter, cache)
+    rec = record(tables, n_avg + 1, seed, counter, first_revolution=int(skip))
+    geom, lines = rig.geometry, rig.encoder.lines
+    # The stamps matter: they put both encoders on one time base (a few microseconds of
+    # misalignment visibly distort the TE speed at the mesh frequency).
+    res = te_speed_from_intervals(rec.pinion_intervals, rec.gear_intervals, geom.rb1,
+                                  geom.rb2, rec.pinion_first_index, rec.gear_first_index,
+                                  rec.pinion_stamp_s, rec.gear_stamp_s, lines, lines)
     if res.te_speed.shape[0] < n_avg:
         raise RuntimeError(f'simulation gave {res.te_speed.shape[0]} of {n_avg} revolutions')
     return tsa(res.te_speed[-n_avg:])
 
 
+@one_blas_thread()
 def build_curves(rig: Rig, max_order: int, depths: Sequence[float] = DEFAULT_DEPTHS,
                  n_avg: int = DEFAULT_AVERAGED, seeds: Sequence[int] = DEFAULT_SEEDS,
                  tooth: int = DEFAULT_TOOTH,
@@ -141,6 +174,7 @@ def build_curves(rig: Rig, max_order: int, depths: Sequence[float] = DEFAULT_DEP
     total, done = depths.size * len(seeds), 0
     for i, q in enumerate(depths):
         cache: dict = {}
+        solve_seed_windows(rig, float(q), n_avg, len(seeds), tooth, counter, cache)
         for j, seed in enumerate(seeds):
             x = simulated_tsa(rig, float(q), n_avg, depth_seed(seed, i), tooth,
                               counter=counter, response_cache=cache, skip=SEED_SKIP * j)

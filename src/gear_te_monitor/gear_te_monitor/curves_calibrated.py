@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from gear_te_monitor.blas_threads import one_blas_thread
 from gear_te_monitor.curves_build import (
     DEFAULT_AVERAGED,
     DEFAULT_DEPTHS,
@@ -26,6 +27,7 @@ from gear_te_monitor.curves_build import (
     depth_seed,
     seed_statistics,
     simulated_tsa,
+    solve_seed_windows,
 )
 from gear_te_monitor.estimator import IndicatorCurves
 from gear_te_monitor.indicators import INDICATOR_KEYS, indicators
@@ -132,6 +134,7 @@ measured baseline as it is (0.1 % of 1000 rpm moves the mesh response far less t
 healthy TSA's noise floor)."""
 
 
+@one_blas_thread()
 def build_calibrated_curves(rig: Rig, max_order: int, depths: Sequence[float] = DEFAULT_DEPTHS,
                             n_avg: int = DEFAULT_AVERAGED, seeds: Sequence[int] = DEFAULT_SEEDS,
                             tooth: int = DEFAULT_TOOTH, progress: Progress | None = None,
@@ -188,6 +191,7 @@ def build_calibrated_curves(rig: Rig, max_order: int, depths: Sequence[float] = 
         clean = model0 if q <= 0 else simulated_tsa(rig, float(q), 1, 0, tooth, counter=ideal,
                                                     response_cache=cache)
         x = healthy + (clean - model0)
+        solve_seed_windows(rig, float(q), n_avg, len(seeds), tooth, counter, cache)
         ind = indicators(band_limit(x, max_order))
         for k in INDICATOR_KEYS:
             values[k][i] = ind[k]
