@@ -168,16 +168,23 @@ def ros_node(ros_domain):
 
 @pytest.fixture(scope='session')
 def curves_cache_dir(tmp_path_factory):
-    """A cache directory holding the default rig's depth curves (built once per session)."""
+    """A cache directory holding the default rig's depth curves (built once per session).
+
+    Both sets a monitor at the rig's speed asks for: the TSA's 10 revolutions and, once its
+    long average holds a hunting period, that period's (depth_average.PERIOD). Built here,
+    a live test's monitor finds them instead of building the period set in the background
+    while the test measures its diagnoses (8-17 s of a core on a loaded machine).
+    """
     from gear_rig.rig import load_rig
     from gear_te_monitor.curves import load_or_build_curves
+    from gear_te_monitor.detection import hunting_period
     from gear_te_monitor.pipeline import MonitorSettings
 
     rig = load_rig()
     settings = MonitorSettings()
     path = tmp_path_factory.mktemp('curves_cache')
-    load_or_build_curves(rig, settings.max_order(rig.pinion.teeth), path,
-                         n_avg=settings.revolutions)
+    for n_avg in (settings.revolutions, hunting_period(rig.geometry.N1, rig.geometry.N2)):
+        load_or_build_curves(rig, settings.max_order(rig.pinion.teeth), path, n_avg=n_avg)
     return path
 
 
