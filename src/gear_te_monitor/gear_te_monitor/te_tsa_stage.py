@@ -312,6 +312,12 @@ class TeTsaStage:
         n, need = self.accumulator.count, self.settings.revolutions
         reason = self.fault_reason()
         if reason:
+            # What was averaged while the input is broken would stay in the long average for
+            # a whole hunting period after the fault ends, and the depth and the detection
+            # read that window: start both averages afresh (no FAULT-until-full: the fault
+            # itself is on the diagnosis while it lasts; after it, "collecting k/N").
+            self._restart_average()
+            self._since_update = 0
             return self.fault_snapshot(reason, stamp_s)
         if n >= need:
             self.restarts.full_again()

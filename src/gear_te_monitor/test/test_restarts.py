@@ -204,3 +204,40 @@ def test_absurd_frames_are_a_fault_with_the_reason_and_the_monitor_recovers(
     assert t_ok - t1 <= RECOVERY_REVOLUTIONS * REV_S, [a.message for _, a in before][-3:]
     assert all(a.estimate.state != CRACK for _, a in before)
     assert_correct([d for d in diags if t_ok <= d[0] < 1e6], tooth, depth)
+
+
+# -- an input fault's data leave the long average -------------------------------------------
+
+def test_an_input_fault_leaves_none_of_its_revolutions_in_the_long_average(rig, default_curves):
+    # The detection and the whole-period depth read the long average, a hunting period
+    # (59 revolutions, 3.5 s) deep: revolutions averaged before or while the input was broken
+    # (here every other gear batch lost for 1 s: persistent pulse loss) would stay in it that
+    # long after the fault ends, and a smeared crack read "healthy" or "depth below 0.21".
+    # A FAULT starts both averages afresh: after it the long average holds no revolution
+    # older than the last FAULT, and refills.
+    tooth, depth, t0, t1 = 22, 0.6, 4.0, 5.0
+    stream = EncoderStream(rig, CrackSpec(tooth, depth), batch_size=1800, seed=14)
+    pipe = MonitorPipeline(rig, SETTINGS, default_curves)
+    diags, gear_batches = [], 0
+    for b in stream:
+        t = b.stamp_s
+        if t0 <= t < t1 and b.encoder_id == 'gear':
+            gear_batches += 1
+            if gear_batches % 2:
+                continue
+        pipe.feed(b)
+        if pipe.update_due:
+            diags.append((t, pipe.evaluate(t, final=False), pipe.held_revolutions))
+        if t > t1 + 9.0:
+            break
+    assert max(h for t, _, h in diags if t < t0) >= SETTINGS.detect_revolutions
+    faults = [t for t, a, _ in diags if a.estimate.state == FAULT]
+    # (the pulse-loss window looks back LOSS_WINDOW_BATCHES batches: 3.4 s here)
+    assert faults and all(t0 <= t < t1 + 5.0 for t in faults), faults
+    t_f = faults[-1]
+    after = [(t, a, h) for t, a, h in diags if t > t_f]
+    assert all(h <= (t - t_f) / REV_S + 2 for t, _, h in after), \
+        [(round(t - t_f, 2), h) for t, _, h in after[:5]]
+    assert after[-1][2] >= SETTINGS.detect_revolutions  # refilled
+    assert_correct([(t, a) for t, a, _ in after if a.estimate.state != COLLECTING][-5:],
+                   tooth, depth)
