@@ -149,7 +149,7 @@ def run_endurance(args: argparse.Namespace, bag: Path, rec: Recording, rig: Rig,
                   settings: MonitorSettings, curves_at: CurvesAt, show: bool | None,
                   batches: Iterable, json_of: JsonOf) -> int:
     """Run the timeline and write the JSON, timeline file, mcap and trend figure."""
-    from gear_te_monitor.growth_rate import timeline_growth_rate
+    from gear_te_monitor.growth_rate import GrowthStream, row_point, timeline_growth_rate
     from gear_te_monitor.onset import OnsetTracker, find_onset, onset_time
     from gear_te_monitor.timeline import TimelineRunner
 
@@ -164,17 +164,23 @@ def run_endurance(args: argparse.Namespace, bag: Path, rec: Recording, rig: Rig,
     try:
         runner = TimelineRunner(rig, settings, step, curves_at)
         tracker = OnsetTracker()
+        growth: dict[int, GrowthStream] = {}  # per tooth: timeline_growth_rate so far
         with progress_bar(rec.info.message_count or None, f'{PROG} timeline', 'batch',
                           show) as bar:
             for item in batches:
                 rows = runner.feed(item[1] if isinstance(item, tuple) else item)
                 if mcap is not None and rows:
                     # /gear/crack carries the trend so far, as the live monitor's would
+                    for row in rows:
+                        point = row_point(row)
+                        stream = growth.setdefault(row.tooth_id, GrowthStream())
+                        if point is not None and point[0] > stream.last_time_s:
+                            stream.append(*point)
                     so_far = tracker.update(runner.rows)
                     est = runner.last.estimate
                     est.onset_time = onset_time(so_far)
-                    rate = (timeline_growth_rate(runner.rows, so_far.tooth_id)
-                            if so_far is not None else None)
+                    rate = (growth[so_far.tooth_id].fit()
+                            if so_far is not None and so_far.tooth_id in growth else None)
                     est.growth_rate_per_hour = rate.per_hour if rate is not None else math.nan
                     est.growth_rate_low = rate.low if rate is not None else math.nan
                     est.growth_rate_high = rate.high if rate is not None else math.nan

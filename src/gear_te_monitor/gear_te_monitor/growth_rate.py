@@ -242,6 +242,17 @@ def fit_growth_rate(times_s: np.ndarray, depths: np.ndarray,
                       3600.0 * math.sqrt(var_curves))
 
 
+def row_point(row: TimelineRow) -> tuple[float, float, float, float] | None:
+    """(time [s], depth, spread, window [s]) of a crack row with a depth; None otherwise.
+
+    The points the growth is fitted to (of the onset's tooth: ``row.tooth_id``).
+    """
+    if row.state != 'crack' or not math.isfinite(row.depth_ratio):
+        return None
+    return (row.time_s, row.depth_ratio, row_sigma(row.depth_low, row.depth_high),
+            row.depth_window_s)
+
+
 def timeline_growth_rate(rows: Sequence[TimelineRow], tooth_id: int,
                          fraction: float = DEFAULT_FRACTION,
                          min_points: int = MIN_POINTS,
@@ -257,9 +268,7 @@ def timeline_growth_rate(rows: Sequence[TimelineRow], tooth_id: int,
     """
     if not 0.0 < fraction <= 1.0:
         raise ValueError(f'fraction {fraction!r} must be in (0, 1]')
-    pts = [(r.time_s, r.depth_ratio, row_sigma(r.depth_low, r.depth_high), r.depth_window_s)
-           for r in rows
-           if r.state == 'crack' and r.tooth_id == tooth_id and math.isfinite(r.depth_ratio)]
+    pts = [p for r in rows if r.tooth_id == tooth_id and (p := row_point(r)) is not None]
     return points_growth_rate([p[0] for p in pts], [p[1] for p in pts], fraction, min_points,
                               [p[2] for p in pts], curve_seeds, [p[3] for p in pts])
 
@@ -273,7 +282,9 @@ def points_growth_rate(times_s: Sequence[float], depths: Sequence[float],
     """:func:`timeline_growth_rate` of the onset tooth's finite crack depths, oldest first.
 
     The live monitor (:class:`gear_te_monitor.history.LiveTrend`) keeps these points
-    instead of every row; both paths fit the same selection.
+    instead of every row, in a :class:`GrowthStream`; this fits them by one too (fed in
+    order), so the offline timeline's rate is the live trend's to the bit. Points out of
+    order or not finite: :func:`refit_growth_rate`.
 
     Args:
         times_s: Times of the crack diagnoses with a depth [s], increasing.
@@ -286,6 +297,29 @@ def points_growth_rate(times_s: Sequence[float], depths: Sequence[float],
     """
     if not 0.0 < fraction <= 1.0:
         raise ValueError(f'fraction {fraction!r} must be in (0, 1]')
+    t = np.asarray(times_s, dtype=float)
+    d = np.asarray(depths, dtype=float)
+    if t.size == 0:
+        return None
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(d)) and np.all(np.diff(t) > 0)):
+        return refit_growth_rate(t, d, fraction, min_points, sigmas, curve_seeds, windows_s)
+    stream = GrowthStream(fraction, min_points, curve_seeds)  # the live trend's own sums:
+    sg = np.full(t.shape, np.nan) if sigmas is None else np.asarray(sigmas, dtype=float)
+    ws = np.full(t.shape, np.nan) if windows_s is None else np.asarray(windows_s, dtype=float)
+    for point in zip(t.tolist(), d.tolist(), sg.tolist(), ws.tolist()):  # the same bits
+        stream.append(*point)
+    return stream.fit()
+
+
+def refit_growth_rate(times_s: Sequence[float], depths: Sequence[float],
+                      fraction: float = DEFAULT_FRACTION, min_points: int = MIN_POINTS,
+                      sigmas: Sequence[float] | None = None, curve_seeds: int = CURVE_SEEDS,
+                      windows_s: Sequence[float] | None = None) -> GrowthRate | None:
+    """:func:`points_growth_rate` by :func:`fit_growth_rate` over the selected points.
+
+    The direct form (O(points)), for points out of order or not finite and as the
+    reference :class:`GrowthStream`'s sums are tested against.
+    """
     if len(times_s) == 0:
         return None
     t = np.asarray(times_s, dtype=float)
@@ -295,3 +329,180 @@ def points_growth_rate(times_s: Sequence[float], depths: Sequence[float],
     sg = None if sigmas is None else np.asarray(sigmas, dtype=float)[sel]
     ws = None if windows_s is None else np.asarray(windows_s, dtype=float)[sel]
     return fit_growth_rate(t[sel], d[sel], min_points, sg, curve_seeds, ws)
+
+
+STREAM_LAGS = 40
+"""Newey-West lags :class:`GrowthStream` keeps (``newey_west_lags`` reaches it at 3e6 points)."""
+
+
+class GrowthStream:
+    """:func:`points_growth_rate` of a growing record, O(window) per point (live trend).
+
+    The same fit (the last ``fraction`` of the span, least squares, Newey-West, overlap
+    correlation, the curves' part) from running sums over the fitted points: each point is
+    added once when it arrives and taken out once when the fitted span's start passes it,
+    so a point costs O(STREAM_LAGS + overlapping neighbours), not a refit of the record.
+    With x = t - t_0 (t_0 the first point's time) and phi_i = [x d, d, x, x^2, 1]:
+
+    * least squares from the sums of x, d, x^2, x d, d^2 over the fitted points;
+    * Newey-West: u_i = tc_i r_i = c . phi_i with c = [1, -X, -D + 2 b X, -b, X D - b X^2]
+      (X, D the means, b the slope), so sum_i u_i u_(i+l) = c' M_l c with
+      M_l = sum_i phi_i phi_(i+l)' kept for l <= STREAM_LAGS;
+    * overlap: each pair of fitted points whose windows overlap adds R, R x_i, R x_j and
+      R x_i x_j; a'Ra, sum R and tr(HR) (:func:`overlap_variance`) follow from these and
+      the means. All overlapping pairs are summed (``overlap_variance`` stops at the first
+      lag at which no pair overlaps: the same pairs unless the windows' lengths change
+      within the span);
+    * the curves' part (:func:`curves_slope_variance`) reads the fitted points' arrays,
+      a few vector operations, O(points) (0.25 ms at 10,000 points).
+
+    Sums of products in x lose digits to cancellation: the slope and interval agree with
+    :func:`points_growth_rate` to about 1e-10 relative over hours of record (the test
+    asks 1e-8).
+
+    Args:
+        fraction: Part of the span with depth estimates that is fitted, (0, 1].
+        min_points: Fewest estimates to fit.
+        curve_seeds: Noise seeds behind the curve means.
+    """
+
+    def __init__(self, fraction: float = DEFAULT_FRACTION, min_points: int = MIN_POINTS,
+                 curve_seeds: int = CURVE_SEEDS) -> None:
+        if not 0.0 < fraction <= 1.0:
+            raise ValueError(f'fraction {fraction!r} must be in (0, 1]')
+        self.fraction, self.min_points, self.curve_seeds = fraction, min_points, curve_seeds
+        self._a = np.empty((4, 64))  # time [s], depth, sigma, window [s] per point
+        self._phi = np.empty((64, 5))
+        self.size = 0
+        self.front = 0  # first fitted point
+        self._ls = np.zeros(6)  # n, sum x, sum d, sum x^2, sum x d, sum d^2 (fitted)
+        self._m = np.zeros((STREAM_LAGS + 1, 5, 5))
+        self._pairs = np.zeros(4)  # sum R, R x_i, R x_j, R x_i x_j over overlapping pairs
+        self._unknown = 0  # fitted points without a usable window
+        self._overlaps = 0  # fitted pairs with R > 0
+        self._w_max = 0.0
+
+    @property
+    def last_time_s(self) -> float:
+        """The newest point's time [s] (-inf before any)."""
+        return float(self._a[0, self.size - 1]) if self.size else -math.inf
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Times [s], depths, their spreads and depth windows [s] of all points (views)."""
+        t, d, sg, w = self._a[:, :self.size]
+        return t, d, sg, w
+
+    def append(self, time_s: float, depth: float, sigma: float,
+               window_s: float = math.nan) -> None:
+        """Add a point later than the last one (time and depth finite)."""
+        if not (math.isfinite(time_s) and math.isfinite(depth)):
+            raise ValueError(f'growth point ({time_s!r}, {depth!r}) is not finite')
+        if not time_s > self.last_time_s:
+            raise ValueError(f'growth point at {time_s!r} s is not after the last one')
+        if self.size == self._a.shape[1]:  # doubling: amortised O(1) per point
+            self._a = np.concatenate([self._a, np.empty_like(self._a)], axis=1)
+            self._phi = np.concatenate([self._phi, np.empty_like(self._phi)])
+        j = self.size
+        self._a[:, j] = time_s, depth, sigma, window_s
+        x = time_s - self._a[0, 0]
+        self._phi[j] = x * depth, depth, x, x * x, 1.0
+        self.size += 1
+        self._include(j)
+        t = self._a[0, :self.size]
+        start = time_s - self.fraction * (time_s - t[0])  # points_growth_rate's selection
+        while t[self.front] < start:
+            self._exclude(self.front)
+            self.front += 1
+
+    def _window_ok(self, i: int) -> bool:
+        w = self._a[3, i]
+        return bool(math.isfinite(w) and w > 0.0)
+
+    def _pair_sums(self, i: np.ndarray | int, j: np.ndarray | int) -> tuple[np.ndarray, int]:
+        """[sum R, R x_i, R x_j, R x_i x_j] of the pairs (i, j), i before j; and how many."""
+        t, w, x = self._a[0], self._a[3], self._phi[:, 2]
+        o = np.clip(t[i] - np.maximum(t[i] - w[i], t[j] - w[j]), 0.0, None)
+        r = o / np.sqrt(w[i] * w[j])
+        r = np.where(np.isfinite(r) & (r >= OVERLAP_MIN), r, 0.0)
+        xi, xj = x[i], x[j]
+        return (np.array([r.sum(), (r * xi).sum(), (r * xj).sum(), (r * xi * xj).sum()]),
+                int(np.count_nonzero(r)))
+
+    def _include(self, j: int) -> None:
+        """Add point j (the newest) to the sums."""
+        phi = self._phi
+        x, d = phi[j, 2], phi[j, 1]
+        self._ls += (1.0, x, d, x * x, x * d, d * d)
+        lo = max(self.front, j - STREAM_LAGS)
+        self._m[j - np.arange(lo, j + 1)] += phi[lo:j + 1, :, None] * phi[j][None, None, :]
+        if not self._window_ok(j):
+            self._unknown += 1
+            return
+        t, w = self._a[0], self._a[3, j]
+        self._w_max = max(self._w_max, w)
+        k0 = self.front + int(np.searchsorted(t[self.front:j], t[j] - w, side='right'))
+        if k0 < j:
+            sums, n = self._pair_sums(np.arange(k0, j), j)
+            self._pairs += sums
+            self._overlaps += n
+
+    def _exclude(self, i: int) -> None:
+        """Take point i (the first fitted one) out of the sums."""
+        phi, last = self._phi, self.size - 1
+        x, d = phi[i, 2], phi[i, 1]
+        self._ls -= (1.0, x, d, x * x, x * d, d * d)
+        hi = min(last, i + STREAM_LAGS)
+        self._m[np.arange(i, hi + 1) - i] -= phi[i][None, :, None] * phi[i:hi + 1, None, :]
+        if not self._window_ok(i):
+            self._unknown -= 1
+            return
+        t = self._a[0]
+        k1 = i + 1 + int(np.searchsorted(t[i + 1:last + 1], t[i] + self._w_max, side='left'))
+        if k1 > i + 1:
+            sums, n = self._pair_sums(i, np.arange(i + 1, k1))
+            self._pairs -= sums
+            self._overlaps -= n
+
+    def fit(self) -> GrowthRate | None:
+        """The growth rate of the points so far (:func:`points_growth_rate`); None: too few."""
+        from scipy.special import stdtrit
+
+        m = self.size - self.front
+        if m < max(self.min_points, 3):
+            return None
+        lags = newey_west_lags(m)
+        if lags > STREAM_LAGS:  # beyond the kept lags (3e6 points): the refit
+            t, d, sg, w = self.arrays()
+            return refit_growth_rate(t, d, self.fraction, self.min_points, sg,
+                                     self.curve_seeds, w)
+        n, sx, sd, sxx_raw, sxd_raw, sdd_raw = (float(v) for v in self._ls)
+        xm, dm = sx / n, sd / n
+        sxx = sxx_raw - sx * xm
+        b = (sxd_raw - sx * dm) / sxx
+        c = np.array([1.0, -xm, -dm + 2.0 * b * xm, -b, xm * dm - b * xm * xm])
+        cm = c @ self._m[:min(lags, m - 1) + 1] @ c  # sum_i u_i u_(i+l), l = 0..
+        weights = 2.0 * (1.0 - np.arange(1, cm.size) / (lags + 1.0))
+        s_u = float(cm[0] + weights @ cm[1:])
+        var_noise = max(s_u, 0.0) * m / (m - 2) / sxx ** 2
+        dof = m - 2.0
+        if self._unknown == 0 and self._overlaps > 0:
+            p0, pxi, pxj, pxx = (float(v) for v in self._pairs)
+            q = pxx - xm * (pxi + pxj) + xm * xm * p0  # sum over pairs of R tc_i tc_j
+            sum_r = m + 2.0 * p0
+            ara = (sxx + 2.0 * q) / sxx ** 2
+            tr_hr = sum_r / m + (sxx + 2.0 * q) / sxx
+            rss = max((sdd_raw - sd * dm) - b * (sxd_raw - sx * dm), 0.0)
+            s2 = rss / max(m - tr_hr, 1.0)
+            var_noise = max(var_noise, s2 * ara)
+            dof = max(min(dof, m * m / sum_r - 2.0), 1.0)
+        t, _, sg, _ = self._a[:, self.front:self.size]
+        tc = self._phi[self.front:self.size, 2] - xm
+        fine = np.isfinite(sg)
+        var_curves = 0.0
+        if self.curve_seeds > 0 and np.count_nonzero(fine) >= 2:
+            var_curves = curves_slope_variance(tc / sxx, dm + b * tc, sg, fine, self.curve_seeds)
+        s_b = math.sqrt(var_noise + var_curves)
+        half = float(stdtrit(dof, 0.95)) * s_b
+        return GrowthRate(3600.0 * b, 3600.0 * (b - half), 3600.0 * (b + half), m,
+                          float(t[0]), float(t[-1]), 3600.0 * math.sqrt(var_noise),
+                          3600.0 * math.sqrt(var_curves))

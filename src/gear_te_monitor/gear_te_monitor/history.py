@@ -30,16 +30,14 @@ import sqlite3
 import time
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from gear_msgs_py.estimate import INDICATOR_KEYS
 from gear_rig.text import one_line
 from gear_te_monitor.growth_rate import (
     DEFAULT_FRACTION,
     MIN_POINTS,
     GrowthRate,
-    points_growth_rate,
-    row_sigma,
+    GrowthStream,
+    row_point,
 )
 from gear_te_monitor.onset import DEFAULT_K, DEFAULT_N, Onset, OnsetTracker, onset_time
 from gear_te_monitor.timeline import TimelineRow
@@ -255,32 +253,14 @@ def iter_rows(con: sqlite3.Connection) -> Iterator[TimelineRow]:
                           r['pulse_loss'], r['message'])
 
 
-class _Points:
-    """(time, depth, sigma, window) points in growing float arrays: fits read views."""
-
-    def __init__(self) -> None:
-        self._a = np.empty((4, 64))
-        self.size = 0
-
-    def append(self, time_s: float, depth: float, sigma: float,
-               window_s: float = math.nan) -> None:
-        if self.size == self._a.shape[1]:  # doubling: amortised O(1) per point
-            self._a = np.concatenate([self._a, np.empty_like(self._a)], axis=1)
-        self._a[:, self.size] = time_s, depth, sigma, window_s
-        self.size += 1
-
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Times [s], depths, their spreads and depth windows [s], oldest first (views)."""
-        t, d, sg, w = self._a[:, :self.size]
-        return t, d, sg, w
-
-
 class LiveTrend:
     """Onset and growth rate of a growing sequence of diagnoses (the timeline's rules).
 
     Keeps only what the rules need: the last n + 1 rows until the onset is confirmed
-    (:class:`OnsetTracker`) and the finite crack depths per tooth (the growth fit of
-    :func:`points_growth_rate` on the onset's tooth), so days of history cost little.
+    (:class:`OnsetTracker`) and the finite crack depths per tooth, each tooth's in a
+    :class:`~gear_te_monitor.growth_rate.GrowthStream` (the fit of
+    :func:`points_growth_rate` from running sums, O(window) per diagnosis): hours of
+    history cost a diagnosis little.
     """
 
     def __init__(self, k: int = DEFAULT_K, n: int = DEFAULT_N,
@@ -289,7 +269,7 @@ class LiveTrend:
         self.tracker = OnsetTracker(k, n)
         self.fraction, self.min_points = fraction, min_points
         self._recent: list[TimelineRow] = []
-        self._points: dict[int, _Points] = {}  # per tooth (the fit reads arrays, O(1))
+        self._points: dict[int, GrowthStream] = {}  # per tooth
         self.rows = 0
         self.last_time_s = -math.inf
         self.growth: GrowthRate | None = None
@@ -309,15 +289,14 @@ class LiveTrend:
             self._recent.append(row)
             del self._recent[:-(self.tracker.n + 1)]
             self.tracker.update(self._recent)
-        if row.state == 'crack' and math.isfinite(row.depth_ratio):
-            self._points.setdefault(row.tooth_id, _Points()).append(
-                row.time_s, row.depth_ratio, row_sigma(row.depth_low, row.depth_high),
-                row.depth_window_s)
+        point = row_point(row)
+        if point is not None:
+            self._points.setdefault(row.tooth_id, GrowthStream(
+                self.fraction, self.min_points)).append(*point)
         onset = self.tracker.onset
         if onset is not None:
-            t, d, sg, w = self._points.get(onset.tooth_id, _Points()).arrays()
-            self.growth = points_growth_rate(t, d, self.fraction, self.min_points, sg,
-                                             windows_s=w)
+            points = self._points.get(onset.tooth_id)
+            self.growth = None if points is None else points.fit()
         return True
 
     @property

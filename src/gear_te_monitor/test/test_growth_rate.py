@@ -102,3 +102,53 @@ def test_the_interval_quantile_is_scipys_student_t_bit_for_bit():
 
     for dof in range(1, 3000):
         assert float(stdtrit(dof, 0.95)) == float(student_t.ppf(0.95, dof)), dof
+
+
+@pytest.mark.parametrize('windows', ['whole_period', 'abutting', 'mixed', 'one_unknown'])
+def test_stream_fits_what_the_refit_fits(windows):
+    """GrowthStream's running sums give the direct fit of the selection at every point.
+
+    Rows every revolution with 59-revolution windows (58 overlapping neighbours), windows
+    that abut, whole periods alternating with single revolutions, and one window unknown
+    (Newey-West alone while it is in the span). The tolerance 1e-7 is numerical: the
+    sums of products in x lose up to about 1e-9 to cancellation (the rate is shown to 3
+    digits); a wrong term or a pair counted twice is off by percent.
+    """
+    from gear_te_monitor.growth_rate import GrowthStream, refit_growth_rate
+
+    rng = np.random.default_rng(11)
+    m = 1500
+    t = 500.0 + np.cumsum(rng.uniform(0.055, 0.065, m))
+    d = 0.2 + 0.5 * (t - t[0]) / (t[-1] - t[0]) + 0.005 * rng.standard_normal(m)
+    sg = np.full(m, 0.01)
+    w = {'whole_period': np.full(m, 59 * 0.06), 'abutting': np.diff(t, prepend=t[0] - 0.06),
+         'mixed': np.where(np.arange(m) % 300 < 150, 59 * 0.06, 0.06),
+         'one_unknown': np.where(np.arange(m) == 700, np.nan, 59 * 0.06)}[windows]
+    stream = GrowthStream()
+    fitted = 0
+    for i in range(m):
+        stream.append(t[i], d[i], sg[i], w[i])
+        if i % 37 and i != m - 1:
+            continue
+        got = stream.fit()
+        want = refit_growth_rate(t[:i + 1], d[:i + 1], sigmas=sg[:i + 1],
+                                 windows_s=w[:i + 1])
+        assert (got is None) == (want is None)
+        if want is None:
+            continue
+        fitted += 1
+        assert (got.points, got.start_s, got.end_s) == (want.points, want.start_s, want.end_s)
+        for key in ('per_hour', 'low', 'high', 'noise_sigma', 'curves_sigma'):
+            assert getattr(got, key) == pytest.approx(getattr(want, key), rel=1e-7), key
+    assert fitted >= 40
+
+
+def test_stream_refuses_points_out_of_order():
+    from gear_te_monitor.growth_rate import GrowthStream
+
+    stream = GrowthStream()
+    stream.append(1.0, 0.3, 0.01, 0.6)
+    with pytest.raises(ValueError):
+        stream.append(1.0, 0.31, 0.01, 0.6)
+    with pytest.raises(ValueError):
+        stream.append(2.0, math.nan, 0.01, 0.6)
