@@ -314,9 +314,7 @@ def consistent_families(curves: IndicatorCurves, families: Sequence[FamilyEstima
     Returns:
         The indices kept, in ``good``'s order (``ref`` always among them).
     """
-    from scipy.stats import norm
-
-    z = float(norm.ppf(1.0 - CONSISTENCY_FALSE_REJECT / 2.0))
+    z = _consistency_z()
     a = families[ref]
     kept = []
     for i in good:
@@ -444,6 +442,14 @@ def fitted_curves(curves: IndicatorCurves) -> dict[str, MonotoneCurve]:
                             curves.n_seeds) for k in INDICATOR_KEYS}
     object.__setattr__(curves, '_fitted', (held, fits))  # frozen: not a field
     return dict(fits)
+
+
+@lru_cache(maxsize=1)
+def _consistency_z() -> float:
+    """The consistency test's two-sided normal quantile (one scipy call, not one a diagnosis)."""
+    from scipy.stats import norm
+
+    return float(norm.ppf(1.0 - CONSISTENCY_FALSE_REJECT / 2.0))
 
 
 @lru_cache(maxsize=64)
