@@ -407,16 +407,25 @@ def _amplitudes_of(spec: NDArray[np.complex128], n: int, k: NDArray[np.int64]
 
 def _standardised_moment(x: NDArray[np.float64], order: int, variance: float) -> float:
     """mean((x - mean x)**order) / variance**(order/2), the Lebold normalised moment."""
+    return _standardised_moments(x, (order,), variance)[0]
+
+
+def _standardised_moments(x: NDArray[np.float64], orders: tuple[int, ...],
+                          variance: float) -> list[float]:
+    """:func:`_standardised_moment` of each order, the deviation and its powers made once."""
     dev = x - x.mean()
     if not variance > 0.0:
         raise ValueError("signal has zero variance; the normalised moment is undefined")
     # Integer powers by repeated products: numpy's float power is ~10x slower.
     d2 = dev * dev
-    powers = {2: d2, 3: d2 * dev, 4: d2 * d2}
-    if order not in powers:
-        d4 = powers[4]
-        powers[order] = d4 * d4 if order == 8 else d4 * d2 if order == 6 else dev**order
-    return float(np.mean(powers[order]) / variance ** (order / 2))
+    powers = {2: d2, 4: d2 * d2} if any(o >= 4 for o in orders) else {2: d2}
+    out = []
+    for order in orders:
+        if order not in powers:
+            powers[order] = (d2 * dev if order == 3 else powers[4] * powers[4] if order == 8
+                             else powers[4] * d2 if order == 6 else dev**order)
+        out.append(float(np.mean(powers[order]) / variance ** (order / 2)))
+    return out
 
 
 def kurtosis(x: ArrayLike) -> float:
@@ -582,12 +591,15 @@ def condition_metrics(
     spec = np.fft.rfft(arr)  # once: the regular signal, the residual and FM0 share it
     d = arr - _regular_of(spec, arr.size, n_teeth, n_harmonics, n_sidebands, shaft_harmonics)
     r = _residual_of(spec, arr.size, n_teeth, n_harmonics)
+    fm0 = _fm0_of(arr, spec, n_teeth, n_harmonics)
+    # fm4, m6a, m8a of d (:func:`fm4`, :func:`m6a`, :func:`m8a`): one deviation, one variance
+    d4, d6, d8 = _standardised_moments(_revolution(d), (4, 6, 8), float(np.var(d)))
     return {
-        "fm0": _fm0_of(arr, spec, n_teeth, n_harmonics),
-        "fm4": fm4(d),
+        "fm0": fm0,
+        "fm4": d4,
         "na4": na4(r, previous_residual_variances),
-        "m6a": m6a(d),
-        "m8a": m8a(d),
+        "m6a": d6,
+        "m8a": d8,
         "kurtosis": kurtosis(arr),
         "rms": rms(arr),
     }
