@@ -67,7 +67,7 @@ from gear_te_monitor.node_parameters import (
     settings_from,
 )
 from gear_te_monitor.operating_point import CurvesFollower, OperatingPoint, resolve_power
-from gear_te_monitor.processing_time import SortedWindow
+from gear_te_monitor.processing_time import SortedWindow, WarmFreeze
 from gear_te_monitor.update_policy import HEARTBEAT_S, ErrorBoundary
 
 WAITING = 'waiting for gear/tsa'
@@ -112,6 +112,7 @@ class DiagnoserNode(Node):
         self._last_published_s = -float('inf')
         self._last_status = None
         self._proc_ms = SortedWindow()  # [ms] per diagnosis, the last KEEP
+        self._freeze = WarmFreeze()  # gc.freeze once warmed up and at new curves
         self.publish_unsubscribed = bool(self.get_parameter('publish_unsubscribed').value)
         self._follow()
         self.history = HistoryRecorder(self.get_parameter('history_db').value, self.rig,
@@ -219,6 +220,8 @@ class DiagnoserNode(Node):
             return
         a = self.stage.diagnose(snap, now)
         self._follow()
+        if snap.status == STATUS_OK:  # warmed up: what it holds out of the collector's way
+            self._freeze.settle(id(self.stage.curves))
         self.history.record_snapshot_analysis(a, snap.last_revolution_end_s,
                                               snap.last_revolution, snap.recent_pulse_loss)
         if a.tsa is not None and snap.status == STATUS_OK and (

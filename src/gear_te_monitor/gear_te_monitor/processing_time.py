@@ -191,3 +191,32 @@ class GcPauses:
             out['gc_ms_p95'] = _quantile(ms, 0.95)
             out['gc_gen2_pauses'] = float(sum(1 for g, _ in self._pauses if g == 2))
         return out
+
+
+class WarmFreeze:
+    """Move what a warmed-up node holds out of the collector's way (``gc.freeze``).
+
+    Curves, templates, caches and the node's own state are built once and live as long
+    as the node; left in the young generations, every collection of the first and second
+    generation walks them again (1-3 ms pauses every ~15 revolutions of the composed
+    monitor, landing in whatever revolution runs then: the tail of issue 10). Once the
+    node is warmed up (its first usable diagnosis, and again whenever the curves in use
+    change) one full collection clears the garbage and ``gc.freeze()`` moves the survivors
+    to the permanent generation: the pauses fall to about 0.4 ms (bench_node_profile).
+    Frozen objects are still freed by their reference counts; only cycles among them
+    would stay (replaced curves are not cyclic).
+    """
+
+    def __init__(self) -> None:
+        self._key: object = None
+        self.freezes = 0
+
+    def settle(self, key: object) -> bool:
+        """Collect and freeze when ``key`` (what the node holds now) differs from the last."""
+        if key is None or key == self._key:
+            return False
+        self._key = key
+        gc.collect()
+        gc.freeze()
+        self.freezes += 1
+        return True

@@ -109,3 +109,21 @@ def test_the_sorted_window_gives_numpys_quantiles_of_the_last_values() -> None:
         for q in (0.5, 0.95):
             assert w.quantile(q) == pytest.approx(np.percentile(last, 100 * q), rel=1e-12)
     assert SortedWindow().quantile(0.5) != SortedWindow().quantile(0.5)  # NaN when empty
+
+
+def test_warm_freeze_freezes_once_per_new_key():
+    """WarmFreeze collects and freezes at a new key only (the node's curves), never at None."""
+    import gc
+
+    from gear_te_monitor.processing_time import WarmFreeze
+
+    freeze = WarmFreeze()
+    gc.unfreeze()
+    try:
+        assert not freeze.settle(None) and gc.get_freeze_count() == 0
+        assert freeze.settle('curves a')
+        assert gc.get_freeze_count() > 0 and freeze.freezes == 1
+        assert not freeze.settle('curves a')
+        assert freeze.settle('curves b') and freeze.freezes == 2
+    finally:
+        gc.unfreeze()
