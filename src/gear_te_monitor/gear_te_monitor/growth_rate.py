@@ -353,8 +353,9 @@ class GrowthStream:
       the means. All overlapping pairs are summed (``overlap_variance`` stops at the first
       lag at which no pair overlaps: the same pairs unless the windows' lengths change
       within the span);
-    * the curves' part (:func:`curves_slope_variance`) reads the fitted points' arrays,
-      a few vector operations, O(points) (0.25 ms at 10,000 points).
+    * the curves' part (:func:`curves_slope_variance`) from prefix sums of x and x^2
+      over the runs of points in each grid cell, O(grid log points)
+      (:meth:`_curves_variance`).
 
     Sums of products in x lose digits to cancellation: the slope and interval agree with
     :func:`points_growth_rate` to about 1e-10 relative over hours of record (the test
@@ -379,6 +380,11 @@ class GrowthStream:
         self._m = np.zeros((STREAM_LAGS + 1, 5, 5))
         self._pairs = np.zeros(4)  # sum R, R x_i, R x_j, R x_i x_j over overlapping pairs
         self._unknown = 0  # fitted points without a usable window
+        # prefix sums of x and x^2 over all points (index i: the points before i), and the
+        # points with a finite spread (index, x, spread), for the curves' part
+        self._prefix = np.zeros((2, 65))
+        self._fine = np.empty((3, 64))
+        self._n_fine = 0
         self._overlaps = 0  # fitted pairs with R > 0
         self._w_max = 0.0
 
@@ -406,6 +412,14 @@ class GrowthStream:
         self._a[:, j] = time_s, depth, sigma, window_s
         x = time_s - self._a[0, 0]
         self._phi[j] = x * depth, depth, x, x * x, 1.0
+        if j + 1 == self._prefix.shape[1]:
+            self._prefix = np.concatenate([self._prefix, np.zeros_like(self._prefix)], axis=1)
+        self._prefix[:, j + 1] = self._prefix[0, j] + x, self._prefix[1, j] + x * x
+        if math.isfinite(sigma):
+            if self._n_fine == self._fine.shape[1]:
+                self._fine = np.concatenate([self._fine, np.empty_like(self._fine)], axis=1)
+            self._fine[:, self._n_fine] = j, x, sigma
+            self._n_fine += 1
         self.size += 1
         self._include(j)
         t = self._a[0, :self.size]
@@ -463,6 +477,81 @@ class GrowthStream:
             self._pairs -= sums
             self._overlaps -= n
 
+    def _curves_variance(self, xm: float, dm: float, b: float, sxx: float) -> float:
+        """:func:`curves_slope_variance` of the fitted points in O(grid log points).
+
+        The fitted depth q_i = D + b (x_i - X) is monotone in time, so the points in each
+        grid cell are a run of consecutive points (found by bisection on x), and the
+        slope's weights on a cell's two grid depths are sums of 1, x and x^2 over the run
+        (prefix sums); each grid depth's spread is interpolated between the two fine
+        points whose fitted depths bracket it (:func:`numpy.interp` over the points
+        ordered by fitted depth). A flat line (b = 0) takes the direct form. Fitted depths
+        beyond the grid are clipped to its ends as there; a grid end that several clipped
+        points reach takes the spread of the one nearest in fitted depth (the direct form's
+        argsort takes whichever of the ties it puts last).
+        """
+        lo, hi = self.front, self.size
+        f_lo = int(np.searchsorted(self._fine[0, :self._n_fine], lo))
+        xf, sf = self._fine[1, f_lo:self._n_fine], self._fine[2, f_lo:self._n_fine]
+        if xf.size < 2:
+            return 0.0
+        if b == 0.0 or not math.isfinite(b):
+            t, _, sg, _ = self._a[:, lo:hi]
+            tc = self._phi[lo:hi, 2] - xm
+            return curves_slope_variance(tc / sxx, dm + b * tc, sg, np.isfinite(sg),
+                                         self.curve_seeds)
+        grid = DEFAULT_DEPTHS
+        x = self._phi[lo:hi, 2]
+        xs = xm + (grid - dm) / b  # x at which the fitted depth crosses each grid depth
+        n = hi - lo
+        if b > 0:  # points at or above grid depth j: [first[j], n)
+            first = np.searchsorted(x, xs, side='left')
+            above_lo, above_hi = first, np.full(grid.size, n)
+        else:  # ... [0, last[j])
+            last = np.searchsorted(x, xs, side='right')
+            above_lo, above_hi = np.zeros(grid.size, dtype=np.int64), last
+
+        def sums(a: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            """Sums of tc and tc^2 over the runs [a, c) of fitted points."""
+            a, c = np.minimum(a, c) + lo, c + lo
+            s0 = (c - a).astype(float)
+            s1 = self._prefix[0, c] - self._prefix[0, a]
+            s2 = self._prefix[1, c] - self._prefix[1, a]
+            return s1 - xm * s0, s2 - 2.0 * xm * s1 + xm * xm * s0
+
+        # cell k holds the points at or above g_k and not at or above g_(k+1)
+        if b > 0:
+            cell_a, cell_c = above_lo[:-1], above_lo[1:]
+            below = (np.array([0]), above_lo[:1])
+        else:
+            cell_a, cell_c = above_hi[1:], above_hi[:-1]
+            below = (above_hi[:1], np.array([n]))
+        top = (above_lo[-1:], above_hi[-1:])
+        t1, t2 = sums(cell_a, cell_c)
+        width = np.diff(grid)
+        w_frac = ((dm - grid[:-1]) * t1 + b * t2) / (sxx * width)
+        on_grid = np.zeros(grid.size)
+        on_grid[:-1] += t1 / sxx - w_frac
+        on_grid[1:] += w_frac
+        on_grid[0] += sums(*below)[0][0] / sxx  # clipped to the grid's ends
+        on_grid[-1] += sums(*top)[0][0] / sxx
+        v = on_grid @ _smoother()
+        # the spreads at the grid depths: np.interp over the fine points by fitted depth;
+        # p = fine points fitted below each grid depth, the bracket is (p - 1, p) in that order
+        nf = xf.size
+        p = (np.searchsorted(xf, xs, side='left') if b > 0
+             else nf - np.searchsorted(xf, xs, side='right'))
+        p0, p1 = np.clip(p - 1, 0, nf - 1), np.clip(p, 0, nf - 1)
+        i0, i1 = (p0, p1) if b > 0 else (nf - 1 - p0, nf - 1 - p1)
+        q0 = np.clip(dm + b * (xf[i0] - xm), grid[0], grid[-1])
+        q1 = np.clip(dm + b * (xf[i1] - xm), grid[0], grid[-1])
+        span = q1 - q0
+        with np.errstate(divide='ignore', invalid='ignore'):
+            slope = np.where(span > 0, (sf[i1] - sf[i0]) / span, 0.0)
+        s_grid = np.where(p <= 0, sf[i1], np.where(p >= nf, sf[i0],
+                                                    slope * (grid - q0) + sf[i0]))
+        return float(np.sum(v ** 2 * s_grid ** 2)) / self.curve_seeds
+
     def fit(self) -> GrowthRate | None:
         """The growth rate of the points so far (:func:`points_growth_rate`); None: too few."""
         from scipy.special import stdtrit
@@ -495,12 +584,8 @@ class GrowthStream:
             s2 = rss / max(m - tr_hr, 1.0)
             var_noise = max(var_noise, s2 * ara)
             dof = max(min(dof, m * m / sum_r - 2.0), 1.0)
-        t, _, sg, _ = self._a[:, self.front:self.size]
-        tc = self._phi[self.front:self.size, 2] - xm
-        fine = np.isfinite(sg)
-        var_curves = 0.0
-        if self.curve_seeds > 0 and np.count_nonzero(fine) >= 2:
-            var_curves = curves_slope_variance(tc / sxx, dm + b * tc, sg, fine, self.curve_seeds)
+        t = self._a[0, self.front:self.size]
+        var_curves = self._curves_variance(xm, dm, b, sxx) if self.curve_seeds > 0 else 0.0
         s_b = math.sqrt(var_noise + var_curves)
         half = float(stdtrit(dof, 0.95)) * s_b
         return GrowthRate(3600.0 * b, 3600.0 * (b - half), 3600.0 * (b + half), m,

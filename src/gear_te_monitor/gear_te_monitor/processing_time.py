@@ -201,10 +201,11 @@ class WarmFreeze:
     generation walks them again (1-3 ms pauses every ~15 revolutions of the composed
     monitor, landing in whatever revolution runs then: the tail of issue 10). Once the
     node is warmed up (its first usable diagnosis, and again whenever the curves in use
-    change) one full collection clears the garbage and ``gc.freeze()`` moves the survivors
-    to the permanent generation: the pauses fall to about 0.4 ms (bench_node_profile).
-    Frozen objects are still freed by their reference counts; only cycles among them
-    would stay (replaced curves are not cyclic).
+    change) ``gc.freeze()`` moves every object tracked then to the permanent generation:
+    the pauses fall to about 0.4 ms (bench_node_profile). No collection before it (a full
+    one took 60-110 ms in the live node: a revolution missed): the cyclic garbage of that
+    moment stays, once. Frozen objects are still freed by their reference counts; only
+    cycles among them would stay (replaced curves are not cyclic).
     """
 
     def __init__(self) -> None:
@@ -212,11 +213,10 @@ class WarmFreeze:
         self.freezes = 0
 
     def settle(self, key: object) -> bool:
-        """Collect and freeze when ``key`` (what the node holds now) differs from the last."""
+        """Freeze when ``key`` (what the node holds now) differs from the last."""
         if key is None or key == self._key:
             return False
         self._key = key
-        gc.collect()
         gc.freeze()
         self.freezes += 1
         return True

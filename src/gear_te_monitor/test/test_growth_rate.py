@@ -104,15 +104,19 @@ def test_the_interval_quantile_is_scipys_student_t_bit_for_bit():
         assert float(stdtrit(dof, 0.95)) == float(student_t.ppf(0.95, dof)), dof
 
 
-@pytest.mark.parametrize('windows', ['whole_period', 'abutting', 'mixed', 'one_unknown'])
+@pytest.mark.parametrize('windows', ['whole_period', 'abutting', 'mixed', 'one_unknown',
+                                     'falling'])
 def test_stream_fits_what_the_refit_fits(windows):
     """GrowthStream's running sums give the direct fit of the selection at every point.
 
     Rows every revolution with 59-revolution windows (58 overlapping neighbours), windows
     that abut, whole periods alternating with single revolutions, and one window unknown
-    (Newey-West alone while it is in the span). The tolerance 1e-7 is numerical: the
-    sums of products in x lose up to about 1e-9 to cancellation (the rate is shown to 3
-    digits); a wrong term or a pair counted twice is off by percent.
+    (Newey-West alone while it is in the span, and a few spreads unknown), and a depth
+    that falls (the fitted depth decreasing in time, the curves' part read backwards).
+    The fitted line stays within the curves' depths (beyond them the refit's spread at a
+    grid end is that of whichever clipped point its argsort puts last). The tolerance 1e-7
+    is numerical: the sums of products in x lose up to about 1e-9 to cancellation (the
+    rate is shown to 3 digits); a wrong term or a pair counted twice is off by percent.
     """
     from gear_te_monitor.growth_rate import GrowthStream, refit_growth_rate
 
@@ -120,10 +124,15 @@ def test_stream_fits_what_the_refit_fits(windows):
     m = 1500
     t = 500.0 + np.cumsum(rng.uniform(0.055, 0.065, m))
     d = 0.2 + 0.5 * (t - t[0]) / (t[-1] - t[0]) + 0.005 * rng.standard_normal(m)
-    sg = np.full(m, 0.01)
+    sg = 0.005 + 0.01 * rng.uniform(size=m)
+    if windows == 'one_unknown':
+        sg[[3, 400, 401, 1200]] = np.nan
+    if windows == 'falling':
+        d = 0.7 - 0.5 * (t - t[0]) / (t[-1] - t[0]) + 0.005 * rng.standard_normal(m)
     w = {'whole_period': np.full(m, 59 * 0.06), 'abutting': np.diff(t, prepend=t[0] - 0.06),
          'mixed': np.where(np.arange(m) % 300 < 150, 59 * 0.06, 0.06),
-         'one_unknown': np.where(np.arange(m) == 700, np.nan, 59 * 0.06)}[windows]
+         'one_unknown': np.where(np.arange(m) == 700, np.nan, 59 * 0.06),
+         'falling': np.full(m, 59 * 0.06)}[windows]
     stream = GrowthStream()
     fitted = 0
     for i in range(m):

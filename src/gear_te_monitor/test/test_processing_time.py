@@ -112,7 +112,7 @@ def test_the_sorted_window_gives_numpys_quantiles_of_the_last_values() -> None:
 
 
 def test_warm_freeze_freezes_once_per_new_key():
-    """WarmFreeze collects and freezes at a new key only (the node's curves), never at None."""
+    """WarmFreeze freezes at a new key only (the node's curves), never at None."""
     import gc
 
     from gear_te_monitor.processing_time import WarmFreeze
