@@ -236,7 +236,7 @@ def fit_growth_rate(times_s: np.ndarray, depths: np.ndarray,
     if curve_seeds > 0 and fine.sum() >= 2:
         var_curves = curves_slope_variance(tc / sxx, d.mean() + b * tc, sg, fine, curve_seeds)
     s_b = math.sqrt(var_noise + var_curves)
-    half = float(stdtrit(dof, 0.95)) * s_b  # Student t 95 % quantile, dof degrees
+    half = float(stdtrit(dof, 0.95)) * s_b  # Student t 95 % quantile, dof as above
     return GrowthRate(3600.0 * b, 3600.0 * (b - half), 3600.0 * (b + half), m,
                       float(t[0]), float(t[-1]), 3600.0 * math.sqrt(var_noise),
                       3600.0 * math.sqrt(var_curves))
