@@ -21,8 +21,9 @@ This module is the one owner of the curves' life outside the inversion
   (:func:`curves_key`, :func:`curves_cache_path`), so a second start is instant.
   :class:`CurvesSpec` names one set of curves and its cache entry; :func:`load_or_build_curves`
   is its short form.
-* **Loading in the background.** :class:`CurvesLoader` builds or loads curves in a worker
-  thread, one job at a time, and reports ready / failed (the ``monitor`` node's use).
+* **Loading in the background.** :class:`CurvesLoader` builds or loads curves one job at a
+  time, in a child process (the nodes' use: a build does not take the GIL from the live
+  path) or in a worker thread, and reports ready / failed.
 
 Imports no ROS code.
 """
@@ -32,8 +33,11 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 import hashlib
 import json
+import multiprocessing
 import os
 from pathlib import Path
+import pickle
+import signal
 import tempfile
 import threading
 import time
@@ -446,38 +450,158 @@ class _Job:
     on_failed: Callable[[Exception], None] | None
 
 
+class CurvesProcessError(RuntimeError):
+    """A job run in a child process failed there (or the child died).
+
+    ``str()`` is the child's one-line error message; :attr:`kind` the exception's type name
+    in the child (``''`` when the child ended without a result).
+    """
+
+    def __init__(self, message: str, kind: str = '') -> None:
+        super().__init__(message)
+        self.kind = kind
+
+
+_worker = threading.local()
+"""``loader``: the :class:`CurvesLoader` whose job runs in this thread (thread path)."""
+
+
+def cancellation_point(_done: int = 0, _total: int = 0) -> None:
+    """A :data:`Progress` callback: stop a superseded :class:`CurvesLoader` job here.
+
+    Raises :class:`BuildCancelled` inside a superseded job of the thread path; a no-op
+    anywhere else (a job in a child process is ended by terminating the child).
+    """
+    loader = getattr(_worker, 'loader', None)
+    if loader is not None:
+        loader.check_cancelled()
+
+
+def curves_of(spec: CurvesSpec) -> IndicatorCurves:
+    """The curves of ``spec`` from its cache, built and stored on a miss.
+
+    ``functools.partial(curves_of, spec)`` is a picklable :meth:`CurvesLoader.request` job:
+    the loader can run it in a child process, and in its thread path a superseded build
+    stops after its next simulation (:func:`cancellation_point`).
+    """
+    return spec.get(cancellation_point).curves
+
+
+CHILD_NICENESS = 10
+"""Niceness a job's child process adds to its own, so the live path keeps the cores."""
+
+_POLL_S = 0.05
+"""How often the waiting thread looks for a result, a newer request or a closed loader [s]."""
+
+_JOIN_S = 5.0
+"""How long a child that delivered may take to exit before it is terminated [s]."""
+
+
+def _curves_fields(curves: IndicatorCurves) -> tuple:
+    """``IndicatorCurves(*fields)`` rebuilds ``curves`` (plain dicts: picklable, validated)."""
+    return (np.asarray(curves.depths), {k: np.asarray(v) for k, v in curves.values.items()},
+            json.loads(canonical_json(dict(curves.metadata))),
+            None if curves.spread is None else {k: np.asarray(v)
+                                                for k, v in curves.spread.items()},
+            None if curves.correlation is None else np.asarray(curves.correlation),
+            curves.n_seeds)
+
+
+def _one_line(exc: BaseException) -> str:
+    return ' '.join(str(exc).split()) or type(exc).__name__
+
+
+def _child_main(conn: object, load: Callable[[], IndicatorCurves], niceness: int) -> None:
+    """Body of a job's child process: run ``load`` and send its outcome through ``conn``.
+
+    Sends ``('ready', fields)`` (:func:`_curves_fields`) or ``('failed', type name, line)``.
+    Ignores SIGINT (a Ctrl-C reaches the whole process group; the parent decides) and exits
+    when its parent is gone.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        os.nice(niceness)
+    except OSError:
+        pass
+    parent = os.getppid()
+
+    def watch_parent() -> None:
+        while True:
+            time.sleep(0.5)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch_parent, name='parent-watch', daemon=True).start()
+    try:
+        msg: tuple = ('ready', _curves_fields(load()))
+    except BaseException as exc:  # noqa: BLE001 - sent to the parent, which reports it
+        msg = ('failed', type(exc).__name__, _one_line(exc))
+    conn.send(msg)  # type: ignore[attr-defined]
+    conn.close()  # type: ignore[attr-defined]
+
+
+def _picklable(obj: object) -> bool:
+    try:
+        pickle.dumps(obj)
+    except Exception:  # noqa: BLE001 - PicklingError, TypeError, AttributeError ...
+        return False
+    return True
+
+
 class CurvesLoader:
-    """Loads or builds curves in a background thread, at most one job at a time.
+    """Loads or builds curves in the background, at most one job at a time.
 
     Each :meth:`request` supersedes the earlier ones: while a job runs, a new request waits
     (only the newest waiting request is kept) and starts when the running job ends; the
     result of a superseded job is dropped (no callback, no state change). The state always
-    describes the newest request. A running job that is superseded is cancelled at its next
-    :meth:`check_cancelled` (a build calls it from its ``progress`` callback, after each
-    simulation), and a waiting request starts only once no newer one came for
-    :data:`PENDING_SETTLE_S`, so a burst of requests runs the first job up to its next step
-    and then only the newest (issue 11 item 6: nine ``revolutions`` changes no longer leave
-    nine builds running to completion, nor start the abandoned ones in between).
+    describes the newest request. A running job that is superseded is cancelled, and a
+    waiting request starts only once no newer one came for :data:`PENDING_SETTLE_S`, so a
+    burst of requests runs the first job up to its cancellation and then only the newest
+    (issue 11 item 6: nine ``revolutions`` changes no longer leave nine builds running to
+    completion, nor start the abandoned ones in between).
+
+    Where a job runs:
+
+    * ``processes=True`` and a picklable job (e.g. ``functools.partial(curves_of, spec)``):
+      in a child process (``spawn``: a process with DDS threads is never forked) at
+      :data:`CHILD_NICENESS`; a worker thread only waits for it and rebuilds the curves it
+      sends. A build's Python code then holds the child's GIL, not the node's (issue 10: in
+      a thread it delayed the revolution path). A superseded job's child is terminated at
+      once; :meth:`close` terminates a running one. The child's error arrives as a
+      :class:`CurvesProcessError` with its one-line message.
+    * Otherwise (``processes=False``, or a job that cannot be pickled, such as a closure
+      over a node): in the worker thread; a superseded job stops at its next
+      :meth:`check_cancelled` (a build calls it from its ``progress`` callback after each
+      simulation, e.g. :func:`cancellation_point`).
 
     Args:
         clock: Monotonic seconds, for the duration reported to ``on_ready``.
+        processes: Run picklable jobs in a child process.
+        niceness: Added to the child's niceness (``os.nice``).
     """
 
-    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(self, clock: Callable[[], float] = time.monotonic, processes: bool = False,
+                 niceness: int = CHILD_NICENESS) -> None:
         self._clock = clock
+        self.processes = processes
+        self.niceness = niceness
         self._lock = threading.Lock()
         self._idle = threading.Condition(self._lock)
         self._state: LoaderState = 'none'
         self._generation = 0
         self._busy = False
+        self._closed = False
         self._pending: _Job | None = None
         self._running: int | None = None  # generation of the running job
         self._requested_at = -float('inf')  # monotonic time of the newest request
         self._thread: threading.Thread | None = None
+        self._child: multiprocessing.process.BaseProcess | None = None
         self.cancelled = 0
         """Jobs cancelled while running (superseded before they finished)."""
         self.error: Exception | None = None
         """The newest request's error when it failed, else None."""
+        self.in_process = 0
+        """Jobs run in a child process (the others ran in the worker thread)."""
 
     @property
     def state(self) -> LoaderState:
@@ -490,20 +614,30 @@ class CurvesLoader:
         """True when the newest request gave curves."""
         return self.state == 'ready'
 
+    @property
+    def child_pid(self) -> int | None:
+        """Process id of the running job's child process, None when there is none."""
+        with self._lock:
+            return None if self._child is None else self._child.pid
+
     def request(self, load: Callable[[], IndicatorCurves],
                 on_ready: Callable[[IndicatorCurves, float], None] | None = None,
                 on_failed: Callable[[Exception], None] | None = None) -> None:
         """Run ``load`` in the background, superseding any earlier request.
 
+        A no-op once :meth:`close` was called.
+
         Args:
-            load: Returns the curves (e.g. ``lambda: spec.get().curves``); any exception it
-                raises is a failure.
+            load: Returns the curves (e.g. ``functools.partial(curves_of, spec)``); any
+                exception it raises is a failure.
             on_ready: ``on_ready(curves, seconds)``, from the worker thread, *before* the
                 state turns ``ready`` (so whoever sees ``ready`` sees the curves delivered).
             on_failed: ``on_failed(exc)``, from the worker thread, after the state turned
                 ``failed``.
         """
         with self._lock:
+            if self._closed:
+                return
             self._generation += 1
             job = _Job(self._generation, load, on_ready, on_failed)
             self._state, self.error = 'building', None
@@ -520,11 +654,11 @@ class CurvesLoader:
     def check_cancelled(self) -> None:
         """From inside a running job: raise :class:`BuildCancelled` if it was superseded.
 
-        A no-op outside a job and for the newest request.
+        A no-op outside a job and for the newest request (unless the loader was closed).
         """
         with self._lock:
             running = self._running
-            cancelled = running is not None and running != self._generation
+            cancelled = running is not None and (running != self._generation or self._closed)
         if cancelled and threading.current_thread() is self._thread:
             raise BuildCancelled(f'curves job {running} superseded')
 
@@ -533,19 +667,82 @@ class CurvesLoader:
         with self._idle:
             return self._idle.wait_for(lambda: not self._busy, timeout)
 
+    def close(self, timeout: float | None = 10.0) -> bool:
+        """Stop: drop a waiting request, terminate a running job's child, refuse new requests.
+
+        A job in the worker thread stops at its next :meth:`check_cancelled`. Returns False
+        when the job had not ended after ``timeout`` seconds.
+        """
+        with self._lock:
+            self._closed = True
+            self._pending = None
+            child = self._child
+            self._idle.notify_all()
+        if child is not None:
+            child.terminate()
+        return self.wait(timeout)
+
     def _current(self, job: _Job) -> bool:
         with self._lock:
-            return job.generation == self._generation
+            return job.generation == self._generation and not self._closed
+
+    def _in_process(self, job: _Job) -> IndicatorCurves:
+        """Run ``job.load`` in a child process and return its curves (the worker thread)."""
+        ctx = multiprocessing.get_context('spawn')
+        receiver, sender = ctx.Pipe(duplex=False)
+        child = ctx.Process(target=_child_main, args=(sender, job.load, self.niceness),
+                            name=f'curves-{job.generation}', daemon=True)
+        with self._lock:
+            if self._closed or job.generation != self._generation:
+                raise BuildCancelled(f'curves job {job.generation} superseded')
+            self._child = child
+            self.in_process += 1
+        delivered = False
+        try:
+            child.start()
+            sender.close()
+            while not receiver.poll(_POLL_S):
+                if not self._current(job):
+                    raise BuildCancelled(f'curves job {job.generation} superseded')
+                if not child.is_alive() and not receiver.poll(0):
+                    raise CurvesProcessError(
+                        f'curves build process ended with exit code {child.exitcode}')
+            try:
+                msg = receiver.recv()
+            except EOFError:
+                child.join(_JOIN_S)
+                raise CurvesProcessError(
+                    f'curves build process ended with exit code {child.exitcode}') from None
+            delivered = True
+        finally:
+            receiver.close()
+            if delivered:
+                child.join(_JOIN_S)
+            if child.is_alive():
+                child.terminate()
+            child.join(_JOIN_S)
+            if child.is_alive():
+                child.kill()
+                child.join()
+            with self._lock:
+                self._child = None
+        if msg[0] == 'ready':
+            return IndicatorCurves(*msg[1])
+        raise CurvesProcessError(msg[2], msg[1])
 
     def _work(self, job: _Job | None) -> None:
         """Worker thread: run jobs until none waits."""
+        _worker.loader = self
         while job is not None:
             t0 = self._clock()
             error: Exception | None = None
             with self._lock:
                 self._running = job.generation
             try:
-                curves = job.load()
+                if self.processes and _picklable(job.load):
+                    curves = self._in_process(job)
+                else:
+                    curves = job.load()
                 if job.on_ready is not None and self._current(job):
                     job.on_ready(curves, self._clock() - t0)
             except BuildCancelled:
@@ -554,7 +751,7 @@ class CurvesLoader:
             except Exception as exc:  # noqa: BLE001 - reported; the caller keeps running
                 error = exc
             with self._lock:
-                current = job.generation == self._generation
+                current = job.generation == self._generation and not self._closed
                 if current:
                     self._state = 'failed' if error is not None else 'ready'
                     self.error = error
@@ -579,6 +776,7 @@ __all__ = [
     "CURVES_CODE_VERSION",
     "CachedCurves",
     "CurvesLoader",
+    "CurvesProcessError",
     "CurvesSpec",
     "DEFAULT_AVERAGED",
     "DEFAULT_DEPTHS",
@@ -593,7 +791,9 @@ __all__ = [
     "cached_curves",
     "curves_cache_path",
     "curves_key",
+    "cancellation_point",
     "curves_metadata",
+    "curves_of",
     "default_cache_dir",
     "default_curves_key",
     "depth_seed",

@@ -19,7 +19,9 @@ rig is Y" (or lines, teeth, band, TSA length) with no depth for a TSA it cannot 
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
+from functools import partial
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -53,7 +55,7 @@ from gear_msgs_py.tsa_snapshot import (
 from gear_rig.rig import RigError, load_rig
 from gear_runtime.node_main import declare_all, run_node
 from gear_te_monitor.analysis import Analysis, MonitorSettings
-from gear_te_monitor.curves import CurvesLoader, spec_at
+from gear_te_monitor.curves import CurvesLoader, curves_of, spec_at
 from gear_te_monitor.diagnoser_stage import DiagnoserStage
 from gear_te_monitor.estimator import IndicatorCurves
 from gear_te_monitor.history import HistoryRecorder
@@ -92,8 +94,9 @@ class DiagnoserNode(Node):
         self.settings = self._settings_from({})
         self.stage = DiagnoserStage(self.rig, self.settings)
         self.errors = ErrorBoundary()
-        self.curves_loader = CurvesLoader()
-        self.curves_follower = CurvesFollower(self.curves_loader, self._load_curves, self._log)
+        self.curves_loader = CurvesLoader(processes=True)  # a build holds another GIL
+        self.curves_follower = CurvesFollower(self.curves_loader, None, self._log,
+                                              job_for=self._curves_job)
         self.add_on_set_parameters_callback(self._check_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.pub_ma = self.create_publisher(AngleSignal, MOVING_AVERAGE_TOPIC, MOVING_AVERAGE_QOS)
@@ -151,12 +154,12 @@ class DiagnoserNode(Node):
 
     # -- curves --------------------------------------------------------------------------
 
-    def _load_curves(self, op: OperatingPoint) -> IndicatorCurves:
-        """The curves at ``op`` from the cache, simulated on a miss (the loader's thread)."""
-        return spec_at(self.rig, op, self.settings.max_order(self.stage.n_teeth),
-                       self.get_parameter('curves_cache').value or None,
-                       self.settings.revolutions).get(  # a superseded build stops
-                           lambda _done, _total: self.curves_loader.check_cancelled()).curves
+    def _curves_job(self, op: OperatingPoint) -> Callable[[], IndicatorCurves]:
+        """The loader's job: the curves at ``op`` from the cache, simulated on a miss."""
+        return partial(curves_of, spec_at(self.rig, op,
+                                          self.settings.max_order(self.stage.n_teeth),
+                                          self.get_parameter('curves_cache').value or None,
+                                          self.settings.revolutions))
 
     def _log(self, level: str, text: str) -> None:
         logger = self.get_logger()
@@ -293,7 +296,8 @@ class DiagnoserNode(Node):
         return response
 
     def stop(self) -> None:
-        """Close the history (run_node's shutdown)."""
+        """Close the history and end a curves build (run_node's shutdown)."""
+        self.curves_loader.close()
         self.history.close()
 
 

@@ -262,14 +262,24 @@ class CurvesFollower:
         loader: Runs ``load()`` in the background and calls ``on_ready(curves, seconds)`` or
             ``on_failed(exc)``.
         load_for: ``load_for(op)`` returns the curves at ``op`` (load or build); run by the
-            loader.
+            loader. Not used when ``job_for`` is given.
         log: ``log(level, text)`` with level ``info`` or ``error``; None = silent.
+        job_for: ``job_for(op)`` returns the loader's job for ``op`` (a callable returning
+            the curves), made at request time: a picklable job (e.g.
+            ``functools.partial(curves_of, spec)``) runs in the loader's child process
+            (:class:`gear_te_monitor.curves.CurvesLoader` ``processes=True``). An
+            :class:`OperatingPointError` it raises is the request's failure.
     """
 
-    def __init__(self, loader: object, load_for: Callable[[OperatingPoint], object],
-                 log: Callable[[str, str], None] | None = None) -> None:
+    def __init__(self, loader: object, load_for: Callable[[OperatingPoint], object] | None,
+                 log: Callable[[str, str], None] | None = None,
+                 job_for: Callable[[OperatingPoint], Callable[[], object]] | None = None
+                 ) -> None:
+        if load_for is None and job_for is None:
+            raise ValueError('CurvesFollower needs load_for or job_for')
         self.loader = loader
         self.load_for = load_for
+        self.job_for = job_for
         self.log = log or (lambda _level, _text: None)
         self.requested: OperatingPoint | None = None
         """The operating point of the newest request (None: none yet)."""
@@ -290,8 +300,17 @@ class CurvesFollower:
         def failed(exc: Exception) -> None:
             log('error', f'depth curves for {op.label()} could not be built: {exc}')
 
+        if self.job_for is not None:
+            try:
+                job = self.job_for(op)
+            except OperatingPointError as exc:  # fails as the job, as load_for's would
+                def job(err: OperatingPointError = exc) -> object:
+                    raise err
+        else:
+            def job() -> object:
+                return load_for(op)  # type: ignore[misc]
         log('info', f'depth curves for {op.label()} requested')
-        self.loader.request(lambda: load_for(op), ready, failed)  # type: ignore[attr-defined]
+        self.loader.request(job, ready, failed)  # type: ignore[attr-defined]
 
     def follow(self, pipeline: MonitorPipeline, force: bool = False) -> OperatingPoint | None:
         """Request curves if the pipeline now needs another operating point.
