@@ -23,8 +23,13 @@ lead's quiet run is the reference): CPU time per revolution median 5.3-7.9 ms, p
 8.3-17.6, p95 17.1-35.0 ms. Target p95 5 ms: not met here. Where the time goes:
 ``bench/bench_node_profile.py --pace``.
 
-Run: ``source scripts/env.sh && python bench/bench_monitor.py [--dashboard] [--node-only]``
-(or ``make bench``).
+``--cold-curves``: the monitor starts with an empty curves cache, so it builds its curves
+(the TSA's, then the whole-period ones) while it runs; the figures are then those of the
+revolutions during builds, against a warm cache's (issue 10). ``--seconds``: how long the
+node runs (the processing figures are of its last 200 revolutions, 12 s).
+
+Run: ``source scripts/env.sh && python bench/bench_monitor.py [--dashboard] [--node-only]
+[--cold-curves] [--seconds S]`` (or ``make bench``).
 """
 import os
 from pathlib import Path
@@ -70,7 +75,7 @@ def pipeline_throughput():
     print(f'  (last diagnosis: {a.message})')
 
 
-def node_latency(seconds=20.0, dashboard=False):
+def node_latency(seconds=20.0, dashboard=False, cold_curves=False):
     from diagnostic_msgs.msg import DiagnosticArray
     from gear_msgs.msg import AngleSignal
     import rclpy
@@ -85,6 +90,8 @@ def node_latency(seconds=20.0, dashboard=False):
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     run = os.path.join(root, 'scripts', 'ros2run')
     cache = tempfile.gettempdir() + '/gear_bench_curves'
+    if cold_curves:
+        cache = tempfile.mkdtemp(prefix='gear_bench_cold_curves_')
     procs = [subprocess.Popen([run, 'gear_te_monitor', 'monitor', '--ros-args', '-p',
                                f'curves_cache:={cache}'], env=env, stdout=subprocess.DEVNULL,
                               stderr=subprocess.DEVNULL),
@@ -142,6 +149,9 @@ def node_latency(seconds=20.0, dashboard=False):
     else:
         print('  no subscriber on /gear/te_speed, /gear/tsa, /gear/moving_average (not built)')
     print(f'  load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores')
+    if cold_curves:
+        built = sorted(p.name for p in Path(cache).glob('*.npz'))
+        print(f'  cold curves cache {cache}: {len(built)} curve set(s) built during the run')
 
 
 if __name__ == '__main__':
@@ -151,7 +161,10 @@ if __name__ == '__main__':
     p.add_argument('--dashboard', action='store_true',
                    help='also subscribe /gear/te_speed, /gear/tsa, /gear/moving_average')
     p.add_argument('--node-only', action='store_true', help='skip the pipeline throughput')
+    p.add_argument('--cold-curves', action='store_true',
+                   help='start the monitor with an empty curves cache (it builds while measured)')
+    p.add_argument('--seconds', type=float, default=20.0, help='how long the node runs [s]')
     args = p.parse_args()
     if not args.node_only:
         pipeline_throughput()
-    node_latency(dashboard=args.dashboard)
+    node_latency(args.seconds, dashboard=args.dashboard, cold_curves=args.cold_curves)
