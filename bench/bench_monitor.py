@@ -90,11 +90,13 @@ def node_latency(seconds=20.0, dashboard=False, cold_curves=False):
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     run = os.path.join(root, 'scripts', 'ros2run')
     cache = tempfile.gettempdir() + '/gear_bench_curves'
+    log = subprocess.DEVNULL
     if cold_curves:
         cache = tempfile.mkdtemp(prefix='gear_bench_cold_curves_')
+        log = open(os.path.join(cache, 'monitor.log'), 'w')  # noqa: SIM115 - closed below
+    t_start = time.monotonic()
     procs = [subprocess.Popen([run, 'gear_te_monitor', 'monitor', '--ros-args', '-p',
-                               f'curves_cache:={cache}'], env=env, stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL),
+                               f'curves_cache:={cache}'], env=env, stdout=log, stderr=log),
              subprocess.Popen([run, 'gear_sim', 'sim', '--ros-args', '-p', 'crack_depth:=0.8'],
                               env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     rclpy.init()
@@ -150,8 +152,13 @@ def node_latency(seconds=20.0, dashboard=False, cold_curves=False):
         print('  no subscriber on /gear/te_speed, /gear/tsa, /gear/moving_average (not built)')
     print(f'  load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores')
     if cold_curves:
+        log.close()
         built = sorted(p.name for p in Path(cache).glob('*.npz'))
-        print(f'  cold curves cache {cache}: {len(built)} curve set(s) built during the run')
+        print(f'  cold curves cache {cache}: {len(built)} curve set(s) built during the '
+              f'{time.monotonic() - t_start:.0f} s run; the monitor logged:')
+        for line in Path(cache, 'monitor.log').read_text().splitlines():
+            if 'depth curves' in line:
+                print('   ', line.split(']: ')[-1])
 
 
 if __name__ == '__main__':
