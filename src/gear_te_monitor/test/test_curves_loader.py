@@ -194,3 +194,123 @@ def test_check_cancelled_is_a_no_op_outside_a_job_and_for_the_newest():
 
     loader.request(load)
     assert loader.wait(TIMEOUT) and seen == ['ran'] and loader.ready and loader.cancelled == 0
+
+
+# --------------------------------------------------------------------------- process path
+# Jobs of the process path are module-level (picklable); the child runs them.
+
+PROCESS_TIMEOUT = 60.0  # a spawned child imports numpy and the package: seconds on a loaded machine
+
+
+def where_it_ran(tag: str) -> IndicatorCurves:
+    import os
+    return IndicatorCurves(Q, {k: 1.0 + Q for k in INDICATOR_KEYS},
+                           {'tag': tag, 'pid': os.getpid()})
+
+
+def sleeps(seconds: float) -> IndicatorCurves:
+    import time
+    time.sleep(seconds)
+    return where_it_ran('slept')
+
+
+def raises(text: str) -> IndicatorCurves:
+    raise ValueError(text)
+
+
+def dies() -> IndicatorCurves:
+    import os
+    os._exit(3)
+
+
+def gone(pid: int) -> bool:
+    """True when no process ``pid`` exists (the loader reaps its children)."""
+    import os
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    return False
+
+
+def child_started(loader: CurvesLoader) -> int:
+    import time
+    t_end = time.monotonic() + PROCESS_TIMEOUT
+    while loader.child_pid is None:
+        assert time.monotonic() < t_end, 'no child process started'
+        time.sleep(0.01)
+    return loader.child_pid
+
+
+def test_a_picklable_job_runs_in_a_child_process_and_its_curves_arrive_validated():
+    import functools
+    import os
+
+    loader = CurvesLoader(processes=True)
+    got = []
+    loader.request(functools.partial(where_it_ran, 'a'), lambda c, s: got.append(c))
+    assert loader.wait(PROCESS_TIMEOUT) and loader.ready
+    (c,) = got
+    assert c.metadata['tag'] == 'a' and c.metadata['pid'] != os.getpid()
+    assert loader.in_process == 1 and loader.child_pid is None and gone(c.metadata['pid'])
+    np.testing.assert_array_equal(c.depths, Q)
+    assert not c.depths.flags.writeable  # rebuilt through IndicatorCurves, frozen again
+
+
+def test_an_unpicklable_job_runs_in_the_thread():
+    import os
+
+    loader = CurvesLoader(processes=True)
+    got = []
+    loader.request(lambda: where_it_ran('closure'), lambda c, s: got.append(c))
+    assert loader.wait(TIMEOUT) and loader.ready
+    assert got[0].metadata['pid'] == os.getpid() and loader.in_process == 0
+
+
+def test_a_superseded_build_s_child_is_terminated_and_the_newest_wins():
+    import functools
+
+    loader = CurvesLoader(processes=True)
+    ready = []
+    loader.request(functools.partial(sleeps, 600.0), lambda c, s: ready.append('old'))
+    first = child_started(loader)
+    loader.request(functools.partial(where_it_ran, 'new'),
+                   lambda c, s: ready.append(c.metadata['tag']))
+    assert loader.wait(PROCESS_TIMEOUT)
+    assert gone(first) and loader.cancelled == 1
+    assert ready == ['new'] and loader.ready and loader.in_process == 2
+
+
+def test_a_failing_build_reports_its_error_line():
+    import functools
+
+    from gear_te_monitor.curves import CurvesProcessError
+
+    loader = CurvesLoader(processes=True)
+    failed = []
+    loader.request(functools.partial(raises, 'rig  refuses\n  speed 9000 rpm'),
+                   on_failed=failed.append)
+    assert loader.wait(PROCESS_TIMEOUT)
+    (exc,) = failed
+    assert isinstance(exc, CurvesProcessError) and exc.kind == 'ValueError'
+    assert str(exc) == 'rig refuses speed 9000 rpm'
+    assert loader.state == 'failed' and loader.error is exc
+
+
+def test_a_child_that_dies_is_a_failure_with_its_exit_code():
+    loader = CurvesLoader(processes=True)
+    loader.request(dies)
+    assert loader.wait(PROCESS_TIMEOUT)
+    assert loader.state == 'failed' and 'exit code 3' in str(loader.error)
+
+
+def test_close_terminates_the_running_child_and_refuses_new_requests():
+    import functools
+
+    loader = CurvesLoader(processes=True)
+    loader.request(functools.partial(sleeps, 600.0))
+    pid = child_started(loader)
+    assert loader.close(PROCESS_TIMEOUT)
+    assert gone(pid) and loader.child_pid is None and not loader.ready
+    loader.request(functools.partial(where_it_ran, 'late'))
+    assert loader.wait(0.0) and loader.in_process == 1
