@@ -323,3 +323,49 @@ def test_the_composed_monitor_routes_parameters_to_the_node_that_owns_them(ros_d
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+def _children(pid):
+    """(pid, command line) of the processes whose parent is ``pid`` (Linux /proc)."""
+    from pathlib import Path
+    found = []
+    for d in Path('/proc').iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            ppid = int((d / 'stat').read_text().rsplit(')', 1)[1].split()[1])
+            cmd = (d / 'cmdline').read_bytes().replace(b'\0', b' ').decode(errors='replace')
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == pid:
+            found.append((int(d.name), cmd))
+    return found
+
+
+def test_the_curves_build_runs_in_a_child_that_ctrl_c_ends(processes, tmp_path):
+    """Issue 10: the build is a child process of the monitor (not a thread holding its GIL).
+
+    A 1000-revolution average's curves build for minutes; Ctrl-C on the monitor ends it and
+    leaves no process of its own behind.
+    """
+    import os
+    import signal
+
+    mon = processes.node('gear_te_monitor', 'monitor', '--ros-args',
+                         '-p', f'curves_cache:={tmp_path / "cache"}', '-p', 'revolutions:=1000')
+    deadline = time.monotonic() + 60.0
+    builders = []
+    while not builders and time.monotonic() < deadline and mon.poll() is None:
+        builders = [pid for pid, cmd in _children(mon.pid) if 'spawn_main' in cmd]
+        time.sleep(0.05)
+    assert builders, f'no build process under the monitor: {_children(mon.pid)}'
+    others = [pid for pid, _ in _children(mon.pid)]  # the builder, multiprocessing's tracker
+    time.sleep(1.0)
+    assert mon.poll() is None and os.path.exists(f'/proc/{builders[0]}'), 'build ended early'
+    mon.send_signal(signal.SIGINT)
+    assert mon.wait(20.0) == 0
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and any(os.path.exists(f'/proc/{p}') for p in others):
+        time.sleep(0.05)
+    assert not [p for p in others if os.path.exists(f'/proc/{p}')], 'a child outlived the monitor'
+    assert not list((tmp_path / 'cache').glob('*.npz'))  # the build did not finish
