@@ -10,7 +10,24 @@ idle. A build in a thread shares the process's GIL: the revolution path waits fo
 time up, its own CPU time about the same). In a child process the build has its own GIL and
 runs at :data:`gear_te_monitor.curves.CHILD_NICENESS`.
 
-Run: ``source scripts/env.sh && nice -n 0 python bench/bench_loader_gil.py [--rounds N]``
+Figures (shared 2-core machine, load average 1.5-1.8, 2 builds per mode, two runs;
+per-revolution time, p95 wall / p95 CPU in ms):
+
+=================  =================  =================
+build runs in      during the build   idle
+=================  =================  =================
+thread             16.6 / 6.7,        5.6 / 5.5,
+                   15.9 / 7.4         9.4 / 7.4
+child process      8.7 / 7.6,         9.7 / 6.1,
+                   11.6 / 8.1         8.7 / 7.9
+=================  =================  =================
+
+In a thread the build roughly doubles or triples the wall p95 at unchanged CPU time (the
+revolution path waits for the GIL); in a child the wall p95 during a build is within the
+idle spread. The child's build takes longer in wall time (5.0-5.3 s in the thread, 5.9-6.7
+s in the child: spawn and imports, about 1 s, and niceness 10).
+
+Run: ``source scripts/env.sh && python bench/bench_loader_gil.py [--rounds N]``
 """
 from functools import partial
 import tempfile
