@@ -670,16 +670,14 @@ class CurvesLoader:
     def close(self, timeout: float | None = 10.0) -> bool:
         """Stop: drop a waiting request, terminate a running job's child, refuse new requests.
 
-        A job in the worker thread stops at its next :meth:`check_cancelled`. Returns False
-        when the job had not ended after ``timeout`` seconds.
+        A job in the worker thread stops at its next :meth:`check_cancelled`; the child of
+        one in a process is terminated by the thread that waits for it (within 0.05 s).
+        Returns False when the job had not ended after ``timeout`` seconds.
         """
-        with self._lock:
+        with self._lock:  # the waiting thread terminates its child within _POLL_S
             self._closed = True
             self._pending = None
-            child = self._child
             self._idle.notify_all()
-        if child is not None:
-            child.terminate()
         return self.wait(timeout)
 
     def _current(self, job: _Job) -> bool:
