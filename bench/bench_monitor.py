@@ -26,7 +26,11 @@ lead's quiet run is the reference): CPU time per revolution median 5.3-7.9 ms, p
 ``--cold-curves``: the monitor starts with an empty curves cache, so it builds its curves
 (the TSA's, then the whole-period ones) while it runs; the figures are then those of the
 revolutions during builds, against a warm cache's (issue 10). ``--seconds``: how long the
-node runs (the processing figures are of its last 200 revolutions, 12 s).
+node runs (the processing figures are of its last 200 revolutions, 12 s). With builds of
+1-8 s inside that window the node's figures hardly tell a build's cost from the machine's
+noise (``--cold-curves --seconds 16``, two runs each, load average 2.0-3.1: builds in a
+thread p95 wall 14.5 / 19.9 ms, CPU 8.0 / 7.6 ms; in a child process 12.2 / 33.4 ms, CPU
+7.6 / 7.8 ms); ``bench/bench_loader_gil.py`` measures the revolutions during a build alone.
 
 Run: ``source scripts/env.sh && python bench/bench_monitor.py [--dashboard] [--node-only]
 [--cold-curves] [--seconds S]`` (or ``make bench``).
