@@ -23,8 +23,17 @@ lead's quiet run is the reference): CPU time per revolution median 5.3-7.9 ms, p
 8.3-17.6, p95 17.1-35.0 ms. Target p95 5 ms: not met here. Where the time goes:
 ``bench/bench_node_profile.py --pace``.
 
-Run: ``source scripts/env.sh && python bench/bench_monitor.py [--dashboard] [--node-only]``
-(or ``make bench``).
+``--cold-curves``: the monitor starts with an empty curves cache, so it builds its curves
+(the TSA's, then the whole-period ones) while it runs; the figures are then those of the
+revolutions during builds, against a warm cache's (issue 10). ``--seconds``: how long the
+node runs (the processing figures are of its last 200 revolutions, 12 s). With builds of
+1-8 s inside that window the node's figures hardly tell a build's cost from the machine's
+noise (``--cold-curves --seconds 16``, two runs each, load average 2.0-3.1: builds in a
+thread p95 wall 14.5 / 19.9 ms, CPU 8.0 / 7.6 ms; in a child process 12.2 / 33.4 ms, CPU
+7.6 / 7.8 ms); ``bench/bench_loader_gil.py`` measures the revolutions during a build alone.
+
+Run: ``source scripts/env.sh && python bench/bench_monitor.py [--dashboard] [--node-only]
+[--cold-curves] [--seconds S]`` (or ``make bench``).
 """
 import os
 from pathlib import Path
@@ -70,7 +79,7 @@ def pipeline_throughput():
     print(f'  (last diagnosis: {a.message})')
 
 
-def node_latency(seconds=20.0, dashboard=False):
+def node_latency(seconds=20.0, dashboard=False, cold_curves=False):
     from diagnostic_msgs.msg import DiagnosticArray
     from gear_msgs.msg import AngleSignal
     import rclpy
@@ -85,9 +94,13 @@ def node_latency(seconds=20.0, dashboard=False):
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     run = os.path.join(root, 'scripts', 'ros2run')
     cache = tempfile.gettempdir() + '/gear_bench_curves'
+    log = subprocess.DEVNULL
+    if cold_curves:
+        cache = tempfile.mkdtemp(prefix='gear_bench_cold_curves_')
+        log = open(os.path.join(cache, 'monitor.log'), 'w')  # noqa: SIM115 - closed below
+    t_start = time.monotonic()
     procs = [subprocess.Popen([run, 'gear_te_monitor', 'monitor', '--ros-args', '-p',
-                               f'curves_cache:={cache}'], env=env, stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL),
+                               f'curves_cache:={cache}'], env=env, stdout=log, stderr=log),
              subprocess.Popen([run, 'gear_sim', 'sim', '--ros-args', '-p', 'crack_depth:=0.8'],
                               env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     rclpy.init()
@@ -142,6 +155,14 @@ def node_latency(seconds=20.0, dashboard=False):
     else:
         print('  no subscriber on /gear/te_speed, /gear/tsa, /gear/moving_average (not built)')
     print(f'  load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores')
+    if cold_curves:
+        log.close()
+        built = sorted(p.name for p in Path(cache).glob('*.npz'))
+        print(f'  cold curves cache {cache}: {len(built)} curve set(s) built during the '
+              f'{time.monotonic() - t_start:.0f} s run; the monitor logged:')
+        for line in Path(cache, 'monitor.log').read_text().splitlines():
+            if 'depth curves' in line:
+                print('   ', line.split(']: ')[-1])
 
 
 if __name__ == '__main__':
@@ -151,7 +172,10 @@ if __name__ == '__main__':
     p.add_argument('--dashboard', action='store_true',
                    help='also subscribe /gear/te_speed, /gear/tsa, /gear/moving_average')
     p.add_argument('--node-only', action='store_true', help='skip the pipeline throughput')
+    p.add_argument('--cold-curves', action='store_true',
+                   help='start the monitor with an empty curves cache (it builds while measured)')
+    p.add_argument('--seconds', type=float, default=20.0, help='how long the node runs [s]')
     args = p.parse_args()
     if not args.node_only:
         pipeline_throughput()
-    node_latency(dashboard=args.dashboard)
+    node_latency(args.seconds, dashboard=args.dashboard, cold_curves=args.cold_curves)
