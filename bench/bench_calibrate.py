@@ -19,6 +19,7 @@ once per run).
 import argparse
 import json
 from pathlib import Path
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -76,66 +77,70 @@ def main() -> None:
     settings = MonitorSettings()
     order = settings.max_order(base.pinion.teeth)
     work = Path(tempfile.mkdtemp(prefix='bench_calibrate_'))
-    cache = work / 'cache'
-    nominal = CurvesSpec(base, order, cache).get().curves
-    rows, times = [], []
-    rigs = dict(PERTURBED, **(EXTRA if args.extra else {}))
-    if args.rigs:
-        rigs = {name: rigs[name] for name in args.rigs}
-    for name, values in rigs.items():
-        true = base.with_values(values)
-        d = work / name.replace(' ', '_').replace('%', 'pc').replace('`', '')
-        d.mkdir()
-        healthy = d / 'healthy'
-        write_bag(healthy, _stream(true, 0.0, CAL_SEED))
-        out, report = d / 'cal.yaml', d / 'report.json'
-        t0 = time.perf_counter()
-        res = subprocess.run([sys.executable, '-m', 'gear_te_monitor.calibrate_cli', healthy,
-                              '--out', out, '--json', report], capture_output=True,
-                             text=True)
-        wall = time.perf_counter() - t0
-        if res.returncode != 0:
-            print(f'{name}: calibrate failed: {res.stderr.strip()}')
-            continue
-        times.append(wall)
-        rep = json.loads(report.read_text())
-        cal = load_rig(out)
-        t1 = time.perf_counter()
-        curves = CurvesSpec(cal, order, cache).get().curves
-        t_curves = time.perf_counter() - t1
-        for q in DEPTHS:
-            before, after = [], []
-            for seed in range(31, 31 + args.seeds):
-                batches = list(_stream(true, q, seed))
-                before.append(replay(batches, base, settings, nominal,
-                                     progress=False).analysis.estimate.depth_ratio - q)
-                after.append(replay(batches, cal, settings, curves,
-                                    progress=False).analysis.estimate.depth_ratio - q)
-            rows.append((name, q, np.array(before), np.array(after), rep, wall, t_curves))
-    print(f'{"rig":<20} {"q":>4} {"before bias/sd":>15} {"after bias/sd":>14} '
-          f'{"max|after|":>10} {"status":>6} {"residual":>8} {"floor":>6} {"model":>13} '
-          f'{"calib s":>7} {"curves s":>8}')
-    for name, q, b, a, rep, wall, tc in rows:
-        print(f'{name:<20} {q:>4.1f} {np.nanmean(b):>+7.3f}/{np.nanstd(b):.3f} '
-              f'{np.nanmean(a):>+7.3f}/{np.nanstd(a):.3f} {np.nanmax(np.abs(a)):>10.3f} '
-              f'{rep["status"]:>6} {rep["residual"]:>8.4f} {rep["noise_floor"]:>6.4f} '
-              f'{rep["te_mode"] + "/" + rep["coupling"]:>13} {wall:>7.1f} {tc:>8.1f}')
-    print('fitted / true value of the mass, inertia and load (1 sigma of the fit):')
-    for name, q, _, _, rep, _, _ in rows:
-        if q != DEPTHS[0]:
-            continue
-        true = base.with_values(rigs[name])
-        parts = []
-        for key in ('pinion.mass', 'gear.inertia', 'operation.power'):
-            par = rep.get('parameters', {}).get(key)
-            if par:
-                ref = _true_value(true, key)
-                parts.append(f'{key} {par["value"] / ref:.3f} (+-{par["uncertainty"] / ref:.3f})')
-        print(f'   {name:<20} ' + ', '.join(parts))
-    if times:
-        print(f'calibrate wall time, 20-revolution healthy recording: mean {np.mean(times):.1f} s,'
-              f' max {np.max(times):.1f} s (target {TARGET_S:g} s)')
-    print(f'({args.seeds} test seeds per depth; errors are depth estimate - truth)')
+    try:
+        cache = work / 'cache'
+        nominal = CurvesSpec(base, order, cache).get().curves
+        rows, times = [], []
+        rigs = dict(PERTURBED, **(EXTRA if args.extra else {}))
+        if args.rigs:
+            rigs = {name: rigs[name] for name in args.rigs}
+        for name, values in rigs.items():
+            true = base.with_values(values)
+            d = work / name.replace(' ', '_').replace('%', 'pc').replace('`', '')
+            d.mkdir()
+            healthy = d / 'healthy'
+            write_bag(healthy, _stream(true, 0.0, CAL_SEED))
+            out, report = d / 'cal.yaml', d / 'report.json'
+            t0 = time.perf_counter()
+            res = subprocess.run([sys.executable, '-m', 'gear_te_monitor.calibrate_cli', healthy,
+                                  '--out', out, '--json', report], capture_output=True,
+                                 text=True)
+            wall = time.perf_counter() - t0
+            if res.returncode != 0:
+                print(f'{name}: calibrate failed: {res.stderr.strip()}')
+                continue
+            times.append(wall)
+            rep = json.loads(report.read_text())
+            cal = load_rig(out)
+            t1 = time.perf_counter()
+            curves = CurvesSpec(cal, order, cache).get().curves
+            t_curves = time.perf_counter() - t1
+            for q in DEPTHS:
+                before, after = [], []
+                for seed in range(31, 31 + args.seeds):
+                    batches = list(_stream(true, q, seed))
+                    before.append(replay(batches, base, settings, nominal,
+                                         progress=False).analysis.estimate.depth_ratio - q)
+                    after.append(replay(batches, cal, settings, curves,
+                                        progress=False).analysis.estimate.depth_ratio - q)
+                rows.append((name, q, np.array(before), np.array(after), rep, wall, t_curves))
+        print(f'{"rig":<20} {"q":>4} {"before bias/sd":>15} {"after bias/sd":>14} '
+              f'{"max|after|":>10} {"status":>6} {"residual":>8} {"floor":>6} {"model":>13} '
+              f'{"calib s":>7} {"curves s":>8}')
+        for name, q, b, a, rep, wall, tc in rows:
+            print(f'{name:<20} {q:>4.1f} {np.nanmean(b):>+7.3f}/{np.nanstd(b):.3f} '
+                  f'{np.nanmean(a):>+7.3f}/{np.nanstd(a):.3f} {np.nanmax(np.abs(a)):>10.3f} '
+                  f'{rep["status"]:>6} {rep["residual"]:>8.4f} {rep["noise_floor"]:>6.4f} '
+                  f'{rep["te_mode"] + "/" + rep["coupling"]:>13} {wall:>7.1f} {tc:>8.1f}')
+        print('fitted / true value of the mass, inertia and load (1 sigma of the fit):')
+        for name, q, _, _, rep, _, _ in rows:
+            if q != DEPTHS[0]:
+                continue
+            true = base.with_values(rigs[name])
+            parts = []
+            for key in ('pinion.mass', 'gear.inertia', 'operation.power'):
+                par = rep.get('parameters', {}).get(key)
+                if par:
+                    ref = _true_value(true, key)
+                    parts.append(f'{key} {par["value"] / ref:.3f} '
+                                 f'(+-{par["uncertainty"] / ref:.3f})')
+            print(f'   {name:<20} ' + ', '.join(parts))
+        if times:
+            print(f'calibrate wall time, 20-revolution healthy recording: '
+                  f'mean {np.mean(times):.1f} s, max {np.max(times):.1f} s (target {TARGET_S:g} s)')
+        print(f'({args.seeds} test seeds per depth; errors are depth estimate - truth)')
+    finally:  # the recordings, calibrated rigs and curves are the bench's own
+        shutil.rmtree(work, ignore_errors=True)
 
 
 if __name__ == '__main__':
